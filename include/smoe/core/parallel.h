@@ -1,0 +1,31 @@
+#pragma once
+/// The one place smoe touches TBB. Per-item code knows nothing about threads.
+#include <cstdint>
+#include <functional>
+
+namespace smoe {
+
+/// Calls body(begin, end) over [0, n) in chunks of `chunk` items (last chunk shorter).
+/// Chunk boundaries depend only on n and chunk, never on the thread count, so per-chunk
+/// partial results reduced in chunk order are identical for any thread count.
+void ParallelFor(int64_t n, int64_t chunk, const std::function<void(int64_t begin, int64_t end)>& body);
+
+/// Calls body(x0, y0, x1, y1) for every tile of a width x height image.
+void ParallelForTiles(int width, int height, int tileSize,
+                      const std::function<void(int x0, int y0, int x1, int y1)>& body);
+
+/// Limits worker threads for the lifetime of the returned scope (0 = all cores).
+class ThreadLimit {
+ public:
+  explicit ThreadLimit(int threads);
+  ~ThreadLimit();
+  ThreadLimit(const ThreadLimit&) = delete;
+  ThreadLimit& operator=(const ThreadLimit&) = delete;
+ private:
+  void* control_ = nullptr;
+};
+
+/// Number of worker threads currently allowed.
+int MaxThreads();
+
+}  // namespace smoe

@@ -1,0 +1,71 @@
+#pragma once
+/// Data sets (PIPELINE.md "Data sets"): our transforms.json, nerfstudio transforms.json,
+/// NeRF-synthetic (transforms_{train,val,test}.json) and the IDLab Blender add-on's
+/// lightfield.json + EXR. A RIG.json is a data set whose images do not exist yet.
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "smoe/core/camera.h"
+#include "smoe/core/math.h"
+
+namespace smoe {
+
+enum class DepthType { Planar, Euclidean };
+enum class DatasetFormat { Transforms, NerfSynthetic, Lightfield };
+
+struct Frame {
+  std::string filePath;        ///< As written in the data set (relative), e.g. "images/0007.png"; for
+                               ///< lightfield.json the frame name, e.g. "view_0003f".
+  std::string name;            ///< Output stem: file stem of filePath ("0007", "view_0003f").
+  Camera camera;
+  std::string imagePath;       ///< Resolved path of the colour image (a lightfield EXR holds RGB and Z).
+  std::string depthPath;       ///< Resolved; empty when none.
+  std::string maskPath;        ///< Resolved; empty when none.
+  std::string objectIdPath;    ///< Resolved; empty when none.
+};
+
+struct Dataset {
+  std::string root;             ///< Folder holding the data set file.
+  std::string sourceFile;       ///< transforms.json / lightfield.json path that was read.
+  DatasetFormat format = DatasetFormat::Transforms;
+  std::vector<Frame> frames;
+  std::vector<std::string> trainFiles, valFiles, testFiles;  ///< Frame::filePath values.
+  std::optional<Vec3f> background;   ///< Display sRGB in [0,1].
+  DepthType depthType = DepthType::Planar;
+  double depthUnit = 1.0;            ///< Metres per stored depth unit.
+  bool depthUnitGiven = false;       ///< False: 0.001 for PNG depth, 1 for EXR.
+  std::vector<std::string> objects;  ///< Object-ID name table (ID i names objects[i]).
+  std::string scene;                 ///< Path of the glTF it was rendered from ("" when unknown).
+  nlohmann::json rig;                ///< Rig parameters (null when unknown).
+
+  /// Frames of a split: "train", "val", "test" or "all". A lightfield.json folder holds one
+  /// split: every value selects all frames. Throws smoe::Error for an unknown split name.
+  std::vector<int> Split(const std::string& split) const;
+};
+
+/// Reads a data set from a folder (or the file itself): transforms.json, transforms_train.json
+/// (+ val/test), or lightfield.json. Checks every frame: pose invertible, image present and of
+/// the declared size (rigs: pass requireImages = false). Throws smoe::Error naming file and frame.
+Dataset ReadDataset(const std::string& path, bool requireImages = true);
+
+/// Writes the data set as our transforms.json (at path, a file) atomically.
+void WriteTransforms(const Dataset& dataset, const std::string& path);
+
+/// One frame's pixels, all in display terms.
+struct FrameImages {
+  int width = 0, height = 0;
+  std::vector<float> rgb;           ///< width*height*3, display sRGB in [0,1] (RGBA composited onto the
+                                    ///< background, or white when none is declared; EXR converted from linear).
+  std::vector<float> depthMeters;   ///< Metres, in the data set's depth_type; 0 = no depth; empty when none.
+  std::vector<uint8_t> mask;        ///< 1 = use, 0 = ignore; empty when none.
+  std::vector<uint16_t> objectIds;  ///< 0 = none, ID + 1 else; empty when none.
+};
+
+/// Loads a frame's images; `depth`, `ids`, `mask` select what to read. Throws smoe::Error naming
+/// the file and frame for missing files, wrong sizes, negative or non-finite depth
+/// (Blender's 1e10 background becomes 0).
+FrameImages LoadFrame(const Dataset& dataset, int frame, bool depth = true, bool ids = true, bool mask = true);
+
+}  // namespace smoe

@@ -1,0 +1,51 @@
+#pragma once
+/// Image files through OpenImageIO; src/io/image.cpp is the only file that includes it.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace smoe {
+
+/// Interleaved float image, rows top to bottom.
+struct ImageF {
+  int width = 0, height = 0, channels = 0;
+  std::vector<float> pixels;  ///< width * height * channels.
+  std::vector<std::string> channelNames;
+  float& at(int x, int y, int c) { return pixels[(size_t(y) * width + x) * channels + c]; }
+  float at(int x, int y, int c) const { return pixels[(size_t(y) * width + x) * channels + c]; }
+};
+
+/// Information read from a file's header.
+struct ImageInfo {
+  int width = 0, height = 0, channels = 0;
+  std::vector<std::string> channelNames;
+  int bitsPerChannel = 8;  ///< 8, 16 (uint16 or half), 32.
+  bool isFloat = false;    ///< half/float pixels (EXR), else integer formats.
+};
+
+/// Header only; throws smoe::Error naming the file when it is missing or unreadable.
+ImageInfo ReadImageInfo(const std::string& path);
+/// Reads all channels. Integer formats are normalised to [0, 1] (8-bit / 255, 16-bit / 65535);
+/// float formats are returned as stored. Throws smoe::Error naming the file.
+ImageF ReadImage(const std::string& path);
+/// Reads a 16-bit integer image's first channel as raw values (object IDs, PNG depth).
+std::vector<uint16_t> ReadImageU16(const std::string& path, int& width, int& height);
+/// Reads named channels of an image (e.g. {"R","G","B"} or {"Z"} of an EXR); throws naming the
+/// file and the missing channel.
+ImageF ReadImageChannels(const std::string& path, const std::vector<std::string>& names);
+
+/// Writes 8-bit data (channels 1..4) as PNG, atomically.
+void WritePng8(const std::string& path, int width, int height, int channels, const std::vector<uint8_t>& data);
+/// Writes 16-bit data as PNG, atomically.
+void WritePng16(const std::string& path, int width, int height, int channels, const std::vector<uint16_t>& data);
+/// Writes float32 channels as EXR (channel names given, e.g. {"Z"} or {"R","G","B"}), atomically.
+void WriteExr(const std::string& path, int width, int height, const std::vector<std::string>& channelNames,
+              const std::vector<float>& data);
+
+/// sRGB transfer function (IEC 61966-2-1) and its inverse, on [0, 1].
+float LinearToSrgb(float linear);
+float SrgbToLinear(float srgb);
+/// Display sRGB float in [0,1] (clamped) to 8 bits, rounded to nearest.
+uint8_t ToByte(float v);
+
+}  // namespace smoe

@@ -1,0 +1,52 @@
+#pragma once
+/// Embree 3 ray casting of a Scene: one triangle geometry per object, geomID -> object ID.
+/// src/scene/raycast.cpp is the only file that includes Embree. Embree errors surface as
+/// smoe::Error through the device error callback.
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "smoe/core/camera.h"
+#include "smoe/scene/scene.h"
+
+namespace smoe {
+
+struct Hit {
+  float distance = 0;         ///< Along the (unit) ray direction.
+  Vec3f position;             ///< World space.
+  Vec3f geometricNormal;      ///< Unit, facing against the ray.
+  Vec3f shadingNormal;        ///< Interpolated vertex normal, unit, flipped to the side of geometricNormal.
+  Vec2f uv = Vec2f::Zero();   ///< TEXCOORD_0 interpolated (0 when the mesh has none).
+  Vec2f uv1 = Vec2f::Zero();  ///< TEXCOORD_1 interpolated (0 when the mesh has none).
+  Vec2f barycentric;          ///< Embree's (u, v) of the triangle.
+  int objectId = -1;          ///< Index into Scene::objects.
+  int triangle = -1;          ///< Triangle index within the object mesh.
+  int material = -1;          ///< Scene material index (-1 = default material).
+};
+
+/// Owns the Embree device and scene. Thread safe for queries after construction.
+class RayCaster {
+ public:
+  /// Keeps a reference to scene: it must outlive the RayCaster.
+  explicit RayCaster(const Scene& scene);
+  ~RayCaster();
+  RayCaster(const RayCaster&) = delete;
+  RayCaster& operator=(const RayCaster&) = delete;
+
+  /// Closest hit along the ray in (tMin, tMax).
+  std::optional<Hit> Intersect(const Ray& ray, float tMin = 0.f, float tMax = 1e30f) const;
+  /// Coherent primary rays (a tile of a camera): traced as packets/streams with the COHERENT flag.
+  /// hits.size() becomes rays.size().
+  void IntersectCoherent(const std::vector<Ray>& rays, std::vector<std::optional<Hit>>& hits) const;
+  /// True when anything blocks the segment origin + t dir, t in (tMin, tMax) (rtcOccluded).
+  bool Occluded(const Vec3d& origin, const Vec3d& direction, float tMin, float tMax) const;
+
+  const Scene& scene() const { return scene_; }
+
+ private:
+  struct Impl;
+  const Scene& scene_;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace smoe

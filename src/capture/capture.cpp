@@ -1,0 +1,2 @@
+// placeholder: replaced by the capture implementation.
+#include "smoe/capture/capture.h"

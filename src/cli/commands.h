@@ -1,0 +1,13 @@
+#pragma once
+/// Each subcommand lives in src/cli/cmd_<name>.cpp: it parses flags into Params, validates,
+/// calls one library function and writes outputs.
+#include <CLI/CLI.hpp>
+
+namespace smoe::cli {
+
+void AddSceneCommand(CLI::App& app);
+void AddRigCommand(CLI::App& app);
+void AddCaptureCommand(CLI::App& app);
+void AddInfoCommand(CLI::App& app);
+
+}  // namespace smoe::cli

@@ -1,0 +1,28 @@
+// The `smoe` command: registers the subcommands and is the only place that catches errors.
+#include <cstdio>
+#include <exception>
+
+#include "commands.h"
+#include "smoe/core/error.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"smoe: surface light fields modelled with a Steered Mixture-of-Experts"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "smoe 0.1.0");
+  smoe::cli::AddSceneCommand(app);
+  smoe::cli::AddRigCommand(app);
+  smoe::cli::AddCaptureCommand(app);
+  smoe::cli::AddInfoCommand(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const smoe::Error& e) {
+    std::fprintf(stderr, "smoe: error: %s\n", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "smoe: error: %s\n", e.what());
+    return 2;
+  }
+  return 0;
+}

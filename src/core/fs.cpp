@@ -1,0 +1,63 @@
+#include "smoe/core/fs.h"
+
+#include <unistd.h>
+
+#include <atomic>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "smoe/core/error.h"
+
+namespace smoe {
+namespace fs = std::filesystem;
+
+void MakeDirectories(const std::string& path) {
+  if (path.empty()) return;
+  std::error_code ec;
+  fs::create_directories(path, ec);
+  if (ec) throw Error("cannot create folder '{}': {}", path, ec.message());
+}
+
+void WriteAtomically(const std::string& path, const std::function<void(const std::string&)>& write) {
+  static std::atomic<uint64_t> counter{0};
+  const fs::path target(path);
+  if (target.has_parent_path()) MakeDirectories(target.parent_path().string());
+  // Hidden temporary in the same folder (rename is atomic only within a file system);
+  // it keeps the extension so that image writers pick the right format.
+  const fs::path tmp = target.parent_path() /
+                       fmt::format(".{}.tmp{}-{}{}", target.stem().string(), getpid(), counter++, target.extension().string());
+  try {
+    write(tmp.string());
+  } catch (...) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw;
+  }
+  std::error_code ec;
+  fs::rename(tmp, target, ec);
+  if (ec) {
+    fs::remove(tmp, ec);
+    throw Error("cannot write '{}': {}", path, ec.message());
+  }
+}
+
+void WriteFileAtomically(const std::string& path, const std::string& bytes) {
+  WriteAtomically(path, [&](const std::string& tmp) {
+    std::ofstream out(tmp, std::ios::binary);
+    if (!out) throw Error("cannot open '{}' for writing", tmp);
+    out.write(bytes.data(), std::streamsize(bytes.size()));
+    out.close();
+    if (!out) throw Error("write failed for '{}' (disk full?)", path);
+  });
+}
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error("cannot open '{}': {}", path, fs::exists(path) ? "not readable" : "no such file");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+}  // namespace smoe

@@ -1,0 +1,18 @@
+#pragma once
+/// Shared helpers of the test executables.
+#include <string>
+
+namespace smoe::test {
+
+/// ../shared/assets (SMOE_ASSETS_DIR) joined with rel.
+std::string AssetPath(const std::string& rel);
+/// Folder of the source tree joined with rel (scenes/, tests/data/).
+std::string SourcePath(const std::string& rel);
+/// A fresh empty temporary folder unique to the calling test; removed at process exit.
+std::string TempDir();
+/// Path of the built `smoe` executable.
+std::string SmoeBinary();
+/// Runs a shell command, returns its exit status; stdout+stderr go to `output` when given.
+int Run(const std::string& command, std::string* output = nullptr);
+
+}  // namespace smoe::test
