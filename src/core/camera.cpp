@@ -1,0 +1,190 @@
+// Camera models of PIPELINE.md "Data sets": pinhole, OPENCV_FISHEYE (equidistant with k1..k4,
+// Kannala & Brandt 2006 "A generic camera model and calibration method for conventional,
+// wide-angle, and fish-eye lenses", eq. 6 as used by OpenCV's fisheye module) and equisolid
+// (r = 2 f sin(theta/2)). Ray generation and projection are exact inverses: the distortion
+// polynomial is inverted by Newton's method to machine precision.
+#include "smoe/core/camera.h"
+
+#include <cmath>
+
+#include "smoe/core/error.h"
+
+namespace smoe {
+namespace {
+
+// Field of view used when a fisheye camera declares none: a hemisphere.
+double HalfFov(const Camera& cam) { return cam.fisheyeFov > 0 ? 0.5 * cam.fisheyeFov : 0.5 * kPi; }
+
+// theta_d(theta) of the equidistant model and its derivative.
+double DistortTheta(const Camera& cam, double t, double* derivative = nullptr) {
+  const double t2 = t * t;
+  const auto& k = cam.k;
+  const double poly = 1 + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3])));
+  if (derivative)
+    *derivative = 1 + t2 * (3 * k[0] + t2 * (5 * k[1] + t2 * (7 * k[2] + t2 * 9 * k[3])));
+  return t * poly;
+}
+
+// Image radius (in units of the focal length) of a ray at angle theta from the optical axis.
+double RadiusOfTheta(const Camera& cam, double theta) {
+  return cam.model == CameraModel::Equisolid ? 2.0 * std::sin(0.5 * theta) : DistortTheta(cam, theta);
+}
+
+// Inverse of RadiusOfTheta on [0, half fov]; nullopt beyond the image circle.
+std::optional<double> ThetaOfRadius(const Camera& cam, double r) {
+  const double maxTheta = HalfFov(cam);
+  if (cam.model == CameraModel::Equisolid) {
+    if (r > 2.0 * std::sin(0.5 * maxTheta) * (1 + 1e-12)) return std::nullopt;
+    return 2.0 * std::asin(std::min(1.0, 0.5 * r));
+  }
+  if (r > DistortTheta(cam, maxTheta) * (1 + 1e-12)) return std::nullopt;
+  // Newton from the undistorted guess; theta_d is monotonic on [0, maxTheta] (Validate).
+  double t = std::min(r, maxTheta);
+  for (int i = 0; i < 50; ++i) {
+    double d;
+    const double f = DistortTheta(cam, t, &d) - r;
+    if (d <= 0) return std::nullopt;
+    const double step = f / d;
+    t = std::clamp(t - step, 0.0, maxTheta);
+    if (std::abs(step) < 1e-15) break;
+  }
+  return t;
+}
+
+}  // namespace
+
+std::string CameraModelName(CameraModel m) {
+  switch (m) {
+    case CameraModel::Pinhole: return "PINHOLE";
+    case CameraModel::Equidistant: return "OPENCV_FISHEYE";
+    case CameraModel::Equisolid: return "FISHEYE_EQUISOLID";
+  }
+  return "?";
+}
+
+CameraModel ParseCameraModel(const std::string& name) {
+  if (name == "PINHOLE" || name == "OPENCV" || name == "pinhole") return CameraModel::Pinhole;
+  if (name == "OPENCV_FISHEYE" || name == "equidistant") return CameraModel::Equidistant;
+  if (name == "FISHEYE_EQUISOLID" || name == "equisolid") return CameraModel::Equisolid;
+  throw Error("unknown camera model '{}' (expected PINHOLE, OPENCV, OPENCV_FISHEYE or FISHEYE_EQUISOLID)", name);
+}
+
+void Camera::Validate(const std::string& what) const {
+  if (width <= 0 || height <= 0) throw Error("{}: image size {}x{} must be positive", what, width, height);
+  if (!(std::isfinite(fx) && std::isfinite(fy) && fx > 0 && fy > 0))
+    throw Error("{}: focal lengths fl_x={} fl_y={} must be positive and finite", what, fx, fy);
+  if (!(std::isfinite(cx) && std::isfinite(cy))) throw Error("{}: principal point ({}, {}) is not finite", what, cx, cy);
+  for (double v : k)
+    if (!std::isfinite(v)) throw Error("{}: distortion coefficient is not finite", what);
+  if (model != CameraModel::Pinhole) {
+    if (!(fisheyeFov >= 0 && fisheyeFov <= 2 * kPi))
+      throw Error("{}: fisheye_fov {} rad must be in (0, 2 pi]", what, fisheyeFov);
+    if (model == CameraModel::Equisolid && HalfFov(*this) > kPi + 1e-12)
+      throw Error("{}: equisolid fisheye_fov {} rad exceeds 2 pi", what, fisheyeFov);
+    if (model == CameraModel::Equidistant) {
+      // The distortion polynomial must be invertible over the field of view.
+      const int n = 256;
+      for (int i = 0; i <= n; ++i) {
+        double d;
+        DistortTheta(*this, HalfFov(*this) * i / n, &d);
+        if (d <= 0) throw Error("{}: distortion k1..k4 is not monotonic within fisheye_fov", what);
+      }
+    }
+  }
+  if (!worldFromCamera.allFinite()) throw Error("{}: transform_matrix is not finite", what);
+  const Mat3d r = worldFromCamera.topLeftCorner<3, 3>();
+  if (std::abs(r.determinant()) < 1e-12) throw Error("{}: transform_matrix is not invertible", what);
+  if ((r.transpose() * r - Mat3d::Identity()).norm() > 1e-6 || r.determinant() < 0)
+    throw Error("{}: transform_matrix rotation is not orthonormal and right-handed", what);
+  if (std::abs(worldFromCamera(3, 3) - 1) > 1e-9 || worldFromCamera.row(3).head<3>().norm() > 1e-9)
+    throw Error("{}: transform_matrix last row must be 0 0 0 1", what);
+}
+
+std::optional<Vec3d> CameraDirection(const Camera& cam, const Vec2d& pixel) {
+  const double mx = (pixel.x() - cam.cx) / cam.fx;
+  const double my = -(pixel.y() - cam.cy) / cam.fy;  // image y grows down, camera +Y is up
+  if (cam.model == CameraModel::Pinhole) return Vec3d(mx, my, -1.0).normalized();
+  const double r = std::hypot(mx, my);
+  if (r == 0) return Vec3d(0, 0, -1);
+  const auto theta = ThetaOfRadius(cam, r);
+  if (!theta) return std::nullopt;
+  const double s = std::sin(*theta) / r;
+  return Vec3d(mx * s, my * s, -std::cos(*theta));
+}
+
+std::optional<Ray> GenerateRay(const Camera& cam, const Vec2d& pixel) {
+  const auto d = CameraDirection(cam, pixel);
+  if (!d) return std::nullopt;
+  return Ray{cam.Center(), TransformVector(cam.worldFromCamera, *d).normalized()};
+}
+
+std::optional<Vec2d> ProjectDirection(const Camera& cam, const Vec3d& dir) {
+  if (cam.model == CameraModel::Pinhole) {
+    if (!(dir.z() < 0)) return std::nullopt;
+    return Vec2d(cam.cx + cam.fx * dir.x() / -dir.z(), cam.cy - cam.fy * dir.y() / -dir.z());
+  }
+  const double rho = std::hypot(dir.x(), dir.y());
+  const double theta = std::atan2(rho, -dir.z());
+  if (!(theta <= HalfFov(cam) * (1 + 1e-12))) return std::nullopt;
+  if (rho == 0) return Vec2d(cam.cx, cam.cy);
+  const double r = RadiusOfTheta(cam, theta);
+  return Vec2d(cam.cx + cam.fx * r * dir.x() / rho, cam.cy - cam.fy * r * dir.y() / rho);
+}
+
+std::optional<Vec2d> Project(const Camera& cam, const Vec3d& world) {
+  const Mat3d r = cam.worldFromCamera.topLeftCorner<3, 3>();
+  const Vec3d local = r.transpose() * (world - cam.Center());
+  return ProjectDirection(cam, local);
+}
+
+double DepthToDistance(const Camera& cam, const Vec2d& pixel, double depth, bool planar) {
+  if (!planar) return depth;
+  const auto d = CameraDirection(cam, pixel);
+  if (!d || !(d->z() < 0)) return 0;
+  return depth / -d->z();
+}
+
+Mat4d LookAt(const Vec3d& eye, const Vec3d& target, const Vec3d& up) {
+  Vec3d forward = target - eye;
+  if (forward.norm() == 0) forward = Vec3d(0, 0, -1);
+  forward.normalize();
+  Vec3d right = forward.cross(up);
+  if (right.norm() < 1e-9 * std::max(1.0, up.norm())) {
+    // Up parallel to the view direction: any perpendicular up will do; pick a stable one.
+    right = forward.cross(std::abs(forward.z()) < 0.9 ? Vec3d(0, 0, 1) : Vec3d(1, 0, 0));
+  }
+  right.normalize();
+  const Vec3d trueUp = right.cross(forward);
+  Mat4d m = Mat4d::Identity();
+  m.block<3, 1>(0, 0) = right;
+  m.block<3, 1>(0, 1) = trueUp;
+  m.block<3, 1>(0, 2) = -forward;
+  m.block<3, 1>(0, 3) = eye;
+  return m;
+}
+
+Camera LookAtCamera(const Vec3d& eye, const Vec3d& target, const Vec3d& up, double fovY, int width, int height) {
+  Camera c;
+  c.width = width;
+  c.height = height;
+  c.fy = 0.5 * height / std::tan(0.5 * fovY);
+  c.fx = c.fy;
+  c.cx = 0.5 * width;
+  c.cy = 0.5 * height;
+  c.worldFromCamera = LookAt(eye, target, up);
+  return c;
+}
+
+Camera Rescaled(const Camera& cam, int width, int height) {
+  Camera c = cam;
+  const double sx = double(width) / cam.width, sy = double(height) / cam.height;
+  c.width = width;
+  c.height = height;
+  c.fx *= sx;
+  c.cx *= sx;
+  c.fy *= sy;
+  c.cy *= sy;
+  return c;
+}
+
+}  // namespace smoe
