@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# The pipeline on the default built-in scene, as far as it is built: scene -> rig -> capture.
+# Usage: scripts/demo.sh SMOE_BINARY OUT_DIR
+set -euo pipefail
+SMOE=${1:-build/smoe}
+OUT=${2:-demo}
+mkdir -p "$OUT"
+SCENE=$("$SMOE" scene list | head -n 1 | cut -f 1)
+echo "== demo on built-in scene '$SCENE' -> $OUT"
+"$SMOE" scene export "$SCENE" "$OUT/$SCENE.glb"
+"$SMOE" info "$OUT/$SCENE.glb"
+"$SMOE" rig sphere --scene "$OUT/$SCENE.glb" --inward --count 40 --holdout 8 --res 128x128 --out "$OUT/rig.json"
+"$SMOE" capture "$OUT/$SCENE.glb" --rig "$OUT/rig.json" --spp 16 --out "$OUT/dataset"
+"$SMOE" info "$OUT/dataset"
+echo "== demo done: data set in $OUT/dataset (images/, depth/, ids/, transforms.json)"
+echo "   (preprocess, fit, render and eval stages are not built yet; see the open issues)"
