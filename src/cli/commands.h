@@ -8,6 +8,9 @@ namespace smoe::cli {
 void AddSceneCommand(CLI::App& app);
 void AddRigCommand(CLI::App& app);
 void AddCaptureCommand(CLI::App& app);
+void AddProxyCommand(CLI::App& app);
+void AddPreprocessCommand(CLI::App& app);
+void AddRenderCommand(CLI::App& app);
 void AddInfoCommand(CLI::App& app);
 
 }  // namespace smoe::cli

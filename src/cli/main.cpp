@@ -12,6 +12,9 @@ int main(int argc, char** argv) {
   smoe::cli::AddSceneCommand(app);
   smoe::cli::AddRigCommand(app);
   smoe::cli::AddCaptureCommand(app);
+  smoe::cli::AddProxyCommand(app);
+  smoe::cli::AddPreprocessCommand(app);
+  smoe::cli::AddRenderCommand(app);
   smoe::cli::AddInfoCommand(app);
   try {
     app.parse(argc, argv);

@@ -17,7 +17,8 @@ enum class DatasetFormat { Transforms, NerfSynthetic, Lightfield };
 
 struct Frame {
   std::string filePath;        ///< As written in the data set (relative), e.g. "images/0007.png"; for
-                               ///< lightfield.json the frame name, e.g. "view_0003f".
+                               ///< lightfield.json the frame name, e.g. "view_0003f"; NeRF-synthetic
+                               ///< keeps its extension-less "./train/r_0" (imagePath adds ".png").
   std::string name;            ///< Output stem: file stem of filePath ("0007", "view_0003f").
   Camera camera;
   std::string imagePath;       ///< Resolved path of the colour image (a lightfield EXR holds RGB and Z).
@@ -48,9 +49,15 @@ struct Dataset {
 /// Reads a data set from a folder (or the file itself): transforms.json, transforms_train.json
 /// (+ val/test), or lightfield.json. Checks every frame: pose invertible, image present and of
 /// the declared size (rigs: pass requireImages = false). Throws smoe::Error naming file and frame.
+/// Poses are made rigid (scale removed, with a warning for transforms.json); a transforms.json
+/// without split lists puts every frame in train and leaves val and test empty; a path to one
+/// of transforms_{train,val,test}.json reads the whole NeRF-synthetic folder.
 Dataset ReadDataset(const std::string& path, bool requireImages = true);
 
-/// Writes the data set as our transforms.json (at path, a file) atomically.
+/// Writes the data set as our transforms.json (at path, a file) atomically: intrinsics at the
+/// top level (per frame where a frame differs), all three split lists, and every path relative
+/// to dataset.root (relative paths are written as they are when root is empty). Reading the
+/// file back gives the same data set (lightfield frames get file_path "exr/<name>.exr").
 void WriteTransforms(const Dataset& dataset, const std::string& path);
 
 /// One frame's pixels, all in display terms.
@@ -64,8 +71,12 @@ struct FrameImages {
 };
 
 /// Loads a frame's images; `depth`, `ids`, `mask` select what to read. Throws smoe::Error naming
-/// the file and frame for missing files, wrong sizes, negative or non-finite depth
-/// (Blender's 1e10 background becomes 0).
-FrameImages LoadFrame(const Dataset& dataset, int frame, bool depth = true, bool ids = true, bool mask = true);
+/// the file and frame for missing files, wrong sizes, negative or non-finite depth (naming the
+/// pixel) and object IDs beyond `objects` (Blender's 1e10 background becomes 0). Depth comes from
+/// a 16-bit PNG or the EXR channel "Z" (else its only channel); thread safe.
+/// strictDepth = false keeps invalid depth values (NaN, inf, negative) as they are for the caller to
+/// skip and count (preprocess) instead of throwing.
+FrameImages LoadFrame(const Dataset& dataset, int frame, bool depth = true, bool ids = true, bool mask = true,
+                      bool strictDepth = true);
 
 }  // namespace smoe

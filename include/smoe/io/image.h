@@ -26,12 +26,14 @@ struct ImageInfo {
 /// Header only; throws smoe::Error naming the file when it is missing or unreadable.
 ImageInfo ReadImageInfo(const std::string& path);
 /// Reads all channels. Integer formats are normalised to [0, 1] (8-bit / 255, 16-bit / 65535);
-/// float formats are returned as stored. Throws smoe::Error naming the file.
+/// float formats are returned as stored, and so is alpha (PNG: straight, EXR: premultiplied).
+/// Throws smoe::Error naming the file.
 ImageF ReadImage(const std::string& path);
-/// Reads a 16-bit integer image's first channel as raw values (object IDs, PNG depth).
+/// Reads a 16-bit integer image's first channel as raw values (object IDs, PNG depth); throws
+/// naming the file for any other pixel type (it never rescales 8-bit values).
 std::vector<uint16_t> ReadImageU16(const std::string& path, int& width, int& height);
-/// Reads named channels of an image (e.g. {"R","G","B"} or {"Z"} of an EXR); throws naming the
-/// file and the missing channel.
+/// Reads named channels of an image (e.g. {"R","G","B"} or {"Z"} of an EXR; a unique layered
+/// name such as "ViewLayer.Depth.Z" also matches "Z"); throws naming the file and the channel.
 ImageF ReadImageChannels(const std::string& path, const std::vector<std::string>& names);
 
 /// Writes 8-bit data (channels 1..4) as PNG, atomically.

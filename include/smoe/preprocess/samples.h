@@ -1,9 +1,37 @@
 #pragma once
-/// Surface light-field samples and the SAMPLES folder (PIPELINE.md "Samples and models"):
-/// index.json (format version, object name table, per-block object ID, bounds, counts, padding,
-/// file, byte offset, checksum, background, training pixels, statistics, parameters) plus
-/// binary block files. Blocks are shuffled inside, so any prefix is a uniform random microbatch.
+/// Surface light-field samples and the SAMPLES folder (PIPELINE.md "Samples and models").
+///
+/// SAMPLES folder format, version 1 (kSamplesVersion):
+///   index.json      written LAST and atomically, so a folder with an index is complete.
+///   blocks-NNN.bin  block files (NNN = 000, 001, ...): blocks appended back to back; a new file
+///                   starts when the next block would take the current one past maxFileBytes
+///                   (default kMaxBlockFileBytes = 1 GiB; a larger block gets a file of its own).
+/// A block holds samples of ONE object (its object ID is in the index, not in the samples),
+/// shuffled, so any prefix of a block is a uniform random microbatch of that block.
+///
+/// Sample encoding (kSampleBytes = 24 bytes, all fields little-endian, no padding):
+///   bytes  0..11  position   3 x float32 (x, y, z), world space, metres, exact.
+///   bytes 12..15  direction  octahedral map (Cigolle et al. 2014, "A Survey of Efficient
+///                            Representations for Independent Unit Vectors", JCGT 3(2)) as
+///                            2 x int16 snorm (value / 32767, clamped to [-1, 1]); encoded with
+///                            the paper's "precise" variant (best of the 4 neighbouring lattice
+///                            points); angular error <= 3 sqrt(2) * 0.5 / 32767 = 6.47e-5 rad.
+///   bytes 16..21  colour     3 x uint16 unorm (value / 65535), display sRGB; error <= 0.5 / 65535.
+///   bytes 22..23  flags      uint16: bit 0 = repeat (padding copy, no weight); other bits 0.
+///
+/// index.json (nlohmann::json): {"format": "smoe-samples", "version": 1, "sample_bytes": 24,
+///   "objects": [path...], "background": [r, g, b],
+///   "counts": {"blocks", "samples" (stored, padding included), "padding", "original"},
+///   "files": [{"name", "bytes"}],
+///   "blocks": [{"object", "bounds": {"min": [x,y,z], "max": [x,y,z]}, "count", "padding",
+///               "file", "offset", "bytes", "checksum" (16 hex digits, FNV-1a 64 of the block's bytes)}],
+///   "stats": {"samples_per_object", "training_pixels", "skipped": {"miss", "masked",
+///             "invalid_depth", "outside_fov"}, "directions_per_area"},
+///   "params": {...the parameters that made it...}}
+/// A reader refuses a newer version, a block whose bytes are not count x 24, an object ID out of
+/// range, a file name with a folder in it, and a file too short for a block it lists.
 #include <cstdint>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -56,27 +84,84 @@ struct SamplesIndex {
   Vec3f background = Vec3f::Zero();
   SampleStats stats;
   nlohmann::json params;      ///< The parameters that made it.
+
+  /// Samples stored in all blocks (padding included) / padding only.
+  int64_t StoredSamples() const;
+  int64_t PaddingSamples() const;
 };
 
-/// Bytes per stored sample (documented in samples.cpp: float32 position, octahedral 2x16-bit
-/// direction, 3x16-bit colour, 16-bit flags).
+/// Bytes per stored sample (layout above).
 constexpr int kSampleBytes = 24;
+/// The SAMPLES format version this smoe writes and the newest it reads.
+constexpr int kSamplesVersion = 1;
+/// Default size past which SamplesWriter starts a new block file.
+constexpr int64_t kMaxBlockFileBytes = int64_t(1) << 30;
+/// Flag bits of a stored sample.
+constexpr uint16_t kSampleFlagRepeat = 1;
 
-/// Encodes / decodes one sample to kSampleBytes bytes (direction and colour quantised).
+/// Encodes one sample to kSampleBytes bytes (direction and colour quantised; a zero or
+/// non-finite direction is stored as +Z, non-finite colour channels as 0).
 void EncodeSample(const Sample& s, uint8_t* out);
+/// Decodes kSampleBytes bytes; the direction is unit length, the colour in [0, 1].
 Sample DecodeSample(const uint8_t* in);
+/// The flag bits of an encoded sample (DecodeSample keeps only bit 0).
+uint16_t EncodedSampleFlags(const uint8_t* in);
 
-/// FNV-1a 64-bit hash of bytes (checksums of blocks and files).
+/// FNV-1a 64-bit hash of bytes (checksums of blocks); seed chains calls over several buffers.
 uint64_t Checksum64(const void* data, size_t bytes, uint64_t seed = 0xcbf29ce484222325ULL);
 
-/// Writes blocks into folder (creating it): blocks.bin (or several files) and index.json,
-/// atomically; index.json last so a folder with an index is complete.
-void WriteSamples(const std::string& folder, const std::vector<Block>& blocks, SamplesIndex index);
+/// Name of block file number i: "blocks-000.bin".
+std::string BlockFileName(int i);
 
-/// Reads and checks index.json; throws smoe::Error naming the file and field.
+/// Streams blocks into a SAMPLES folder one at a time (the out-of-core driver never holds them
+/// all). Block files are written under temporary names and renamed by Finish, which then writes
+/// index.json atomically and last; a writer destroyed before Finish removes its temporaries and
+/// leaves any previous SAMPLES in the folder untouched. Not thread safe.
+class SamplesWriter {
+ public:
+  SamplesWriter();
+  /// Same as Open(folder, maxFileBytes).
+  explicit SamplesWriter(const std::string& folder, int64_t maxFileBytes = kMaxBlockFileBytes);
+  ~SamplesWriter();
+  SamplesWriter(const SamplesWriter&) = delete;
+  SamplesWriter& operator=(const SamplesWriter&) = delete;
+
+  /// Creates folder (and parents); throws smoe::Error when it cannot, or when already open.
+  void Open(const std::string& folder, int64_t maxFileBytes = kMaxBlockFileBytes);
+  /// Appends a block (>= 1 sample, finite positions, objectId >= 0); returns its block index.
+  /// Bounds and the padding count are recomputed from the samples.
+  int AddBlock(const Block& block);
+  /// The blocks written so far.
+  const std::vector<BlockInfo>& Blocks() const;
+  /// Renames the block files into place, removes stale blocks-NNN.bin of an earlier run, and
+  /// writes index.json (index.blocks and index.version are replaced by what was written;
+  /// stats.samplesPerObject is computed when empty). Throws smoe::Error on an object ID
+  /// outside index.objects or an I/O failure.
+  void Finish(SamplesIndex index);
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+};
+
+/// Writes blocks into folder (creating it) with a SamplesWriter: blocks-NNN.bin and index.json,
+/// index.json last and atomically so a folder with an index is complete.
+void WriteSamples(const std::string& folder, const std::vector<Block>& blocks, SamplesIndex index,
+                  int64_t maxFileBytes = kMaxBlockFileBytes);
+
+/// Readers below are thread safe (every call opens its own stream).
+/// Reads and checks index.json (format, version, fields, object IDs, counts against bytes, block
+/// files present and long enough); throws smoe::Error naming the file, block and field.
 SamplesIndex ReadSamplesIndex(const std::string& folder);
 /// Reads one block (verifying size and checksum; reports the file and block on mismatch).
-/// maxSamples > 0 reads only a prefix (a microbatch) without reading further.
+/// maxSamples > 0 reads only a prefix (a microbatch) of min(maxSamples, count) samples without
+/// reading further; a prefix cannot be checksummed (the checksum covers the whole block), only
+/// checked for bounds, finite positions and known flags. The Block's bounds are the whole
+/// block's (from the index); its paddingCount counts the repeats actually read.
 Block ReadBlock(const std::string& folder, const SamplesIndex& index, int block, int64_t maxSamples = 0);
+/// Samples [first, first + count) of a block (clamped to the block), unverified like a prefix:
+/// successive windows of a shuffled block are independent uniform microbatches.
+std::vector<Sample> ReadBlockSamples(const std::string& folder, const SamplesIndex& index, int block,
+                                     int64_t first, int64_t count);
 
 }  // namespace smoe

@@ -40,6 +40,9 @@ class RayCaster {
   void IntersectCoherent(const std::vector<Ray>& rays, std::vector<std::optional<Hit>>& hits) const;
   /// True when anything blocks the segment origin + t dir, t in (tMin, tMax) (rtcOccluded).
   bool Occluded(const Vec3d& origin, const Vec3d& direction, float tMin, float tMax) const;
+  /// Object whose surface is closest to p, if within maxDistance (rtcPointQuery); ties go to the
+  /// lower object index.
+  std::optional<int> NearestObject(const Vec3f& p, float maxDistance) const;
 
   const Scene& scene() const { return scene_; }
 

@@ -1,0 +1,49 @@
+#pragma once
+/// `smoe preprocess`: posed training images + proxy geometry -> partitioned 6-D surface
+/// light-field samples in a SAMPLES folder, streaming (out of core) within a memory bound.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "smoe/io/dataset.h"
+#include "smoe/preprocess/partition.h"
+#include "smoe/preprocess/samples.h"
+#include "smoe/scene/raycast.h"
+#include "smoe/scene/scene.h"
+
+namespace smoe {
+
+enum class DepthSource { Proxy, Dataset };
+enum class DepthTypeChoice { FromDataset, Auto, Planar, Euclidean };
+
+struct PreprocessParams {
+  DepthSource depth = DepthSource::Proxy;          ///< --depth proxy|dataset
+  DepthTypeChoice depthType = DepthTypeChoice::FromDataset;  ///< --depth-type (dataset depth only)
+  PartitionParams partition;
+  int64_t memoryBytes = int64_t(1) << 30;          ///< --memory: bound on the working set.
+  std::string split = "train";
+  double objectTolerance = 0.01;                   ///< Dataset depth without ID map: nearest proxy object
+                                                   ///< within this fraction of the scene diagonal.
+  int64_t maxBucketSamples = 0;  ///< Samples per bucket; 0 = derived from memoryBytes (tests force small buckets).
+  bool forceOutOfCore = false;   ///< Use bucket files even when everything fits in memory (tests).
+  void Validate() const;
+};
+
+/// One view's samples with their object IDs (parallel arrays) and skip counters.
+struct ViewSamples {
+  std::vector<Sample> samples;
+  std::vector<int32_t> objectIds;
+  int64_t pixels = 0, skippedMiss = 0, skippedMasked = 0, skippedInvalidDepth = 0, skippedOutsideFov = 0;
+  std::vector<Vec3f> missColors;  ///< Colours of pixels whose rays miss the proxy (background estimate).
+};
+
+/// Reprojects one frame's pixels (PIPELINE.md: cast each pixel's ray against the proxy, or
+/// unproject the data set's depth). objectMap maps data-set object IDs to proxy object IDs.
+ViewSamples ReprojectView(const Dataset& dataset, int frame, const RayCaster& proxy, const PreprocessParams& params,
+                          bool planarDepth, const std::vector<int>& objectMap);
+
+/// Whole preprocessing run; returns the index that was written into outFolder.
+SamplesIndex Preprocess(const Dataset& dataset, const Scene& proxy, const PreprocessParams& params,
+                        const std::string& outFolder);
+
+}  // namespace smoe

@@ -1,0 +1,37 @@
+#pragma once
+/// Helpers shared by the data-set readers of src/io (not a public interface).
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+
+#include "smoe/core/math.h"
+#include "smoe/io/dataset.h"
+
+namespace smoe::io_detail {
+
+/// Parses a JSON file; throws smoe::Error naming the file (missing, malformed, not an object).
+nlohmann::json ReadJsonObject(const std::string& path);
+
+/// Finite number at obj[key]; throws naming `where` and the key when absent or not a number.
+double JsonNumber(const nlohmann::json& obj, const char* key, const std::string& where);
+/// As JsonNumber, nullopt when the key is absent or null.
+std::optional<double> JsonOptNumber(const nlohmann::json& obj, const char* key, const std::string& where);
+/// String at obj[key]; throws naming `where` and the key when absent or not a string.
+std::string JsonString(const nlohmann::json& obj, const char* key, const std::string& where);
+/// 4x4 matrix from 4 rows of 4 numbers (row-major nested arrays); throws naming `where`.
+Mat4d JsonMatrix4(const nlohmann::json& value, const std::string& where);
+
+/// Rigid camera-to-world pose from an affine 4x4 matrix: the rotation is the nearest rotation to
+/// the 3x3 part (polar decomposition, which also removes scale), the translation is kept.
+/// Throws naming `where` for non-finite, non-affine, singular or mirroring matrices. Sets
+/// *scaled when the 3x3 part was not orthonormal (scale or shear), when given.
+Mat4d RigidPose(const Mat4d& m, const std::string& where, bool* scaled = nullptr);
+
+/// "FILE frame I ('PATH')" for messages about one frame.
+std::string FrameWhere(const std::string& file, int index, const std::string& filePath);
+
+/// Parses the IDLab Blender add-on's lightfield.json (already read as `j`) into a data set
+/// rooted at the file's folder; does not touch the images.
+Dataset ParseLightfield(const nlohmann::json& j, const std::string& file);
+
+}  // namespace smoe::io_detail

@@ -1,0 +1,421 @@
+// Partition trees over one object's samples, and blocks made from their leaves.
+//
+// In: the samples of one object and PartitionParams; out: a PartitionTree (nodes, leaves, a
+// permutation of the samples) or Blocks (leaves padded to blockSamples and shuffled).
+// The 2020 thesis (sec. 4.2.2) splits surface samples with an octree or a median-cut tree so that
+// minibatches are balanced, pads blocks by repeating samples, and shuffles every block so any
+// prefix is a microbatch of the whole block. Improvements over the thesis:
+// - Median cut: at every node the widest dimension of the node's samples (largest extent, lowest
+//   dimension on ties) is split at the median with std::nth_element on an array of
+//   (coordinates, index) items (linear time; the thesis sorted, which it names as its bottleneck
+//   and failure point): the floor(m/2) smallest go left, the ceil(m/2) others right. Every node
+//   of a level is split, down to the depth L = min{L : ceil(n / 2^L) <= blockSamples}, so all
+//   leaves share one depth and hold floor(n / 2^L) or ceil(n / 2^L) samples (repeated halving
+//   keeps sizes within one of each other), i.e. between ~blockSamples/2 and blockSamples.
+//   (Only blockSamples = 1 can give a leaf of 0 samples, when n < 2^L; such leaves are dropped.)
+// - Octree: the cell of a node is split at its midpoint in every dimension: 8 children in 3-D,
+//   64 in 6-D (a 2^d-tree: splitting only the positions would ignore the directions, splitting
+//   one dimension at a time would be a k-d tree). A sample goes to the upper half of dimension k
+//   when its coordinate >= the midpoint. Children tile the parent's cell exactly; empty ones are
+//   dropped. Splitting stops at count <= blockSamples or at maxDepth; leaves at maxDepth may
+//   exceed blockSamples (duplicate points) and are kept whole, leaves below it are padded (the
+//   octree's blocks can be mostly repeats: the thesis accepts this "mild repetition").
+// - 6-D: coordinates 3..5 are the unit direction times directionScale x (diagonal of the
+//   object's position bounds), so directionScale = 0.25 lets a full flip of one direction
+//   component (extent 2) weigh like half the object's size. Only the median cut's choice of the
+//   widest dimension depends on the scale; the octree splits every dimension anyway.
+// Parallelism: the levels are built one after another; the nodes of a level are independent and
+// run through ParallelFor, and large nodes compute extents and scatter in fixed-size chunks whose
+// boundaries depend only on the node, so the tree is identical for any thread count.
+// Blocks: padding and shuffles use smoe::Rng seeded from SeedFrom(seed, objectId, blockIndex)
+// with one stream each; the shuffle is Fisher-Yates (Knuth, TAOCP vol. 2, algorithm 3.4.2 P).
+#include "smoe/preprocess/partition.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "smoe/core/error.h"
+#include "smoe/core/parallel.h"
+#include "smoe/core/rng.h"
+
+namespace smoe {
+namespace {
+
+constexpr int64_t kChunk = int64_t(1) << 15;     // fixed chunk of samples for in-node parallelism
+constexpr uint64_t kPaddingStream = 1, kShuffleStream = 2;
+
+template <int D>
+struct Item {
+  float c[D];
+  uint32_t index;
+};
+
+template <int D>
+struct Extent {
+  std::array<float, D> lo, hi;
+  Extent() {
+    lo.fill(std::numeric_limits<float>::infinity());
+    hi.fill(-std::numeric_limits<float>::infinity());
+  }
+  void Extend(const Extent& o) {
+    for (int k = 0; k < D; ++k) { lo[k] = std::min(lo[k], o.lo[k]); hi[k] = std::max(hi[k], o.hi[k]); }
+  }
+};
+
+// Tight bounds of items[begin, end): min/max are exact, so the chunked reduction is exact too.
+template <int D>
+Extent<D> ComputeExtent(const std::vector<Item<D>>& items, int64_t begin, int64_t end) {
+  const int64_t m = end - begin, nChunks = (m + kChunk - 1) / kChunk;
+  std::vector<Extent<D>> part(size_t(std::max<int64_t>(nChunks, 1)));
+  ParallelFor(m, kChunk, [&](int64_t b, int64_t e) {
+    Extent<D> x;
+    for (int64_t i = begin + b; i < begin + e; ++i)
+      for (int k = 0; k < D; ++k) {
+        x.lo[k] = std::min(x.lo[k], items[size_t(i)].c[k]);
+        x.hi[k] = std::max(x.hi[k], items[size_t(i)].c[k]);
+      }
+    part[size_t(b / kChunk)] = x;
+  });
+  Extent<D> r;
+  for (const Extent<D>& x : part) r.Extend(x);
+  return r;
+}
+
+// A child found while splitting a node: its range and cell, before it gets a node index.
+struct ChildSpec {
+  int64_t begin = 0, end = 0;
+  int octant = -1;
+  std::array<double, 6> lo{}, hi{};
+};
+
+struct SplitResult {
+  int splitDim = -1;
+  double splitValue = 0;
+  std::vector<ChildSpec> children;
+};
+
+template <int D>
+SplitResult SplitMedian(std::vector<Item<D>>& items, const PartitionNode& node) {
+  const Extent<D> x = ComputeExtent(items, node.begin, node.end);
+  int dim = 0;
+  for (int k = 1; k < D; ++k)
+    if (x.hi[k] - x.lo[k] > x.hi[dim] - x.lo[dim]) dim = k;
+  const int64_t m = node.end - node.begin, mid = node.begin + m / 2;
+  auto first = items.begin() + node.begin, nth = items.begin() + mid, last = items.begin() + node.end;
+  std::nth_element(first, nth, last, [dim](const Item<D>& a, const Item<D>& b) { return a.c[dim] < b.c[dim]; });
+  SplitResult r;
+  r.splitDim = dim;
+  r.splitValue = double(items[size_t(mid)].c[dim]);
+  ChildSpec left, right;
+  left.begin = node.begin; left.end = mid; left.lo = node.lo; left.hi = node.hi; left.hi[size_t(dim)] = r.splitValue;
+  right.begin = mid; right.end = node.end; right.lo = node.lo; right.hi = node.hi; right.lo[size_t(dim)] = r.splitValue;
+  if (left.end > left.begin) r.children.push_back(left);   // empty only when blockSamples = 1
+  r.children.push_back(right);
+  return r;
+}
+
+// Stable scatter of items[begin, end) by octant code into dst[begin, end), in fixed chunks:
+// per-chunk histograms, offsets in (octant, chunk) order, then each chunk writes its own slots.
+template <int D>
+SplitResult SplitOctree(const std::vector<Item<D>>& items, std::vector<Item<D>>& dst, std::vector<uint8_t>& codes,
+                        const PartitionNode& node) {
+  constexpr int K = 1 << D;
+  std::array<double, D> mid;
+  for (int k = 0; k < D; ++k) mid[size_t(k)] = 0.5 * (node.lo[size_t(k)] + node.hi[size_t(k)]);
+  const int64_t begin = node.begin, m = node.end - node.begin, nChunks = (m + kChunk - 1) / kChunk;
+  std::vector<int64_t> hist(size_t(nChunks * K), 0);
+  ParallelFor(m, kChunk, [&](int64_t b, int64_t e) {
+    int64_t* h = hist.data() + (b / kChunk) * K;
+    for (int64_t i = begin + b; i < begin + e; ++i) {
+      int code = 0;
+      for (int k = 0; k < D; ++k) code |= (double(items[size_t(i)].c[k]) >= mid[size_t(k)] ? 1 : 0) << k;
+      codes[size_t(i)] = uint8_t(code);
+      ++h[code];
+    }
+  });
+  std::vector<int64_t> offset(size_t(nChunks * K));
+  std::array<int64_t, K + 1> childBegin;
+  int64_t run = begin;
+  for (int c = 0; c < K; ++c) {
+    childBegin[size_t(c)] = run;
+    for (int64_t k = 0; k < nChunks; ++k) {
+      offset[size_t(k * K + c)] = run;
+      run += hist[size_t(k * K + c)];
+    }
+  }
+  childBegin[K] = run;
+  ParallelFor(m, kChunk, [&](int64_t b, int64_t e) {
+    int64_t* o = offset.data() + (b / kChunk) * K;
+    for (int64_t i = begin + b; i < begin + e; ++i) dst[size_t(o[codes[size_t(i)]]++)] = items[size_t(i)];
+  });
+  SplitResult r;
+  for (int c = 0; c < K; ++c) {
+    if (childBegin[size_t(c) + 1] == childBegin[size_t(c)]) continue;
+    ChildSpec s;
+    s.begin = childBegin[size_t(c)];
+    s.end = childBegin[size_t(c) + 1];
+    s.octant = c;
+    s.lo = node.lo;
+    s.hi = node.hi;
+    for (int k = 0; k < D; ++k) {
+      if (c & (1 << k)) s.lo[size_t(k)] = mid[size_t(k)];
+      else s.hi[size_t(k)] = mid[size_t(k)];
+    }
+    r.children.push_back(s);
+  }
+  return r;
+}
+
+template <int D>
+PartitionTree BuildTree(const std::vector<Sample>& samples, const PartitionParams& params, double factor) {
+  PartitionTree tree;
+  tree.dims = D;
+  tree.directionFactor = D == 6 ? factor : 0.0;
+  const int64_t n = int64_t(samples.size());
+  if (n == 0) return tree;
+
+  std::vector<Item<D>> items(static_cast<size_t>(n));
+  ParallelFor(n, kChunk, [&](int64_t b, int64_t e) {
+    for (int64_t i = b; i < e; ++i) {
+      const std::array<float, 6> p = PartitionPoint(samples[size_t(i)], factor);
+      for (int k = 0; k < D; ++k) items[size_t(i)].c[k] = p[size_t(k)];
+      items[size_t(i)].index = uint32_t(i);
+    }
+  });
+
+  PartitionNode root;
+  root.begin = 0;
+  root.end = n;
+  const Extent<D> x = ComputeExtent(items, 0, n);
+  for (int k = 0; k < D; ++k) { root.lo[size_t(k)] = x.lo[size_t(k)]; root.hi[size_t(k)] = x.hi[size_t(k)]; }
+  tree.nodes.push_back(root);
+
+  const bool median = params.type == PartitionType::MedianCut;
+  const int medianDepth = median ? MedianCutDepth(n, params.blockSamples) : 0;
+  // The octree scatters each level into the other buffer (ping-pong): a node's items live in
+  // buffer[depth & 1]; the median cut works in place in buffer[0].
+  std::vector<Item<D>> scratch;
+  std::vector<uint8_t> codes;
+  if (!median) {
+    scratch.resize(size_t(n));
+    codes.resize(size_t(n));
+  }
+  std::vector<Item<D>>* buffer[2] = {&items, &scratch};
+
+  std::vector<int64_t> level{0};
+  for (int depth = 0; !level.empty(); ++depth) {
+    std::vector<SplitResult> splits(level.size());
+    ParallelFor(int64_t(level.size()), 1, [&](int64_t b, int64_t e) {
+      for (int64_t i = b; i < e; ++i) {
+        const PartitionNode& node = tree.nodes[size_t(level[size_t(i)])];
+        const int64_t m = node.end - node.begin;
+        if (median) {
+          if (depth < medianDepth) splits[size_t(i)] = SplitMedian(items, node);
+        } else if (m > params.blockSamples && depth < params.maxDepth) {
+          splits[size_t(i)] = SplitOctree(*buffer[depth & 1], *buffer[(depth + 1) & 1], codes, node);
+        }
+      }
+    });
+    // Children are appended in parent order, so node indices do not depend on scheduling.
+    std::vector<int64_t> next;
+    for (size_t i = 0; i < level.size(); ++i) {
+      SplitResult& s = splits[i];
+      if (s.children.empty()) continue;
+      const int64_t parent = level[i];
+      tree.nodes[size_t(parent)].firstChild = int64_t(tree.nodes.size());
+      tree.nodes[size_t(parent)].childCount = int(s.children.size());
+      tree.nodes[size_t(parent)].splitDim = s.splitDim;
+      tree.nodes[size_t(parent)].splitValue = s.splitValue;
+      for (const ChildSpec& c : s.children) {
+        PartitionNode child;
+        child.depth = depth + 1;
+        child.parent = parent;
+        child.begin = c.begin;
+        child.end = c.end;
+        child.octant = c.octant;
+        child.lo = c.lo;
+        child.hi = c.hi;
+        next.push_back(int64_t(tree.nodes.size()));
+        tree.nodes.push_back(child);
+      }
+    }
+    level.swap(next);
+  }
+
+  for (size_t i = 0; i < tree.nodes.size(); ++i)
+    if (tree.nodes[i].childCount == 0) tree.leaves.push_back(int64_t(i));
+  tree.order.resize(size_t(n));
+  ParallelFor(int64_t(tree.leaves.size()), 16, [&](int64_t b, int64_t e) {
+    for (int64_t l = b; l < e; ++l) {
+      const PartitionNode& leaf = tree.nodes[size_t(tree.leaves[size_t(l)])];
+      const std::vector<Item<D>>& src = median ? items : *buffer[leaf.depth & 1];
+      for (int64_t i = leaf.begin; i < leaf.end; ++i) tree.order[size_t(i)] = int64_t(src[size_t(i)].index);
+    }
+  });
+  // Leaf ranges are disjoint and laid out depth first, so their begins give tree order.
+  std::sort(tree.leaves.begin(), tree.leaves.end(),
+            [&](int64_t a, int64_t b) { return tree.nodes[size_t(a)].begin < tree.nodes[size_t(b)].begin; });
+  return tree;
+}
+
+std::vector<std::vector<int64_t>> LeafLists(const PartitionTree& tree) {
+  std::vector<std::vector<int64_t>> r;
+  r.reserve(tree.leaves.size());
+  for (int64_t l : tree.leaves) {
+    const PartitionNode& node = tree.nodes[size_t(l)];
+    r.emplace_back(tree.order.begin() + node.begin, tree.order.begin() + node.end);
+  }
+  return r;
+}
+
+}  // namespace
+
+std::string PartitionTypeName(PartitionType t) { return t == PartitionType::Octree ? "octree" : "median"; }
+std::string PartitionSpaceName(PartitionSpace s) { return s == PartitionSpace::Space3D ? "3d" : "6d"; }
+
+PartitionType ParsePartitionType(const std::string& name) {
+  if (name == "octree") return PartitionType::Octree;
+  if (name == "median" || name == "median-cut") return PartitionType::MedianCut;
+  throw Error("partition type '{}': expected octree or median", name);
+}
+
+PartitionSpace ParsePartitionSpace(const std::string& name) {
+  if (name == "3d" || name == "3D") return PartitionSpace::Space3D;
+  if (name == "6d" || name == "6D") return PartitionSpace::Space6D;
+  throw Error("partition space '{}': expected 3d or 6d", name);
+}
+
+void PartitionParams::Validate() const {
+  if (blockSamples < 1 || blockSamples > std::numeric_limits<int32_t>::max())
+    throw Error("PartitionParams.blockSamples = {}: must be in [1, {}]", blockSamples, std::numeric_limits<int32_t>::max());
+  if (!std::isfinite(directionScale) || directionScale < 0)
+    throw Error("PartitionParams.directionScale = {}: must be finite and >= 0", directionScale);
+  if (maxDepth < 0 || maxDepth > 64) throw Error("PartitionParams.maxDepth = {}: must be in [0, 64]", maxDepth);
+}
+
+nlohmann::json PartitionParamsJson(const PartitionParams& p) {
+  return {{"partition", PartitionTypeName(p.type)}, {"space", PartitionSpaceName(p.space)},
+          {"block_samples", p.blockSamples},        {"direction_scale", p.directionScale},
+          {"max_depth", p.maxDepth},                {"seed", p.seed}};
+}
+
+std::array<float, 6> PartitionPoint(const Sample& s, double directionFactor) {
+  return {s.position.x(),
+          s.position.y(),
+          s.position.z(),
+          float(double(s.direction.x()) * directionFactor),
+          float(double(s.direction.y()) * directionFactor),
+          float(double(s.direction.z()) * directionFactor)};
+}
+
+double DirectionFactor(const std::vector<Sample>& samples, double directionScale) {
+  Vec3d lo = Vec3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+  for (const Sample& s : samples) {
+    lo = lo.cwiseMin(s.position.cast<double>());
+    hi = hi.cwiseMax(s.position.cast<double>());
+  }
+  const double diagonal = samples.empty() ? 0.0 : (hi - lo).norm();
+  return diagonal > 0 && std::isfinite(diagonal) ? directionScale * diagonal : directionScale;
+}
+
+int MedianCutDepth(int64_t n, int64_t blockSamples) {
+  SMOE_CHECK_GE(blockSamples, int64_t(1));
+  int depth = 0;
+  // ceil(n / 2^L) without overflow: (n - 1) / 2^L + 1 for n > 0.
+  while (n > 0 && ((n - 1) >> depth) + 1 > blockSamples) ++depth;
+  return depth;
+}
+
+PartitionTree BuildPartitionTree(const std::vector<Sample>& samples, const PartitionParams& params) {
+  params.Validate();
+  if (samples.size() > size_t(std::numeric_limits<uint32_t>::max()))
+    throw Error("partition: {} samples in one object; at most {} are supported", samples.size(),
+                std::numeric_limits<uint32_t>::max());
+  if (params.space == PartitionSpace::Space3D) return BuildTree<3>(samples, params, 0.0);
+  return BuildTree<6>(samples, params, DirectionFactor(samples, params.directionScale));
+}
+
+std::vector<std::vector<int64_t>> PartitionOctree(const std::vector<Sample>& samples, const PartitionParams& params) {
+  PartitionParams p = params;
+  p.type = PartitionType::Octree;
+  return LeafLists(BuildPartitionTree(samples, p));
+}
+
+std::vector<std::vector<int64_t>> PartitionMedianCut(const std::vector<Sample>& samples, const PartitionParams& params) {
+  PartitionParams p = params;
+  p.type = PartitionType::MedianCut;
+  return LeafLists(BuildPartitionTree(samples, p));
+}
+
+Block MakeBlock(std::vector<Sample>&& leaf, int objectId, int64_t blockIndex, const PartitionParams& params) {
+  SMOE_CHECK(!leaf.empty());
+  const uint64_t seed = SeedFrom(params.seed, uint64_t(int64_t(objectId)), uint64_t(blockIndex));
+  Block block;
+  block.objectId = objectId;
+  block.samples = std::move(leaf);
+  std::vector<Sample>& s = block.samples;
+  const int64_t m = int64_t(s.size());
+  if (m < params.blockSamples) {
+    // Without replacement while possible (whole rounds of every sample, then a random subset),
+    // so no original is repeated more than once more than any other.
+    Rng rng(seed, kPaddingStream);
+    const int64_t pad = params.blockSamples - m, rounds = pad / m, rest = pad % m;
+    s.reserve(size_t(params.blockSamples));
+    for (int64_t r = 0; r < rounds; ++r)
+      for (int64_t i = 0; i < m; ++i) s.push_back(s[size_t(i)]);
+    std::vector<uint32_t> pick(static_cast<size_t>(m));
+    for (int64_t i = 0; i < m; ++i) pick[size_t(i)] = uint32_t(i);
+    for (int64_t i = 0; i < rest; ++i) {
+      const int64_t j = i + int64_t(rng.UniformInt(uint32_t(m - i)));
+      std::swap(pick[size_t(i)], pick[size_t(j)]);
+      s.push_back(s[pick[size_t(i)]]);
+    }
+    for (int64_t i = m; i < int64_t(s.size()); ++i) s[size_t(i)].repeat = true;
+  }
+  Rng rng(seed, kShuffleStream);
+  for (int64_t i = int64_t(s.size()) - 1; i > 0; --i) std::swap(s[size_t(i)], s[rng.UniformInt(uint32_t(i + 1))]);
+  for (const Sample& x : s) {
+    block.bounds.Extend(x.position);
+    block.paddingCount += x.repeat ? 1 : 0;
+  }
+  return block;
+}
+
+void PartitionObject(std::vector<Sample>&& samples, int objectId, const PartitionParams& params,
+                     const std::function<void(Block&&)>& emit) {
+  const PartitionTree tree = BuildPartitionTree(samples, params);
+  // Leaves are made into blocks in parallel batches of ~2M samples (memory bound), emitted in
+  // order; a block depends only on its leaf and seed, so batching changes nothing.
+  constexpr int64_t kBatchSamples = int64_t(1) << 21;
+  const int64_t nLeaves = int64_t(tree.leaves.size());
+  for (int64_t first = 0; first < nLeaves;) {
+    int64_t last = first, batchSamples = 0;
+    while (last < nLeaves && (last == first || batchSamples < kBatchSamples)) {
+      const PartitionNode& node = tree.nodes[size_t(tree.leaves[size_t(last)])];
+      batchSamples += std::max(node.end - node.begin, params.blockSamples);
+      ++last;
+    }
+    std::vector<Block> blocks(size_t(last - first));
+    ParallelFor(last - first, 1, [&](int64_t b, int64_t e) {
+      for (int64_t i = b; i < e; ++i) {
+        const PartitionNode& node = tree.nodes[size_t(tree.leaves[size_t(first + i)])];
+        std::vector<Sample> leaf;
+        leaf.reserve(size_t(std::max(node.end - node.begin, params.blockSamples)));
+        for (int64_t k = node.begin; k < node.end; ++k) leaf.push_back(samples[size_t(tree.order[size_t(k)])]);
+        blocks[size_t(i)] = MakeBlock(std::move(leaf), objectId, first + i, params);
+      }
+    });
+    for (Block& b : blocks) emit(std::move(b));
+    first = last;
+  }
+  std::vector<Sample>().swap(samples);
+}
+
+std::vector<Block> PartitionObject(std::vector<Sample>&& samples, int objectId, const PartitionParams& params) {
+  std::vector<Block> blocks;
+  PartitionObject(std::move(samples), objectId, params, [&](Block&& b) { blocks.push_back(std::move(b)); });
+  return blocks;
+}
+
+}  // namespace smoe

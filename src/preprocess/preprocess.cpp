@@ -1,0 +1,508 @@
+// Preprocessing (PIPELINE.md "Stages", preprocess): every training pixel becomes a 9-D sample
+// (position on the proxy, unit direction towards the camera, display-sRGB colour) of the proxy
+// object it lands on; samples are partitioned per object into balanced blocks (partition.cpp)
+// and written as a SAMPLES folder (samples.cpp).
+//
+// Out of core: views are reprojected in small parallel batches and appended, in view order, to
+// spatial bucket files (a coarse grid over the proxy's bounds, per object), so peak memory is
+// bounded by --memory whatever the data set's size; each bucket is then read back, split further
+// if it is still too large, and partitioned in memory. When everything fits in memory each object
+// is one bucket and the result equals the in-memory path exactly: samples are quantised to their
+// stored form (EncodeSample) as they are produced, so both paths see the same values in the same
+// order.
+#include "smoe/preprocess/preprocess.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <functional>
+#include <mutex>
+#include <numeric>
+
+#include "smoe/core/error.h"
+#include "smoe/core/fs.h"
+#include "smoe/core/parallel.h"
+#include "smoe/core/progress.h"
+
+namespace smoe {
+namespace fs = std::filesystem;
+
+void PreprocessParams::Validate() const {
+  partition.Validate();
+  if (memoryBytes < (int64_t(16) << 20))
+    throw Error("--memory {} bytes is too small (at least 16 MiB are needed)", memoryBytes);
+  if (!(objectTolerance > 0 && objectTolerance < 1))
+    throw Error("object tolerance {} must be in (0, 1) (fraction of the scene diagonal)", objectTolerance);
+  if (split != "train" && split != "val" && split != "test" && split != "all")
+    throw Error("--split '{}' must be train, val, test or all", split);
+}
+
+namespace {
+
+// Depths at or beyond this are Blender's background (1e10) or otherwise unusable.
+constexpr float kFarDepth = 1e9f;
+
+bool ValidDepth(float d) { return std::isfinite(d) && d > 0 && d < kFarDepth; }
+
+// Samples are quantised exactly as SAMPLES stores them, so that in-memory and out-of-core runs
+// (which round-trip through bucket files) agree bit for bit.
+Sample Quantised(const Vec3f& position, const Vec3f& direction, const Vec3f& color) {
+  Sample s;
+  s.position = position;
+  s.direction = direction;
+  s.color = color.cwiseMax(0.f).cwiseMin(1.f);
+  uint8_t bytes[kSampleBytes];
+  EncodeSample(s, bytes);
+  return DecodeSample(bytes);
+}
+
+// Background estimate: exact median of the 16-bit quantised miss colours per channel, kept as
+// histograms so memory does not grow with the number of missed pixels.
+struct MissHistogram {
+  std::vector<uint32_t> bins = std::vector<uint32_t>(3 * 65536, 0);
+  int64_t count = 0;
+  void Add(const Vec3f& c) {
+    for (int k = 0; k < 3; ++k)
+      ++bins[size_t(k) * 65536 + size_t(std::lround(std::clamp(c[k], 0.f, 1.f) * 65535.f))];
+    ++count;
+  }
+  void Merge(const MissHistogram& o) {
+    for (size_t i = 0; i < bins.size(); ++i) bins[i] += o.bins[i];
+    count += o.count;
+  }
+  Vec3f Median() const {
+    Vec3f m = Vec3f::Zero();
+    if (count == 0) return m;
+    for (int k = 0; k < 3; ++k) {
+      int64_t acc = 0;
+      for (int v = 0; v < 65536; ++v) {
+        acc += bins[size_t(k) * 65536 + v];
+        if (2 * acc >= count) { m[k] = float(v) / 65535.f; break; }
+      }
+    }
+    return m;
+  }
+};
+
+float MeshArea(const TriangleMesh& m) {
+  double a = 0;
+  for (size_t t = 0; t < m.TriangleCount(); ++t) {
+    const Vec3f& p0 = m.positions[m.indices[3 * t]];
+    const Vec3f& p1 = m.positions[m.indices[3 * t + 1]];
+    const Vec3f& p2 = m.positions[m.indices[3 * t + 2]];
+    a += 0.5 * double((p1 - p0).cross(p2 - p0).norm());
+  }
+  return float(a);
+}
+
+// Reprojection agreement of one depth convention between two overlapping views: median relative
+// error between the depth predicted in view j from view i's unprojected pixels and view j's own.
+double ReprojectionError(const Dataset& ds, int fi, int fj, const FrameImages& a, const FrameImages& b,
+                         bool planar, int64_t& used) {
+  const Camera& ci = ds.frames[fi].camera;
+  const Camera& cj = ds.frames[fj].camera;
+  const Mat3d rj = cj.worldFromCamera.topLeftCorner<3, 3>();
+  std::vector<double> errs;
+  const int step = std::max(1, std::min(a.width, a.height) / 64);
+  for (int y = 0; y < a.height; y += step)
+    for (int x = 0; x < a.width; x += step) {
+      const float d = a.depthMeters[size_t(y) * a.width + x];
+      if (!ValidDepth(d)) continue;
+      const Vec2d px(x + 0.5, y + 0.5);
+      const auto ray = GenerateRay(ci, px);
+      if (!ray) continue;
+      const Vec3d p = ray->origin + DepthToDistance(ci, px, d, planar) * ray->direction;
+      const auto q = Project(cj, p);
+      if (!q || q->x() < 0 || q->y() < 0 || q->x() >= cj.width || q->y() >= cj.height) continue;
+      const int qx = int(q->x()), qy = int(q->y());
+      const float stored = b.depthMeters[size_t(qy) * b.width + qx];
+      if (!ValidDepth(stored)) continue;
+      const Vec3d local = rj.transpose() * (p - cj.Center());
+      const double predicted = planar ? -local.z() : local.norm();
+      errs.push_back(std::abs(predicted - stored) / stored);
+    }
+  used += int64_t(errs.size());
+  if (errs.empty()) return std::numeric_limits<double>::infinity();
+  std::nth_element(errs.begin(), errs.begin() + errs.size() / 2, errs.end());
+  return errs[errs.size() / 2];
+}
+
+// --depth-type auto: the convention under which reprojections between the closest view pairs agree.
+bool DecidePlanar(const Dataset& ds, const std::vector<int>& frames, std::string& note) {
+  std::vector<std::pair<int, int>> pairs;
+  for (size_t i = 0; i < frames.size() && pairs.size() < 6; i += std::max<size_t>(1, frames.size() / 6)) {
+    int best = -1;
+    double bestD = 1e300;
+    for (size_t j = 0; j < frames.size(); ++j) {
+      if (j == i) continue;
+      const double dist = (ds.frames[frames[i]].camera.Center() - ds.frames[frames[j]].camera.Center()).norm();
+      if (dist < bestD) { bestD = dist; best = int(j); }
+    }
+    if (best >= 0) pairs.push_back({frames[i], frames[best]});
+  }
+  double errPlanar = 0, errEuclid = 0;
+  int64_t usedP = 0, usedE = 0;
+  int nPairs = 0;
+  for (auto [i, j] : pairs) {
+    const FrameImages a = LoadFrame(ds, i, true, false, false, false), b = LoadFrame(ds, j, true, false, false, false);
+    if (a.depthMeters.empty() || b.depthMeters.empty()) continue;
+    const double ep = ReprojectionError(ds, i, j, a, b, true, usedP);
+    const double ee = ReprojectionError(ds, i, j, a, b, false, usedE);
+    if (!std::isfinite(ep) || !std::isfinite(ee)) continue;
+    errPlanar += ep;
+    errEuclid += ee;
+    ++nPairs;
+  }
+  const bool declared = ds.depthType == DepthType::Planar;
+  if (nPairs == 0) {
+    note = fmt::format("depth type: auto found no overlapping views with depth; using the declared {}",
+                       declared ? "planar" : "euclidean");
+    return declared;
+  }
+  const bool planar = errPlanar <= errEuclid;
+  note = fmt::format("depth type: auto chose {} (median relative reprojection error {:.2e} planar vs {:.2e} "
+                     "euclidean over {} view pairs)",
+                     planar ? "planar" : "euclidean", errPlanar / nPairs, errEuclid / nPairs, nPairs);
+  return planar;
+}
+
+// Maps data-set object IDs (index into dataset.objects) to proxy object indices by path.
+std::vector<int> MapObjects(const Dataset& ds, const Scene& proxy) {
+  std::vector<int> map(ds.objects.size(), -1);
+  for (size_t i = 0; i < ds.objects.size(); ++i) {
+    map[i] = proxy.FindObject(ds.objects[i]);
+    if (map[i] < 0) Warn("data-set object '{}' is not in the proxy; its pixels use the nearest proxy object", ds.objects[i]);
+  }
+  return map;
+}
+
+// Spatial buckets: per object, a regular grid over the object's proxy bounds (slightly padded,
+// since noisy depth can land off the proxy); bucket files hold encoded samples in view order.
+struct Buckets {
+  std::string folder;
+  int grid = 1;                      // cells per axis
+  std::vector<Bounds3f> objectBounds;
+  std::map<int64_t, std::vector<uint8_t>> pending;  // bucket key -> encoded samples not yet flushed
+  std::map<int64_t, int64_t> counts;               // bucket key -> samples
+  int64_t pendingBytes = 0;
+
+  int64_t Key(int object, const Vec3f& p) const {
+    const Bounds3f& b = objectBounds[object];
+    const Vec3f ext = b.Extent().cwiseMax(1e-30f);
+    int64_t cell = 0;
+    for (int k = 0; k < 3; ++k) {
+      const int c = std::clamp(int((p[k] - b.min[k]) / ext[k] * grid), 0, grid - 1);
+      cell = cell * grid + c;
+    }
+    return int64_t(object) * grid * grid * grid + cell;
+  }
+  std::string Path(int64_t key) const { return fmt::format("{}/bucket-{}.bin", folder, key); }
+  void Add(int object, const Sample& s) {
+    const int64_t key = Key(object, s.position);
+    auto& buf = pending[key];
+    const size_t at = buf.size();
+    buf.resize(at + kSampleBytes);
+    EncodeSample(s, buf.data() + at);
+    pendingBytes += kSampleBytes;
+    ++counts[key];
+  }
+  void Flush() {
+    for (auto& [key, buf] : pending) {
+      if (buf.empty()) continue;
+      std::ofstream out(Path(key), std::ios::binary | std::ios::app);
+      out.write(reinterpret_cast<const char*>(buf.data()), std::streamsize(buf.size()));
+      if (!out) throw Error("cannot write bucket file '{}' (disk full?)", Path(key));
+      buf.clear();
+      buf.shrink_to_fit();
+    }
+    pending.clear();
+    pendingBytes = 0;
+  }
+};
+
+std::vector<Sample> ReadBucket(const std::string& path, int64_t count) {
+  std::vector<uint8_t> bytes(size_t(count) * kSampleBytes);
+  std::ifstream in(path, std::ios::binary);
+  in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(bytes.size()));
+  if (!in || in.gcount() != std::streamsize(bytes.size()))
+    throw Error("bucket file '{}' is shorter than the {} samples written to it", path, count);
+  std::vector<Sample> samples(static_cast<size_t>(count));
+  for (int64_t i = 0; i < count; ++i) samples[size_t(i)] = DecodeSample(bytes.data() + size_t(i) * kSampleBytes);
+  return samples;
+}
+
+
+// Reads a bucket file in chunks of the stored form (bounded memory).
+template <typename F>
+void StreamBucket(const std::string& path, int64_t count, const F& onSample) {
+  std::ifstream in(path, std::ios::binary);
+  std::vector<uint8_t> bytes;
+  const int64_t chunk = 1 << 16;
+  for (int64_t done = 0; done < count; done += chunk) {
+    const int64_t n = std::min(chunk, count - done);
+    bytes.resize(size_t(n) * kSampleBytes);
+    in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(bytes.size()));
+    if (!in) throw Error("bucket file '{}' is shorter than the {} samples written to it", path, count);
+    for (int64_t i = 0; i < n; ++i) onSample(DecodeSample(bytes.data() + size_t(i) * kSampleBytes));
+  }
+}
+
+// Partitions the samples of one bucket file, splitting it into octants (at the midpoint of its
+// samples' bounds, written to child files in file order) while it holds more than `capacity`.
+void PartitionBucketFile(const std::string& path, int64_t count, int64_t capacity, int depth,
+                         const std::function<void(std::vector<Sample>&&)>& emit) {
+  std::error_code ec;
+  if (count <= capacity || depth >= 12) {
+    std::vector<Sample> samples = ReadBucket(path, count);
+    fs::remove(path, ec);
+    emit(std::move(samples));
+    return;
+  }
+  Bounds3f b;
+  StreamBucket(path, count, [&](const Sample& s) { b.Extend(s.position); });
+  const Vec3f mid = b.Center();
+  std::array<std::ofstream, 8> children;
+  std::array<int64_t, 8> childCount{};
+  std::array<std::vector<uint8_t>, 8> buffers;
+  auto childPath = [&](int c) { return fmt::format("{}.{}", path, c); };
+  for (int c = 0; c < 8; ++c) children[size_t(c)].open(childPath(c), std::ios::binary);
+  auto flush = [&](int c) {
+    children[size_t(c)].write(reinterpret_cast<const char*>(buffers[size_t(c)].data()),
+                              std::streamsize(buffers[size_t(c)].size()));
+    if (!children[size_t(c)]) throw Error("cannot write bucket file '{}' (disk full?)", childPath(c));
+    buffers[size_t(c)].clear();
+  };
+  StreamBucket(path, count, [&](const Sample& s) {
+    const int c = (s.position.x() > mid.x() ? 1 : 0) | (s.position.y() > mid.y() ? 2 : 0) | (s.position.z() > mid.z() ? 4 : 0);
+    auto& buf = buffers[size_t(c)];
+    const size_t at = buf.size();
+    buf.resize(at + kSampleBytes);
+    EncodeSample(s, buf.data() + at);
+    ++childCount[size_t(c)];
+    if (buf.size() >= (size_t(1) << 20)) flush(c);
+  });
+  for (int c = 0; c < 8; ++c) {
+    flush(c);
+    children[size_t(c)].close();
+  }
+  fs::remove(path, ec);
+  for (int c = 0; c < 8; ++c) {
+    if (childCount[size_t(c)] == 0) { fs::remove(childPath(c), ec); continue; }
+    // All samples in one octant means they share one position: stop splitting (depth limit).
+    PartitionBucketFile(childPath(c), childCount[size_t(c)], capacity,
+                        childCount[size_t(c)] == count ? 12 : depth + 1, emit);
+  }
+}
+
+}  // namespace
+
+ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, const PreprocessParams& params,
+                          bool planarDepth, const std::vector<int>& objectMap) {
+  const Frame& f = ds.frames[frame];
+  const Camera& cam = f.camera;
+  const bool useDepth = params.depth == DepthSource::Dataset;
+  const FrameImages img = LoadFrame(ds, frame, useDepth, useDepth, true, /*strictDepth=*/false);
+  if (useDepth && img.depthMeters.empty())
+    throw Error("{}: frame {} '{}' has no depth map, but --depth dataset needs one", ds.sourceFile, frame, f.filePath);
+  const float diag = proxy.scene().Bounds().Diagonal();
+  const float tolerance = float(params.objectTolerance) * diag;
+
+  ViewSamples out;
+  out.pixels = int64_t(cam.width) * cam.height;
+  out.samples.reserve(size_t(out.pixels));
+  out.objectIds.reserve(size_t(out.pixels));
+  std::vector<Ray> rays;
+  std::vector<int> rayPixel;
+  std::vector<std::optional<Hit>> hits;
+  for (int y = 0; y < cam.height; ++y) {
+    rays.clear();
+    rayPixel.clear();
+    for (int x = 0; x < cam.width; ++x) {
+      const size_t p = size_t(y) * cam.width + x;
+      if (!img.mask.empty() && img.mask[p] == 0) { ++out.skippedMasked; continue; }
+      if (useDepth && !ValidDepth(img.depthMeters[p])) { ++out.skippedInvalidDepth; continue; }
+      const auto ray = GenerateRay(cam, Vec2d(x + 0.5, y + 0.5));
+      if (!ray) { ++out.skippedOutsideFov; continue; }
+      rays.push_back(*ray);
+      rayPixel.push_back(x);
+    }
+    // One row of a camera is a coherent bundle (Embree's COHERENT flag pays off here).
+    proxy.IntersectCoherent(rays, hits);
+    for (size_t r = 0; r < rays.size(); ++r) {
+      const int x = rayPixel[r];
+      const size_t p = size_t(y) * cam.width + x;
+      const Vec3f color(img.rgb[3 * p], img.rgb[3 * p + 1], img.rgb[3 * p + 2]);
+      const Vec3f dirToCamera = (-rays[r].direction).cast<float>();
+      if (!useDepth) {
+        if (!hits[r]) { ++out.skippedMiss; out.missColors.push_back(color); continue; }
+        out.samples.push_back(Quantised(hits[r]->position, dirToCamera, color));
+        out.objectIds.push_back(hits[r]->objectId);
+        continue;
+      }
+      const double dist = DepthToDistance(cam, Vec2d(x + 0.5, y + 0.5), img.depthMeters[p], planarDepth);
+      const Vec3f position = (rays[r].origin + dist * rays[r].direction).cast<float>();
+      int object = -1;
+      if (!img.objectIds.empty() && img.objectIds[p] > 0) {
+        const int id = int(img.objectIds[p]) - 1;
+        if (id < int(objectMap.size())) object = objectMap[size_t(id)];
+      }
+      if (object < 0) {
+        const auto near = proxy.NearestObject(position, tolerance);
+        if (near) object = *near;
+      }
+      if (object < 0) { ++out.skippedMiss; out.missColors.push_back(color); continue; }
+      out.samples.push_back(Quantised(position, dirToCamera, color));
+      out.objectIds.push_back(object);
+    }
+  }
+  return out;
+}
+
+SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const PreprocessParams& params,
+                        const std::string& outFolder) {
+  params.Validate();
+  const std::vector<int> frames = ds.Split(params.split);
+  if (frames.empty()) throw Error("{}: the {} split has no frames", ds.sourceFile, params.split);
+  if (proxyScene.objects.empty()) throw Error("{}: the proxy has no objects", proxyScene.sourcePath);
+  const RayCaster caster(proxyScene);
+  const std::vector<int> objectMap = MapObjects(ds, proxyScene);
+  const int nObjects = int(proxyScene.objects.size());
+
+  bool planar = ds.depthType == DepthType::Planar;
+  std::string depthNote;
+  if (params.depth == DepthSource::Dataset) {
+    if (params.depthType == DepthTypeChoice::Planar) planar = true;
+    if (params.depthType == DepthTypeChoice::Euclidean) planar = false;
+    if (params.depthType == DepthTypeChoice::Auto) planar = DecidePlanar(ds, frames, depthNote);
+  }
+
+  // Memory plan. A sample costs sizeof(Sample) in memory plus partition overhead (index arrays,
+  // padding copies); a view in flight costs its decoded images and its samples.
+  int64_t maxPixels = 0, totalPixels = 0;
+  for (int f : frames) {
+    const int64_t px = int64_t(ds.frames[f].camera.width) * ds.frames[f].camera.height;
+    maxPixels = std::max(maxPixels, px);
+    totalPixels += px;
+  }
+  const int64_t bytesPerSample = int64_t(sizeof(Sample)) * 2 + 16;
+  const int64_t bytesPerViewPixel = 3 * 4 + 4 + 1 + 2 + int64_t(sizeof(Sample)) + 4 + 12;
+  const int64_t baseBytes = int64_t(48) << 20;  // code, proxy, Embree BVH, allocator slack
+  const int64_t budget = std::max<int64_t>(params.memoryBytes - baseBytes - int64_t(caster.scene().TriangleCount()) * 200,
+                                           params.memoryBytes / 4);
+  const int batch = int(std::clamp<int64_t>(budget / 4 / std::max<int64_t>(1, maxPixels * bytesPerViewPixel), 1,
+                                            std::max(1, 2 * MaxThreads())));
+  const int64_t planCapacity = std::max<int64_t>(params.partition.blockSamples, budget / 2 / bytesPerSample);
+  const int64_t bucketCapacity = params.maxBucketSamples > 0 ? params.maxBucketSamples : planCapacity;
+  const bool inMemory = !params.forceOutOfCore && totalPixels <= bucketCapacity;
+
+  MakeDirectories(outFolder);
+  // A stale index would make an interrupted run look complete: remove it first.
+  std::error_code ec;
+  fs::remove(fs::path(outFolder) / "index.json", ec);
+
+  Buckets buckets;
+  buckets.folder = (fs::path(outFolder) / ".buckets").string();
+  std::vector<std::vector<Sample>> perObject(inMemory ? size_t(nObjects) : 0);
+  if (!inMemory) {
+    fs::remove_all(buckets.folder, ec);
+    MakeDirectories(buckets.folder);
+    for (const Object& o : proxyScene.objects) {
+      Bounds3f b;
+      for (const Vec3f& p : o.mesh.positions) b.Extend(p);
+      const float pad = 0.01f * std::max(b.Diagonal(), 1e-6f);
+      b.min.array() -= pad;
+      b.max.array() += pad;
+      buckets.objectBounds.push_back(b);
+    }
+    // Expected buckets: four times the minimum, since samples are not spread evenly.
+    const double cells = 4.0 * double(totalPixels) / double(bucketCapacity) / nObjects;
+    buckets.grid = std::clamp(int(std::ceil(std::cbrt(cells))), 1, 64);
+  }
+
+  SampleStats stats;
+  stats.samplesPerObject.assign(size_t(nObjects), 0);
+  MissHistogram miss;
+  Progress progress("preprocess: reproject", int64_t(frames.size()));
+  for (size_t first = 0; first < frames.size(); first += size_t(batch)) {
+    const size_t n = std::min(frames.size() - first, size_t(batch));
+    std::vector<ViewSamples> views(n);
+    ParallelFor(int64_t(n), 1, [&](int64_t b, int64_t e) {
+      for (int64_t i = b; i < e; ++i) {
+        views[size_t(i)] = ReprojectView(ds, frames[first + size_t(i)], caster, params, planar, objectMap);
+        progress.Add();
+      }
+    });
+    // Append in view order so every run sees the samples in the same order.
+    for (ViewSamples& v : views) {
+      stats.trainingPixels += v.pixels;
+      stats.skippedMiss += v.skippedMiss;
+      stats.skippedMasked += v.skippedMasked;
+      stats.skippedInvalidDepth += v.skippedInvalidDepth;
+      stats.skippedOutsideFov += v.skippedOutsideFov;
+      for (const Vec3f& c : v.missColors) miss.Add(c);
+      for (size_t s = 0; s < v.samples.size(); ++s) {
+        const int o = v.objectIds[s];
+        ++stats.samplesPerObject[size_t(o)];
+        if (inMemory)
+          perObject[size_t(o)].push_back(v.samples[s]);
+        else
+          buckets.Add(o, v.samples[s]);
+      }
+      v = ViewSamples();
+      if (!inMemory && buckets.pendingBytes > budget / 4) buckets.Flush();
+    }
+  }
+  progress.Done();
+  if (!inMemory) buckets.Flush();
+
+  SamplesIndex index;
+  index.objects = proxyScene.ObjectNames();
+  index.background = miss.Median();
+  index.params = {{"depth", params.depth == DepthSource::Proxy ? "proxy" : "dataset"},
+                  {"partition", params.partition.type == PartitionType::Octree ? "octree" : "median"},
+                  {"space", params.partition.space == PartitionSpace::Space3D ? "3d" : "6d"},
+                  {"block_samples", params.partition.blockSamples},
+                  {"direction_scale", params.partition.directionScale},
+                  {"seed", params.partition.seed},
+                  {"memory", params.memoryBytes},
+                  {"split", params.split},
+                  {"out_of_core", !inMemory},
+                  {"buckets_per_axis", inMemory ? 1 : buckets.grid}};
+  if (params.depth == DepthSource::Dataset) index.params["depth_type"] = planar ? "planar" : "euclidean";
+  if (!depthNote.empty()) index.params["depth_type_note"] = depthNote;
+  for (int o = 0; o < nObjects; ++o) {
+    const float area = MeshArea(proxyScene.objects[size_t(o)].mesh);
+    stats.directionsPerArea.push_back(area > 0 ? double(stats.samplesPerObject[size_t(o)]) / area : 0.0);
+  }
+  index.stats = stats;
+
+  SamplesWriter writer(outFolder);
+  Progress partitionProgress("preprocess: partition", std::accumulate(stats.samplesPerObject.begin(), stats.samplesPerObject.end(), int64_t(0)));
+  auto emit = [&](std::vector<Sample>&& samples, int object) {
+    const int64_t n = int64_t(samples.size());
+    for (Block& b : PartitionObject(std::move(samples), object, params.partition)) writer.AddBlock(b);
+    partitionProgress.Add(n);
+  };
+  if (inMemory) {
+    for (int o = 0; o < nObjects; ++o)
+      if (!perObject[size_t(o)].empty()) emit(std::move(perObject[size_t(o)]), o);
+  } else {
+    // Buckets in key order (object-major). Samples are not spread evenly over the grid, so a
+    // bucket can still exceed the capacity: it is then split into octants on disk, recursively.
+    for (const auto& [key, count] : buckets.counts) {
+      const int object = int(key / (int64_t(buckets.grid) * buckets.grid * buckets.grid));
+      PartitionBucketFile(buckets.Path(key), count, bucketCapacity, 0,
+                          [&](std::vector<Sample>&& samples) { emit(std::move(samples), object); });
+    }
+    fs::remove_all(buckets.folder, ec);
+  }
+  partitionProgress.Done();
+  writer.Finish(std::move(index));
+  return ReadSamplesIndex(outFolder);
+}
+
+}  // namespace smoe

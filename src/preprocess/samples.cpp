@@ -1,0 +1,608 @@
+// The SAMPLES folder: sample encoding, block files and index.json (format in samples.h).
+//
+// In: blocks of samples (one object each) and the index fields; out: blocks-NNN.bin + index.json.
+// Encoding of one sample, 24 bytes little-endian:
+//   position  3 x float32, exact;
+//   direction octahedral map of Cigolle, Donow, Evangelakos, Mara, McGuire, Meyer 2014 ("A Survey
+//             of Efficient Representations for Independent Unit Vectors", JCGT 3(2), listings 1-2
+//             and the "precise" variant of sec. 3.2): v / |v|_1 projects the sphere onto the
+//             octahedron |x|+|y|+|z| = 1, the lower half is folded onto the corners of the square,
+//             and the square's coordinates are stored as int16 snorm (q / 32767);
+//   colour    3 x uint16 unorm (q / 65535), round to nearest, error <= 0.5 / 65535;
+//   flags     uint16, bit 0 = repeat.
+// Direction error bound: each stored coordinate is off by at most h = 0.5 / 32767. The decode
+// map from the square onto the octahedron is piecewise linear with Jacobian columns
+// (1, 0, +-1), (0, 1, +-1) (or their folded versions), so a coordinate error (ex, ey) with
+// |ex|, |ey| <= h moves the point by at most sqrt(ex^2 + ey^2 + (|ex| + |ey|)^2) <= sqrt(6) h
+// along the surface; the octahedron stays at least 1/sqrt(3) from the origin, so the angle is at
+// most sqrt(6) h / (1 / sqrt(3)) = 3 sqrt(2) h = 6.47e-5 rad (reached near the face centres when
+// plain rounding is used; the precise variant never does worse).
+// Blocks: appended to blocks-000.bin, blocks-001.bin, ... (new file past maxFileBytes), each with
+// its byte offset, byte count and FNV-1a 64 checksum (Fowler, Noll, Vo; offset basis
+// 0xcbf29ce484222325, prime 0x100000001b3) in index.json. Block files are written under temporary
+// names and renamed at Finish; index.json is written last, atomically, so a folder with an index
+// is complete. Reads use std::ifstream with explicit bounds: the index is checked against the file
+// sizes before any block is read, and a full block read verifies the checksum.
+#include "smoe/preprocess/samples.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <map>
+
+#include "smoe/core/error.h"
+#include "smoe/core/fs.h"
+
+namespace smoe {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+constexpr const char* kFormatName = "smoe-samples";
+
+void PutU16(uint8_t* p, uint16_t v) {
+  p[0] = uint8_t(v & 0xff);
+  p[1] = uint8_t(v >> 8);
+}
+uint16_t GetU16(const uint8_t* p) { return uint16_t(p[0] | (uint16_t(p[1]) << 8)); }
+void PutF32(uint8_t* p, float f) {
+  uint32_t v;
+  std::memcpy(&v, &f, 4);
+  for (int i = 0; i < 4; ++i) p[i] = uint8_t(v >> (8 * i));
+}
+float GetF32(const uint8_t* p) {
+  const uint32_t v = uint32_t(p[0]) | (uint32_t(p[1]) << 8) | (uint32_t(p[2]) << 16) | (uint32_t(p[3]) << 24);
+  float f;
+  std::memcpy(&f, &v, 4);
+  return f;
+}
+
+double SignNotZero(double x) { return x >= 0 ? 1.0 : -1.0; }
+
+// Square [-1,1]^2 -> unit vector (Cigolle et al. 2014, listing 2).
+Vec3d OctDecode(double u, double v) {
+  Vec3d d(u, v, 1.0 - std::abs(u) - std::abs(v));
+  if (d.z() < 0) {
+    const double x = d.x(), y = d.y();
+    d.x() = (1.0 - std::abs(y)) * SignNotZero(x);
+    d.y() = (1.0 - std::abs(x)) * SignNotZero(y);
+  }
+  return d.normalized();
+}
+
+double SnormToDouble(int16_t q) { return std::max(-1.0, double(q) / 32767.0); }
+
+// Unit vector -> two snorm16 (listing 1, then the precise variant: of the 4 lattice points around
+// the continuous solution, keep the one whose decoded direction is closest).
+void OctEncode(const Vec3f& dirIn, int16_t& qu, int16_t& qv) {
+  Vec3d d = dirIn.cast<double>();
+  const double l1 = std::abs(d.x()) + std::abs(d.y()) + std::abs(d.z());
+  if (!(l1 > 0) || !std::isfinite(l1)) d = Vec3d(0, 0, 1);
+  else d /= l1;
+  double u = d.x(), v = d.y();
+  if (d.z() < 0) {
+    u = (1.0 - std::abs(d.y())) * SignNotZero(d.x());
+    v = (1.0 - std::abs(d.x())) * SignNotZero(d.y());
+  }
+  const Vec3d target = d.normalized();
+  const double fu = std::floor(std::clamp(u, -1.0, 1.0) * 32767.0);
+  const double fv = std::floor(std::clamp(v, -1.0, 1.0) * 32767.0);
+  double best = -2;
+  for (int i = 0; i < 4; ++i) {
+    const int16_t cu = int16_t(std::clamp(fu + (i & 1), -32767.0, 32767.0));
+    const int16_t cv = int16_t(std::clamp(fv + (i >> 1), -32767.0, 32767.0));
+    const double c = OctDecode(SnormToDouble(cu), SnormToDouble(cv)).dot(target);
+    if (c > best) { best = c; qu = cu; qv = cv; }
+  }
+}
+
+uint16_t ToUnorm16(float c) {
+  if (!(c > 0)) return 0;  // also NaN
+  if (c >= 1) return 65535;
+  return uint16_t(std::lround(double(c) * 65535.0));
+}
+
+std::string IndexPath(const std::string& folder) { return (fs::path(folder) / "index.json").string(); }
+std::string FilePath(const std::string& folder, const std::string& name) { return (fs::path(folder) / name).string(); }
+
+json BoundsJson(const Bounds3f& b) {
+  return json{{"min", {b.min.x(), b.min.y(), b.min.z()}}, {"max", {b.max.x(), b.max.y(), b.max.z()}}};
+}
+
+std::string Hex64(uint64_t v) { return fmt::format("{:016x}", v); }
+
+// ---- index.json reading helpers: every failure names the file and the element ----
+
+const json& Field(const json& j, const char* key, const std::string& where) {
+  if (!j.is_object()) throw Error("{}: must be a JSON object", where);
+  auto it = j.find(key);
+  if (it == j.end()) throw Error("{}: missing field '{}'", where, key);
+  return *it;
+}
+
+int64_t GetInt(const json& j, const char* key, const std::string& where, int64_t lo = 0,
+               int64_t hi = std::numeric_limits<int64_t>::max()) {
+  const json& v = Field(j, key, where);
+  if (!v.is_number_integer()) throw Error("{}: field '{}' must be an integer", where, key);
+  // Unsigned values beyond int64 do not fit: treat them as out of range.
+  if (v.is_number_unsigned() && v.get<uint64_t>() > uint64_t(std::numeric_limits<int64_t>::max()))
+    throw Error("{}: field '{}' = {} is out of range [{}, {}]", where, key, v.dump(), lo, hi);
+  const int64_t x = v.get<int64_t>();
+  if (x < lo || x > hi) throw Error("{}: field '{}' = {} is out of range [{}, {}]", where, key, x, lo, hi);
+  return x;
+}
+
+double GetNumber(const json& v, const std::string& where) {
+  if (!v.is_number()) throw Error("{}: must be a number", where);
+  const double x = v.get<double>();
+  if (!std::isfinite(x)) throw Error("{}: must be finite", where);
+  return x;
+}
+
+Vec3f GetVec3(const json& j, const char* key, const std::string& where) {
+  const json& v = Field(j, key, where);
+  if (!v.is_array() || v.size() != 3) throw Error("{}: field '{}' must be an array of 3 numbers", where, key);
+  Vec3f r;
+  for (int i = 0; i < 3; ++i) r[i] = float(GetNumber(v[size_t(i)], fmt::format("{}: {}[{}]", where, key, i)));
+  return r;
+}
+
+std::vector<int64_t> GetIntArray(const json& v, const std::string& where) {
+  if (!v.is_array()) throw Error("{}: must be an array of integers", where);
+  std::vector<int64_t> r;
+  for (size_t i = 0; i < v.size(); ++i) {
+    if (!v[i].is_number_integer() || (v[i].is_number_unsigned() && v[i].get<uint64_t>() > uint64_t(INT64_MAX)))
+      throw Error("{}[{}]: must be an integer", where, i);
+    r.push_back(v[i].get<int64_t>());
+    if (r.back() < 0) throw Error("{}[{}]: must not be negative", where, i);
+  }
+  return r;
+}
+
+std::vector<double> GetNumberArray(const json& v, const std::string& where) {
+  if (!v.is_array()) throw Error("{}: must be an array of numbers", where);
+  std::vector<double> r;
+  for (size_t i = 0; i < v.size(); ++i) r.push_back(GetNumber(v[i], fmt::format("{}[{}]", where, i)));
+  return r;
+}
+
+bool AllOf(const std::string& s, int (*pred)(int)) {
+  return std::all_of(s.begin(), s.end(), [pred](char c) { return pred(static_cast<unsigned char>(c)) != 0; });
+}
+
+// k for a name "blocks-<k>.bin" exactly as BlockFileName(k) spells it.
+std::optional<int64_t> BlockFileNumber(const std::string& name) {
+  if (name.size() < 14 || name.size() > 20 || name.rfind("blocks-", 0) != 0 || name.substr(name.size() - 4) != ".bin")
+    return std::nullopt;
+  const std::string digits = name.substr(7, name.size() - 11);
+  if (!AllOf(digits, ::isdigit)) return std::nullopt;
+  const int64_t k = std::stoll(digits);
+  if (BlockFileName(int(k)) != name) return std::nullopt;
+  return k;
+}
+
+bool PlainFileName(const std::string& name) {
+  return !name.empty() && name != "." && name != ".." && name.find('/') == std::string::npos &&
+         name.find('\\') == std::string::npos;
+}
+
+// Decodes n encoded samples and checks what a checksum cannot (prefix reads) or must not let
+// through (a consistent but hand-edited file): finite positions, known flags.
+void DecodeChecked(const uint8_t* bytes, int64_t n, int64_t firstIndex, const std::string& what,
+                   std::vector<Sample>& out) {
+  out.resize(size_t(n));
+  for (int64_t i = 0; i < n; ++i) {
+    const uint8_t* p = bytes + i * kSampleBytes;
+    const uint16_t flags = EncodedSampleFlags(p);
+    if (flags & ~kSampleFlagRepeat)
+      throw Error("{}: sample {} has unknown flags 0x{:04x} (corrupted file?)", what, firstIndex + i, flags);
+    out[size_t(i)] = DecodeSample(p);
+    if (!out[size_t(i)].position.allFinite())
+      throw Error("{}: sample {} has a non-finite position (corrupted file?)", what, firstIndex + i);
+  }
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+
+int64_t SamplesIndex::StoredSamples() const {
+  int64_t n = 0;
+  for (const BlockInfo& b : blocks) n += b.count;
+  return n;
+}
+int64_t SamplesIndex::PaddingSamples() const {
+  int64_t n = 0;
+  for (const BlockInfo& b : blocks) n += b.paddingCount;
+  return n;
+}
+
+void EncodeSample(const Sample& s, uint8_t* out) {
+  for (int i = 0; i < 3; ++i) PutF32(out + 4 * i, s.position[i]);
+  int16_t qu = 0, qv = 0;
+  OctEncode(s.direction, qu, qv);
+  PutU16(out + 12, uint16_t(qu));
+  PutU16(out + 14, uint16_t(qv));
+  for (int i = 0; i < 3; ++i) PutU16(out + 16 + 2 * i, ToUnorm16(s.color[i]));
+  PutU16(out + 22, s.repeat ? kSampleFlagRepeat : 0);
+}
+
+Sample DecodeSample(const uint8_t* in) {
+  Sample s;
+  for (int i = 0; i < 3; ++i) s.position[i] = GetF32(in + 4 * i);
+  s.direction = OctDecode(SnormToDouble(int16_t(GetU16(in + 12))), SnormToDouble(int16_t(GetU16(in + 14)))).cast<float>();
+  for (int i = 0; i < 3; ++i) s.color[i] = float(GetU16(in + 16 + 2 * i) / 65535.0);
+  s.repeat = (GetU16(in + 22) & kSampleFlagRepeat) != 0;
+  return s;
+}
+
+uint16_t EncodedSampleFlags(const uint8_t* in) { return GetU16(in + 22); }
+
+uint64_t Checksum64(const void* data, size_t bytes, uint64_t seed) {
+  const uint8_t* p = static_cast<const uint8_t*>(data);
+  uint64_t h = seed;
+  for (size_t i = 0; i < bytes; ++i) {
+    h ^= p[i];
+    h *= 0x100000001b3ULL;
+  }
+  return h;
+}
+
+std::string BlockFileName(int i) { return fmt::format("blocks-{:03d}.bin", i); }
+
+// ---------------------------------------------------------------------------------------------
+// SamplesWriter
+
+struct SamplesWriter::State {
+  std::string folder;
+  int64_t maxFileBytes = kMaxBlockFileBytes;
+  std::vector<BlockInfo> blocks;
+  std::vector<std::string> tmpFiles;     // temporary path of every block file, in file order
+  std::vector<int64_t> fileBytes;        // bytes written into each
+  std::ofstream out;                     // the last file, while open
+  std::vector<uint8_t> buffer;
+  bool finished = false;
+
+  std::string CurrentName() const { return BlockFileName(int(tmpFiles.size()) - 1); }
+
+  void CloseCurrent() {
+    if (!out.is_open()) return;
+    out.close();
+    if (!out) throw Error("{}: write failed (disk full?)", FilePath(folder, CurrentName()));
+  }
+
+  void StartFile() {
+    CloseCurrent();
+    const int i = int(tmpFiles.size());
+    const std::string tmp = FilePath(folder, fmt::format(".{}.tmp{}", BlockFileName(i), getpid()));
+    tmpFiles.push_back(tmp);
+    fileBytes.push_back(0);
+    out.open(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw Error("{}: cannot open for writing", FilePath(folder, BlockFileName(i)));
+  }
+
+  void Discard() noexcept {
+    if (out.is_open()) out.close();
+    std::error_code ec;
+    for (const std::string& t : tmpFiles) fs::remove(t, ec);
+    tmpFiles.clear();
+  }
+};
+
+SamplesWriter::SamplesWriter() = default;
+SamplesWriter::SamplesWriter(const std::string& folder, int64_t maxFileBytes) { Open(folder, maxFileBytes); }
+SamplesWriter::~SamplesWriter() {
+  if (state_ && !state_->finished) state_->Discard();
+}
+
+void SamplesWriter::Open(const std::string& folder, int64_t maxFileBytes) {
+  if (state_ && !state_->finished) throw Error("{}: SamplesWriter is already open", state_->folder);
+  if (folder.empty()) throw Error("SamplesWriter: empty SAMPLES folder name");
+  if (maxFileBytes < kSampleBytes) throw Error("SamplesWriter: maxFileBytes must be >= {}, got {}", kSampleBytes, maxFileBytes);
+  if (fs::exists(folder) && !fs::is_directory(folder)) throw Error("{}: exists and is not a folder", folder);
+  MakeDirectories(folder);
+  state_ = std::make_unique<State>();
+  state_->folder = folder;
+  state_->maxFileBytes = maxFileBytes;
+}
+
+const std::vector<BlockInfo>& SamplesWriter::Blocks() const {
+  static const std::vector<BlockInfo> kNone;
+  return state_ ? state_->blocks : kNone;
+}
+
+int SamplesWriter::AddBlock(const Block& block) {
+  if (!state_ || state_->finished) throw Error("SamplesWriter::AddBlock: writer is not open");
+  State& st = *state_;
+  const int index = int(st.blocks.size());
+  if (block.samples.empty()) throw Error("{}: block {} has no samples", st.folder, index);
+  if (block.objectId < 0) throw Error("{}: block {} has object ID {}", st.folder, index, block.objectId);
+  if (st.blocks.size() >= size_t(std::numeric_limits<int>::max())) throw Error("{}: too many blocks", st.folder);
+  const int64_t n = int64_t(block.samples.size());
+  const int64_t bytes = n * kSampleBytes;
+
+  BlockInfo info;
+  info.objectId = block.objectId;
+  info.count = n;
+  st.buffer.resize(size_t(bytes));
+  for (int64_t i = 0; i < n; ++i) {
+    const Sample& s = block.samples[size_t(i)];
+    if (!s.position.allFinite()) throw Error("{}: block {} sample {} has a non-finite position", st.folder, index, i);
+    info.bounds.Extend(s.position);
+    info.paddingCount += s.repeat ? 1 : 0;
+    EncodeSample(s, st.buffer.data() + i * kSampleBytes);
+  }
+  info.bytes = bytes;
+  info.checksum = Checksum64(st.buffer.data(), st.buffer.size());
+
+  if (st.tmpFiles.empty() || (st.fileBytes.back() > 0 && st.fileBytes.back() + bytes > st.maxFileBytes)) st.StartFile();
+  info.file = st.CurrentName();
+  info.offset = st.fileBytes.back();
+  st.out.write(reinterpret_cast<const char*>(st.buffer.data()), std::streamsize(bytes));
+  if (!st.out) throw Error("{}: write failed at block {} (disk full?)", FilePath(st.folder, info.file), index);
+  st.fileBytes.back() += bytes;
+  st.blocks.push_back(info);
+  return index;
+}
+
+void SamplesWriter::Finish(SamplesIndex index) {
+  if (!state_ || state_->finished) throw Error("SamplesWriter::Finish: writer is not open");
+  State& st = *state_;
+  const std::string indexPath = IndexPath(st.folder);
+  for (size_t b = 0; b < st.blocks.size(); ++b)
+    if (st.blocks[b].objectId >= int(index.objects.size()))
+      throw Error("{}: block {} has object ID {} but the index names {} objects", indexPath, b, st.blocks[b].objectId,
+                  index.objects.size());
+  if (!index.background.allFinite()) throw Error("{}: background colour is not finite", indexPath);
+  if (!index.stats.samplesPerObject.empty() && index.stats.samplesPerObject.size() != index.objects.size())
+    throw Error("{}: stats.samplesPerObject has {} entries for {} objects", indexPath,
+                index.stats.samplesPerObject.size(), index.objects.size());
+  index.version = kSamplesVersion;
+  index.blocks = st.blocks;
+  if (index.stats.samplesPerObject.empty()) {
+    index.stats.samplesPerObject.assign(index.objects.size(), 0);
+    for (const BlockInfo& b : index.blocks) index.stats.samplesPerObject[size_t(b.objectId)] += b.count - b.paddingCount;
+  }
+  st.CloseCurrent();
+
+  json j;
+  j["format"] = kFormatName;
+  j["version"] = kSamplesVersion;
+  j["sample_bytes"] = kSampleBytes;
+  j["objects"] = index.objects;
+  j["background"] = {index.background.x(), index.background.y(), index.background.z()};
+  const int64_t stored = index.StoredSamples(), padding = index.PaddingSamples();
+  j["counts"] = {{"blocks", index.blocks.size()}, {"samples", stored}, {"padding", padding}, {"original", stored - padding}};
+  json files = json::array();
+  for (size_t f = 0; f < st.tmpFiles.size(); ++f) files.push_back({{"name", BlockFileName(int(f))}, {"bytes", st.fileBytes[f]}});
+  j["files"] = files;
+  json blocks = json::array();
+  for (const BlockInfo& b : index.blocks)
+    blocks.push_back({{"object", b.objectId}, {"bounds", BoundsJson(b.bounds)}, {"count", b.count}, {"padding", b.paddingCount},
+                      {"file", b.file}, {"offset", b.offset}, {"bytes", b.bytes}, {"checksum", Hex64(b.checksum)}});
+  j["blocks"] = blocks;
+  const SampleStats& s = index.stats;
+  j["stats"] = {{"samples_per_object", s.samplesPerObject},
+                {"training_pixels", s.trainingPixels},
+                {"skipped",
+                 {{"miss", s.skippedMiss}, {"masked", s.skippedMasked}, {"invalid_depth", s.skippedInvalidDepth},
+                  {"outside_fov", s.skippedOutsideFov}}},
+                {"directions_per_area", s.directionsPerArea}};
+  j["params"] = index.params.is_null() ? json::object() : index.params;
+  const std::string text = j.dump(1) + "\n";
+
+  // An old index must not outlive the block files it describes: drop it before renaming.
+  std::error_code ec;
+  fs::remove(indexPath, ec);
+  if (ec) throw Error("{}: cannot remove the previous index: {}", indexPath, ec.message());
+  for (size_t f = 0; f < st.tmpFiles.size(); ++f) {
+    fs::rename(st.tmpFiles[f], FilePath(st.folder, BlockFileName(int(f))), ec);
+    if (ec) throw Error("{}: cannot rename block file: {}", FilePath(st.folder, BlockFileName(int(f))), ec.message());
+  }
+  const size_t nFiles = st.tmpFiles.size();
+  st.tmpFiles.clear();
+  // Block files of an earlier, larger run would be orphans.
+  for (const auto& e : fs::directory_iterator(st.folder, ec)) {
+    const std::string name = e.path().filename().string();
+    const auto k = BlockFileNumber(name);
+    if (k && *k >= int64_t(nFiles)) fs::remove(e.path(), ec);
+  }
+  WriteFileAtomically(indexPath, text);
+  st.finished = true;
+}
+
+void WriteSamples(const std::string& folder, const std::vector<Block>& blocks, SamplesIndex index, int64_t maxFileBytes) {
+  SamplesWriter writer(folder, maxFileBytes);
+  for (const Block& b : blocks) writer.AddBlock(b);
+  writer.Finish(std::move(index));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Reading
+
+SamplesIndex ReadSamplesIndex(const std::string& folder) {
+  const std::string path = IndexPath(folder);
+  if (!fs::exists(path))
+    throw Error("{}: no such file (not a SAMPLES folder, or preprocessing did not finish)", path);
+  json j;
+  try {
+    j = json::parse(ReadFile(path));
+  } catch (const json::parse_error& e) {
+    throw Error("{}: malformed JSON: {}", path, e.what());
+  }
+  if (!j.is_object()) throw Error("{}: not a JSON object", path);
+  if (!j.contains("format") || !j["format"].is_string() || j["format"].get<std::string>() != kFormatName)
+    throw Error("{}: not a smoe SAMPLES index (field 'format' must be \"{}\")", path, kFormatName);
+  const int64_t version = GetInt(j, "version", path, 1, std::numeric_limits<int>::max());
+  if (version > kSamplesVersion)
+    throw Error("{}: format version {} is newer than this smoe ({})", path, version, kSamplesVersion);
+  if (j.contains("sample_bytes") && GetInt(j, "sample_bytes", path) != kSampleBytes)
+    throw Error("{}: field 'sample_bytes' = {} but version {} stores {} bytes per sample", path, j["sample_bytes"].dump(),
+                version, kSampleBytes);
+
+  SamplesIndex index;
+  index.version = int(version);
+  const json& objects = Field(j, "objects", path);
+  if (!objects.is_array()) throw Error("{}: field 'objects' must be an array of names", path);
+  for (size_t i = 0; i < objects.size(); ++i) {
+    if (!objects[i].is_string()) throw Error("{}: objects[{}] must be a string", path, i);
+    index.objects.push_back(objects[i].get<std::string>());
+  }
+  index.background = GetVec3(j, "background", path);
+
+  const json& blocks = Field(j, "blocks", path);
+  if (!blocks.is_array()) throw Error("{}: field 'blocks' must be an array", path);
+  if (blocks.size() > size_t(std::numeric_limits<int>::max())) throw Error("{}: too many blocks", path);
+  std::map<std::string, int64_t> fileSizes;
+  for (size_t b = 0; b < blocks.size(); ++b) {
+    const std::string where = fmt::format("{}: block {}", path, b);
+    const json& jb = blocks[b];
+    BlockInfo info;
+    info.objectId = int(GetInt(jb, "object", where, 0, std::numeric_limits<int>::max()));
+    if (info.objectId >= int(index.objects.size()))
+      throw Error("{}: object ID {} is out of range (the index names {} objects)", where, info.objectId,
+                  index.objects.size());
+    const json& jbounds = Field(jb, "bounds", where);
+    info.bounds.min = GetVec3(jbounds, "min", where + ": bounds");
+    info.bounds.max = GetVec3(jbounds, "max", where + ": bounds");
+    if (info.bounds.Empty()) throw Error("{}: bounds min > max", where);
+    const int64_t kMaxCount = std::numeric_limits<int64_t>::max() / kSampleBytes;
+    info.count = GetInt(jb, "count", where, 1, kMaxCount);
+    info.paddingCount = GetInt(jb, "padding", where, 0, info.count);
+    const json& jfile = Field(jb, "file", where);
+    if (!jfile.is_string() || !PlainFileName(jfile.get<std::string>()))
+      throw Error("{}: field 'file' must be a file name inside the SAMPLES folder, got {}", where, jfile.dump());
+    info.file = jfile.get<std::string>();
+    info.offset = GetInt(jb, "offset", where);
+    info.bytes = GetInt(jb, "bytes", where);
+    if (info.bytes != info.count * kSampleBytes)
+      throw Error("{}: {} bytes for {} samples (expected {} x {} = {})", where, info.bytes, info.count, info.count,
+                  kSampleBytes, info.count * kSampleBytes);
+    const json& jsum = Field(jb, "checksum", where);
+    const std::string sum = jsum.is_string() ? jsum.get<std::string>() : std::string();
+    if (sum.size() != 16 || !AllOf(sum, ::isxdigit))
+      throw Error("{}: field 'checksum' must be 16 hex digits, got {}", where, jsum.dump());
+    info.checksum = std::stoull(sum, nullptr, 16);
+
+    auto it = fileSizes.find(info.file);
+    if (it == fileSizes.end()) {
+      const std::string fp = FilePath(folder, info.file);
+      std::error_code ec;
+      if (!fs::is_regular_file(fp, ec)) throw Error("{}: missing block file (listed by block {})", fp, b);
+      const auto size = fs::file_size(fp, ec);
+      if (ec) throw Error("{}: cannot read the size: {}", fp, ec.message());
+      it = fileSizes.emplace(info.file, int64_t(size)).first;
+    }
+    if (info.offset > it->second || info.bytes > it->second - info.offset)
+      throw Error("{}: truncated file: {} bytes, block {} needs bytes [{}, {})", FilePath(folder, info.file), it->second, b,
+                  info.offset, info.offset + info.bytes);
+    index.blocks.push_back(info);
+  }
+
+  if (j.contains("counts")) {
+    const json& c = j["counts"];
+    const std::string where = path + ": counts";
+    const int64_t stored = index.StoredSamples(), padding = index.PaddingSamples();
+    if (GetInt(c, "blocks", where) != int64_t(index.blocks.size()) || GetInt(c, "samples", where) != stored ||
+        GetInt(c, "padding", where) != padding)
+      throw Error("{} disagree with the blocks ({} blocks, {} samples, {} padding)", where, index.blocks.size(), stored,
+                  padding);
+  }
+
+  if (j.contains("stats")) {
+    const json& s = j["stats"];
+    const std::string where = path + ": stats";
+    SampleStats& st = index.stats;
+    if (s.contains("samples_per_object")) {
+      st.samplesPerObject = GetIntArray(s["samples_per_object"], where + ": samples_per_object");
+      if (!st.samplesPerObject.empty() && st.samplesPerObject.size() != index.objects.size())
+        throw Error("{}: samples_per_object has {} entries for {} objects", where, st.samplesPerObject.size(),
+                    index.objects.size());
+    }
+    if (s.contains("training_pixels")) st.trainingPixels = GetInt(s, "training_pixels", where);
+    if (s.contains("skipped")) {
+      const json& k = s["skipped"];
+      const std::string w = where + ": skipped";
+      if (k.contains("miss")) st.skippedMiss = GetInt(k, "miss", w);
+      if (k.contains("masked")) st.skippedMasked = GetInt(k, "masked", w);
+      if (k.contains("invalid_depth")) st.skippedInvalidDepth = GetInt(k, "invalid_depth", w);
+      if (k.contains("outside_fov")) st.skippedOutsideFov = GetInt(k, "outside_fov", w);
+    }
+    if (s.contains("directions_per_area"))
+      st.directionsPerArea = GetNumberArray(s["directions_per_area"], where + ": directions_per_area");
+  }
+  if (j.contains("params")) index.params = j["params"];
+  return index;
+}
+
+namespace {
+
+// Reads bytes [offset, offset + bytes) of a block file, which ReadSamplesIndex found long enough;
+// the size is checked again because the file may have changed since.
+std::vector<uint8_t> ReadRange(const std::string& folder, const BlockInfo& info, int block, int64_t offset, int64_t bytes) {
+  const std::string fp = FilePath(folder, info.file);
+  std::ifstream in(fp, std::ios::binary);
+  if (!in) throw Error("{}: cannot open (block {})", fp, block);
+  in.seekg(0, std::ios::end);
+  const int64_t size = int64_t(in.tellg());
+  if (size < 0 || offset > size || bytes > size - offset)
+    throw Error("{}: truncated file: {} bytes, block {} needs bytes [{}, {})", fp, std::max<int64_t>(size, 0), block, offset,
+                offset + bytes);
+  std::vector<uint8_t> buf(static_cast<size_t>(bytes));
+  in.seekg(offset, std::ios::beg);
+  in.read(reinterpret_cast<char*>(buf.data()), std::streamsize(bytes));
+  if (!in || in.gcount() != std::streamsize(bytes)) throw Error("{}: read failed in block {} (truncated file?)", fp, block);
+  return buf;
+}
+
+const BlockInfo& CheckedBlock(const std::string& folder, const SamplesIndex& index, int block) {
+  if (block < 0 || size_t(block) >= index.blocks.size())
+    throw Error("{}: no block {} (the index has {} blocks)", IndexPath(folder), block, index.blocks.size());
+  return index.blocks[size_t(block)];
+}
+
+}  // namespace
+
+Block ReadBlock(const std::string& folder, const SamplesIndex& index, int block, int64_t maxSamples) {
+  const BlockInfo& info = CheckedBlock(folder, index, block);
+  if (info.count <= 0 || info.bytes != info.count * kSampleBytes || info.offset < 0)
+    throw Error("{}: block {} has inconsistent counts ({} samples, {} bytes)", IndexPath(folder), block, info.count, info.bytes);
+  const std::string fp = FilePath(folder, info.file);
+  const bool full = maxSamples <= 0 || maxSamples >= info.count;
+  const int64_t n = full ? info.count : maxSamples;
+  const std::vector<uint8_t> buf = ReadRange(folder, info, block, info.offset, n * kSampleBytes);
+  if (full && Checksum64(buf.data(), buf.size()) != info.checksum)
+    throw Error("{}: block {} checksum mismatch (corrupted file)", fp, block);
+  Block out;
+  out.objectId = info.objectId;
+  out.bounds = info.bounds;
+  DecodeChecked(buf.data(), n, 0, fmt::format("{}: block {}", fp, block), out.samples);
+  for (const Sample& s : out.samples) out.paddingCount += s.repeat ? 1 : 0;
+  if (full && out.paddingCount != info.paddingCount)
+    throw Error("{}: block {} holds {} repeats but the index says {}", fp, block, out.paddingCount, info.paddingCount);
+  return out;
+}
+
+std::vector<Sample> ReadBlockSamples(const std::string& folder, const SamplesIndex& index, int block, int64_t first,
+                                     int64_t count) {
+  const BlockInfo& info = CheckedBlock(folder, index, block);
+  if (info.count <= 0 || info.bytes != info.count * kSampleBytes || info.offset < 0)
+    throw Error("{}: block {} has inconsistent counts ({} samples, {} bytes)", IndexPath(folder), block, info.count, info.bytes);
+  first = std::clamp<int64_t>(first, 0, info.count);
+  count = std::clamp<int64_t>(count, 0, info.count - first);
+  std::vector<Sample> out;
+  if (count == 0) return out;
+  const std::vector<uint8_t> buf =
+      ReadRange(folder, info, block, info.offset + first * kSampleBytes, count * kSampleBytes);
+  DecodeChecked(buf.data(), count, first, fmt::format("{}: block {}", FilePath(folder, info.file), block), out);
+  return out;
+}
+
+}  // namespace smoe

@@ -1,0 +1,100 @@
+// `smoe proxy`, run as a user would.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "smoe/preprocess/proxy.h"
+#include "smoe/scene/gltf.h"
+#include "smoe/scene/mesh_gen.h"
+#include "test_util.h"
+
+namespace smoe {
+namespace {
+
+// A sphere of 3968 faces in a group and a subdivided box of 192 faces, with a material.
+std::string WriteTestScene(const std::string& dir) {
+  Scene s;
+  s.materials.resize(1);
+  s.materials[0].name = "clay";
+  TriangleMesh ball = MakeUvSphere(0.5f, 64, 32);
+  SetMaterial(ball, 0);
+  TriangleMesh crate = MakeBox(Vec3f(0.6f, 0.4f, 0.3f), 4);
+  TransformMesh(crate, TranslationMatrix(Vec3d(1.2, 0, 0)) * RotationMatrix(Vec3d(0, 1, 0), 0.4));
+  s.objects.push_back(Object{"group/ball", 0, ball});
+  s.objects.push_back(Object{"crate", 1, crate});
+  const std::string path = dir + "/in.glb";
+  SaveGltf(s, path);
+  return path;
+}
+
+bool Contains(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+
+}  // namespace
+
+TEST(ProxyCli, DecimatesAndKeepsObjectPaths) {
+  const std::string dir = test::TempDir();
+  const std::string in = WriteTestScene(dir);
+  const std::string out = dir + "/proxy.glb";
+  std::string log;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " proxy " + in + " --ratio 0.25 --out " + out, &log), 0) << log;
+  EXPECT_TRUE(Contains(log, "group/ball")) << log;
+  EXPECT_TRUE(Contains(log, "3968")) << log;
+  const Scene original = LoadGltf(in);
+  const Scene proxy = LoadGltf(out);
+  ASSERT_EQ(proxy.ObjectNames(), original.ObjectNames());
+  EXPECT_NEAR(double(proxy.objects[0].mesh.TriangleCount()), 992.0, 99.0);
+  EXPECT_NEAR(double(proxy.objects[1].mesh.TriangleCount()), 48.0, 5.0);
+  ASSERT_EQ(proxy.materials.size(), 1u);
+  EXPECT_EQ(proxy.materials[0].name, "clay");
+  const std::vector<double> h = ObjectHausdorff(proxy, original, 2000);
+  EXPECT_LT(h[0], 0.05 * 0.5);
+  EXPECT_LT(h[1], 1e-4);  // Planar faces decimate without error.
+}
+
+TEST(ProxyCli, BoxesAndSeededNoise) {
+  const std::string dir = test::TempDir();
+  const std::string in = WriteTestScene(dir);
+  std::string log;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " proxy " + in + " --boxes --out " + dir + "/boxes.gltf", &log), 0) << log;
+  const Scene boxes = LoadGltf(dir + "/boxes.gltf");
+  ASSERT_EQ(boxes.objects.size(), 2u);
+  for (const Object& o : boxes.objects) EXPECT_EQ(o.mesh.TriangleCount(), 12u) << o.path;
+
+  for (const char* seed : {"1", "2"})
+    ASSERT_EQ(test::Run(test::SmoeBinary() + " proxy " + in + " --ratio 1 --noise 0.01 --seed " + seed + " --out " +
+                            dir + "/noise" + seed + ".glb",
+                        &log),
+              0)
+        << log;
+  // The command gives what the library gives for the same seed, and another seed moves vertices elsewhere.
+  ProxyParams params;
+  params.ratio = 1;
+  params.noise = 0.01;
+  params.seed = 1;
+  const Scene expected = MakeProxy(LoadGltf(in), params);
+  const Scene one = LoadGltf(dir + "/noise1.glb"), two = LoadGltf(dir + "/noise2.glb");
+  for (size_t i = 0; i < 2; ++i) {
+    EXPECT_EQ(one.objects[i].mesh.positions, expected.objects[i].mesh.positions);
+    EXPECT_NE(two.objects[i].mesh.positions, expected.objects[i].mesh.positions);
+  }
+}
+
+TEST(ProxyCli, BadArgumentsFailBeforeWriting) {
+  const std::string dir = test::TempDir();
+  const std::string in = WriteTestScene(dir);
+  const std::string out = dir + "/p.glb";
+  struct Case {
+    std::string args, expected;
+  };
+  for (const Case& c : std::vector<Case>{{in + " --ratio 0 --out " + out, "ratio"},
+                                         {in + " --noise -0.1 --out " + out, "noise"},
+                                         {in + " --out " + dir + "/p.obj", "p.obj"},
+                                         {dir + "/missing.glb --out " + out, "missing.glb"}}) {
+    std::string log;
+    EXPECT_NE(test::Run(test::SmoeBinary() + " proxy " + c.args, &log), 0) << c.args;
+    EXPECT_TRUE(Contains(log, c.expected)) << c.args << ": " << log;
+    EXPECT_FALSE(std::filesystem::exists(out)) << c.args;
+  }
+}
+
+}  // namespace smoe

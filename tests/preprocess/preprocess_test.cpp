@@ -1,0 +1,278 @@
+#include "smoe/preprocess/preprocess.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <map>
+#include <tuple>
+
+#include "smoe/capture/capture.h"
+#include "smoe/capture/rig.h"
+#include "smoe/core/error.h"
+#include "smoe/core/parallel.h"
+#include "smoe/io/image.h"
+#include "smoe/scene/mesh_gen.h"
+#include "test_util.h"
+
+namespace smoe {
+namespace {
+namespace fs = std::filesystem;
+
+constexpr float kSphereRadius = 0.3f;
+const Vec3f kSphereCenter(0.f, 0.3f, 0.f);
+
+// A matte plane (y = 0) and a matte sphere resting on it: analytic surfaces to check against.
+Scene PlaneAndSphere() {
+  Scene s;
+  Material plane;
+  plane.name = "plane";
+  plane.baseColorFactor = Vec4f(0.7f, 0.5f, 0.3f, 1.f);
+  plane.metallicFactor = 0.f;
+  plane.roughnessFactor = 1.f;
+  Material sphere = plane;
+  sphere.name = "sphere";
+  sphere.baseColorFactor = Vec4f(0.2f, 0.4f, 0.8f, 1.f);
+  s.materials = {plane, sphere};
+  Object p;
+  p.path = "plane";
+  p.mesh = MakePlane(2.f, 2.f, 4, 4);
+  SetMaterial(p.mesh, 0);
+  Object b;
+  b.path = "group/sphere";
+  b.mesh = MakeIcosphere(kSphereRadius, 5);
+  TransformMesh(b.mesh, TranslationMatrix(kSphereCenter.cast<double>()));
+  SetMaterial(b.mesh, 1);
+  s.objects = {p, b};
+  return s;
+}
+
+// A small captured data set of the scene (cached per camera model for the whole test run).
+const Dataset& Captured(CameraModel model) {
+  static std::map<CameraModel, Dataset> cache;
+  auto it = cache.find(model);
+  if (it != cache.end()) return it->second;
+  static const Scene scene = PlaneAndSphere();
+  RigParams rig;
+  rig.type = RigType::Sphere;
+  rig.count = 8;
+  rig.inward = true;
+  rig.radius = 1.6;
+  rig.center = Vec3d(0, 0.2, 0);
+  rig.camera = model;
+  rig.width = rig.height_px = 48;
+  rig.rotationDeg = Vec3d(20, 0, 0);
+  const Dataset r = MakeRig(rig, scene.Bounds());
+  CaptureParams cp;
+  cp.spp = 1;
+  cp.background = Vec3f(0.1f, 0.2f, 0.3f);
+  // No environment light: its Monte Carlo noise would make colours differ between views.
+  cp.environmentTop = cp.environmentBottom = Vec3f::Zero();
+  const std::string dir = test::TempDir() + "/captured";
+  CaptureViews(scene, r, cp, dir);
+  return cache[model] = ReadDataset(dir);
+}
+
+std::vector<std::tuple<int, Sample>> AllSamples(const std::string& folder) {
+  const SamplesIndex index = ReadSamplesIndex(folder);
+  std::vector<std::tuple<int, Sample>> out;
+  for (size_t b = 0; b < index.blocks.size(); ++b)
+    for (const Sample& s : ReadBlock(folder, index, int(b)).samples)
+      if (!s.repeat) out.push_back({index.blocks[b].objectId, s});
+  return out;
+}
+
+// Sorted multiset key of samples per object.
+std::vector<std::array<float, 10>> Multiset(const std::vector<std::tuple<int, Sample>>& samples) {
+  std::vector<std::array<float, 10>> keys;
+  for (const auto& [o, s] : samples)
+    keys.push_back({float(o), s.position.x(), s.position.y(), s.position.z(), s.direction.x(), s.direction.y(),
+                    s.direction.z(), s.color.x(), s.color.y(), s.color.z()});
+  std::sort(keys.begin(), keys.end());
+  return keys;
+}
+
+TEST(Preprocess, SamplesLieOnTheAnalyticSurfaces) {
+  const Scene scene = PlaneAndSphere();
+  const Dataset& ds = Captured(CameraModel::Pinhole);
+  PreprocessParams p;
+  p.partition.blockSamples = 512;
+  const std::string out = test::TempDir() + "/samples";
+  const SamplesIndex index = Preprocess(ds, scene, p, out);
+  const float diag = scene.Bounds().Diagonal();
+  // Sagitta of the icosphere's facets bounds how far the mesh lies inside the true sphere.
+  const float sagitta = 0.0015f * kSphereRadius;
+  int64_t plane = 0, sphere = 0;
+  for (const auto& [o, s] : AllSamples(out)) {
+    EXPECT_NEAR(s.direction.norm(), 1.f, 1e-4f);
+    if (index.objects[size_t(o)] == "plane") {
+      ASSERT_NEAR(s.position.y(), 0.f, 1e-4f * diag);
+      ++plane;
+    } else {
+      ASSERT_EQ(index.objects[size_t(o)], "group/sphere");
+      const float r = (s.position - kSphereCenter).norm();
+      ASSERT_LE(r, kSphereRadius + 1e-4f * diag);
+      ASSERT_GE(r, kSphereRadius - sagitta - 1e-4f * diag);
+      ++sphere;
+    }
+  }
+  EXPECT_GT(plane, 1000);
+  EXPECT_GT(sphere, 100);
+  EXPECT_EQ(index.stats.trainingPixels, int64_t(ds.Split("train").size()) * 48 * 48);
+  EXPECT_EQ(index.stats.samplesPerObject[0] + index.stats.samplesPerObject[1] + index.stats.skippedMiss,
+            index.stats.trainingPixels);
+  // The background estimate is the median of the pixels that miss the proxy: the capture's.
+  EXPECT_GT(index.stats.skippedMiss, 0);
+  EXPECT_NEAR(index.background.x(), 0.1f, 1.f / 255);
+  EXPECT_NEAR(index.background.y(), 0.2f, 1.f / 255);
+  EXPECT_NEAR(index.background.z(), 0.3f, 1.f / 255);
+}
+
+TEST(Preprocess, ReprojectedSampleLandsOnPixelOfSameColour) {
+  const Scene scene = PlaneAndSphere();
+  const Dataset& ds = Captured(CameraModel::Pinhole);
+  const RayCaster caster(scene);
+  PreprocessParams p;
+  const std::vector<int> train = ds.Split("train");
+  const ViewSamples v = ReprojectView(ds, train[0], caster, p, true, {});
+  const FrameImages other = LoadFrame(ds, train[1], false, false, false);
+  const Camera& cam = ds.frames[size_t(train[1])].camera;
+  int compared = 0;
+  std::vector<float> diffs;
+  for (const Sample& s : v.samples) {
+    const auto px = Project(cam, s.position.cast<double>());
+    if (!px || px->x() < 0 || px->y() < 0 || px->x() >= cam.width || px->y() >= cam.height) continue;
+    // Visible from the other camera: its ray to the sample hits the sample first.
+    const Vec3d toS = s.position.cast<double>() - cam.Center();
+    const auto hit = caster.Intersect(Ray{cam.Center(), toS.normalized()});
+    if (!hit || std::abs(hit->distance - toS.norm()) > 1e-3) continue;
+    const size_t k = size_t(int(px->y())) * cam.width + int(px->x());
+    const Vec3f c(other.rgb[3 * k], other.rgb[3 * k + 1], other.rgb[3 * k + 2]);
+    ++compared;
+    diffs.push_back((c - s.color).cwiseAbs().maxCoeff());
+  }
+  EXPECT_GT(compared, 100);
+  // Matte surfaces under direct light: the same colour up to the weak dielectric specular lobe,
+  // 8-bit rounding and the shading change across one pixel's footprint at grazing angles.
+  std::sort(diffs.begin(), diffs.end());
+  EXPECT_LT(diffs[diffs.size() / 2], 0.02f);
+  EXPECT_LT(diffs[diffs.size() * 3 / 4], 0.06f);
+}
+
+class DatasetDepth : public ::testing::TestWithParam<CameraModel> {};
+
+TEST_P(DatasetDepth, UnprojectedDepthMatchesProxyAndAutoFindsTheConvention) {
+  const Scene scene = PlaneAndSphere();
+  const Dataset& ds = Captured(GetParam());
+  const RayCaster caster(scene);
+  const bool truePlanar = GetParam() == CameraModel::Pinhole;
+  EXPECT_EQ(ds.depthType == DepthType::Planar, truePlanar);
+  PreprocessParams proxyP, depthP;
+  depthP.depth = DepthSource::Dataset;
+  const int f = ds.Split("train")[2];
+  const ViewSamples a = ReprojectView(ds, f, caster, proxyP, truePlanar, {});
+  const ViewSamples b = ReprojectView(ds, f, caster, depthP, truePlanar, {0, 1});
+  ASSERT_EQ(a.samples.size(), b.samples.size());
+  const float diag = scene.Bounds().Diagonal();
+  for (size_t i = 0; i < a.samples.size(); ++i) {
+    ASSERT_LT((a.samples[i].position - b.samples[i].position).norm(), 2e-4f * diag);
+    ASSERT_EQ(a.objectIds[i], b.objectIds[i]);
+  }
+  // Auto decides from reprojection agreement, even when the declared convention is wrong.
+  Dataset lying = ds;
+  lying.depthType = truePlanar ? DepthType::Euclidean : DepthType::Planar;
+  depthP.depthType = DepthTypeChoice::Auto;
+  depthP.partition.blockSamples = 1024;
+  const SamplesIndex index = Preprocess(lying, scene, depthP, test::TempDir() + "/auto");
+  EXPECT_EQ(index.params["depth_type"], truePlanar ? "planar" : "euclidean")
+      << index.params["depth_type_note"].get<std::string>();
+}
+
+INSTANTIATE_TEST_SUITE_P(Models, DatasetDepth, ::testing::Values(CameraModel::Pinhole, CameraModel::Equisolid));
+
+TEST(Preprocess, OutOfCoreHoldsTheSameSamplesAsInMemory) {
+  const Scene scene = PlaneAndSphere();
+  const Dataset& ds = Captured(CameraModel::Pinhole);
+  PreprocessParams p;
+  p.partition.blockSamples = 256;
+  const std::string mem = test::TempDir() + "/mem", ooc = test::TempDir() + "/ooc", one = test::TempDir() + "/one";
+  Preprocess(ds, scene, p, mem);
+  PreprocessParams small = p;
+  small.maxBucketSamples = 1500;  // forces many buckets and octant splits
+  const SamplesIndex oocIndex = Preprocess(ds, scene, small, ooc);
+  EXPECT_TRUE(oocIndex.params["out_of_core"].get<bool>());
+  EXPECT_EQ(Multiset(AllSamples(mem)), Multiset(AllSamples(ooc)));
+  // Everything in one bucket per object: identical blocks, byte for byte.
+  PreprocessParams single = p;
+  single.forceOutOfCore = true;
+  single.maxBucketSamples = 1 << 30;
+  Preprocess(ds, scene, single, one);
+  const SamplesIndex a = ReadSamplesIndex(mem), b = ReadSamplesIndex(one);
+  ASSERT_EQ(a.blocks.size(), b.blocks.size());
+  for (size_t i = 0; i < a.blocks.size(); ++i) EXPECT_EQ(a.blocks[i].checksum, b.blocks[i].checksum);
+}
+
+TEST(Preprocess, SameBytesForAnyThreadCount) {
+  const Scene scene = PlaneAndSphere();
+  const Dataset& ds = Captured(CameraModel::Pinhole);
+  PreprocessParams p;
+  p.partition.blockSamples = 300;
+  p.partition.space = PartitionSpace::Space6D;
+  std::vector<uint64_t> sums[2];
+  for (int t : {1, 2}) {
+    ThreadLimit limit(t);
+    const SamplesIndex idx = Preprocess(ds, scene, p, test::TempDir() + "/t");
+    for (const BlockInfo& b : idx.blocks) sums[t - 1].push_back(b.checksum);
+  }
+  EXPECT_EQ(sums[0], sums[1]);
+}
+
+TEST(Preprocess, MaskedAndInvalidDepthPixelsAreSkippedAndCounted) {
+  const Scene scene = PlaneAndSphere();
+  Dataset ds = Captured(CameraModel::Pinhole);
+  const std::string dir = test::TempDir();
+  const int f = ds.Split("train")[0];
+  const Camera& cam = ds.frames[size_t(f)].camera;
+  const int w = cam.width, h = cam.height;
+  // Mask out the left half; poison depth in the top rows with NaN, negative, inf and 1e10.
+  std::vector<uint8_t> mask(size_t(w) * h, 255);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w / 2; ++x) mask[size_t(y) * w + x] = 0;
+  WritePng8(dir + "/mask.png", w, h, 1, mask);
+  FrameImages img = LoadFrame(ds, f, true, false, false);
+  std::vector<float> depth = img.depthMeters;
+  const float bad[] = {std::numeric_limits<float>::quiet_NaN(), -1.f, std::numeric_limits<float>::infinity(), 1e10f, 0.f};
+  for (int x = w / 2; x < w; ++x) depth[size_t(x % 5) * w + x] = bad[x % 5];
+  WriteExr(dir + "/depth.exr", w, h, {"Z"}, depth);
+  ds.frames[size_t(f)].maskPath = dir + "/mask.png";
+  ds.frames[size_t(f)].depthPath = dir + "/depth.exr";
+  const RayCaster caster(scene);
+  PreprocessParams p;
+  p.depth = DepthSource::Dataset;
+  const ViewSamples v = ReprojectView(ds, f, caster, p, true, {0, 1});
+  EXPECT_EQ(v.skippedMasked, int64_t(h) * (w / 2));
+  int64_t expectedInvalid = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = w / 2; x < w; ++x) {
+      const float d = depth[size_t(y) * w + x];
+      expectedInvalid += !(std::isfinite(d) && d > 0 && d < 1e9f);
+    }
+  EXPECT_EQ(v.skippedInvalidDepth, expectedInvalid);
+  EXPECT_EQ(int64_t(v.samples.size()) + v.skippedMasked + v.skippedInvalidDepth + v.skippedMiss + v.skippedOutsideFov,
+            v.pixels);
+}
+
+TEST(Preprocess, RejectsImpossibleParameters) {
+  PreprocessParams p;
+  p.memoryBytes = 1000;
+  EXPECT_THROW(p.Validate(), Error);
+  p = PreprocessParams();
+  p.partition.blockSamples = 0;
+  EXPECT_THROW(p.Validate(), Error);
+  p = PreprocessParams();
+  p.split = "everything";
+  EXPECT_THROW(p.Validate(), Error);
+}
+
+}  // namespace
+}  // namespace smoe
