@@ -479,12 +479,16 @@ TEST(Capture, BilinearTextureFiltersDecodedTexels) {
   tex.height = 1;
   tex.rgba = {0, 0, 0, 255, 255, 255, 255, 255};  // black, white
   tex.wrapRepeatS = tex.wrapRepeatT = false;
-  const CaptureImage img = TextureWall(tex, 1.f).Render();
+  TextureWall wall(tex, 1.f);
+  wall.params.spp = 64;  // the ramp is steep: 8 x 8 strata keep the jitter's error < 1e-3
+  const CaptureImage img = wall.Render();
   for (int x = 0; x < 16; ++x) {
-    // Texel centres at u = 0.25 and 0.75; in between the *linear* value ramps 0 -> 1.
+    // Texel centres at u = 0.25 and 0.75; in between the *linear* value ramps 0 -> 1 (filtering
+    // the sRGB bytes instead would give 0.21 at the midpoint). The ramp is linear within every
+    // pixel, so the pixel mean is the value at its centre.
     const double u = (x + 0.5) / 16;
     const double linear = std::clamp(2 * u - 0.5, 0.0, 1.0);
-    EXPECT_NEAR(img.rgb[(size_t(7) * 16 + x) * 3], Srgb(linear), 1e-3) << x;
+    EXPECT_NEAR(SrgbToLinear(img.rgb[(size_t(7) * 16 + x) * 3]), linear, 3e-3) << x;
   }
 }
 
