@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The pipeline on the default built-in scene, as far as it is built: scene -> rig -> capture.
+# The pipeline on the default built-in scene, as far as it is built:
+# scene -> rig -> capture -> proxy -> preprocess -> point-viewer renders.
 # Usage: scripts/demo.sh SMOE_BINARY OUT_DIR
 set -euo pipefail
 SMOE=${1:-build/smoe}
@@ -12,5 +13,8 @@ echo "== demo on built-in scene '$SCENE' -> $OUT"
 "$SMOE" rig sphere --scene "$OUT/$SCENE.glb" --inward --count 40 --holdout 8 --res 128x128 --out "$OUT/rig.json"
 "$SMOE" capture "$OUT/$SCENE.glb" --rig "$OUT/rig.json" --spp 16 --out "$OUT/dataset"
 "$SMOE" info "$OUT/dataset"
-echo "== demo done: data set in $OUT/dataset (images/, depth/, ids/, transforms.json)"
-echo "   (preprocess, fit, render and eval stages are not built yet; see the open issues)"
+"$SMOE" proxy "$OUT/$SCENE.glb" --ratio 0.05 --out "$OUT/proxy.glb"
+"$SMOE" preprocess "$OUT/dataset" --proxy "$OUT/proxy.glb" --out "$OUT/samples"
+"$SMOE" render "$OUT/samples" --method points --dataset "$OUT/dataset" --split test --out "$OUT/points"
+echo "== demo done: data set in $OUT/dataset, samples in $OUT/samples, point-viewer renders in $OUT/points"
+echo "   (fit, render from a model and eval are not built yet; see the open issues)"
