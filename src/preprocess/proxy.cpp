@@ -637,7 +637,7 @@ TriangleMesh OrientedBox(const TriangleMesh& in, double minThickness) {
     normalsUsed.push_back(n);
     // In-plane axis: each edge (a box face's triangle has two along the box's axes), and the
     // principal direction of the projected covariance.
-    for (const Vec3d& edge : {b - a, c - b, a - c})
+    for (const Vec3d& edge : std::initializer_list<Vec3d>{b - a, c - b, a - c})
       if (auto f = FrameFrom(n, edge)) candidates.push_back(*f);
     const Mat3d project = Mat3d::Identity() - n * n.transpose();
     Eigen::SelfAdjointEigenSolver<Mat3d> planar(project * covariance * project);
