@@ -10,6 +10,7 @@ void AddRigCommand(CLI::App& app);
 void AddCaptureCommand(CLI::App& app);
 void AddProxyCommand(CLI::App& app);
 void AddPreprocessCommand(CLI::App& app);
+void AddFitCommand(CLI::App& app);
 void AddRenderCommand(CLI::App& app);
 void AddInfoCommand(CLI::App& app);
 

@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
   smoe::cli::AddCaptureCommand(app);
   smoe::cli::AddProxyCommand(app);
   smoe::cli::AddPreprocessCommand(app);
+  smoe::cli::AddFitCommand(app);
   smoe::cli::AddRenderCommand(app);
   smoe::cli::AddInfoCommand(app);
   try {

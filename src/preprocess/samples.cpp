@@ -245,15 +245,6 @@ Sample DecodeSample(const uint8_t* in) {
 
 uint16_t EncodedSampleFlags(const uint8_t* in) { return GetU16(in + 22); }
 
-uint64_t Checksum64(const void* data, size_t bytes, uint64_t seed) {
-  const uint8_t* p = static_cast<const uint8_t*>(data);
-  uint64_t h = seed;
-  for (size_t i = 0; i < bytes; ++i) {
-    h ^= p[i];
-    h *= 0x100000001b3ULL;
-  }
-  return h;
-}
 
 std::string BlockFileName(int i) { return fmt::format("blocks-{:03d}.bin", i); }
 

@@ -37,6 +37,7 @@
 #include <string>
 #include <vector>
 
+#include "smoe/core/hash.h"
 #include "smoe/core/math.h"
 
 namespace smoe {
@@ -107,8 +108,6 @@ Sample DecodeSample(const uint8_t* in);
 /// The flag bits of an encoded sample (DecodeSample keeps only bit 0).
 uint16_t EncodedSampleFlags(const uint8_t* in);
 
-/// FNV-1a 64-bit hash of bytes (checksums of blocks); seed chains calls over several buffers.
-uint64_t Checksum64(const void* data, size_t bytes, uint64_t seed = 0xcbf29ce484222325ULL);
 
 /// Name of block file number i: "blocks-000.bin".
 std::string BlockFileName(int i);

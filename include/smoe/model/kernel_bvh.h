@@ -1,0 +1,83 @@
+#pragma once
+/// A compact bounding-volume hierarchy over the kernels of one object (issue 5, item 2).
+///
+/// Built over kernels' position means by median splits of the longest axis; leaves hold up to
+/// kLeafSize consecutive kernels (the caller stores kernels in the BVH's order, so a leaf is a
+/// contiguous range). Every node keeps, for its kernels:
+///   box        union of the truncated position extents (a query box that misses it can skip it);
+///   meanBox    box of the position means; dirBox: box of the direction means;
+///   maxLogPeak max log of the kernel's unnormalised gate weight at its mean, log pi + log N(0);
+///   invVarX    1 / the largest eigenvalue of any Sigma_xx below (and invVarD for Sigma_dd).
+/// The last three give a safe upper bound on the gate weight of any kernel below the node at
+/// any point u whose position lies in a box Q and whose direction lies in a box R:
+///   log w_k(u) <= maxLogPeak - 0.5 * max(dist(Q, meanBox)^2 * invVarX, dist(R, dirBox)^2 * invVarD),
+/// because the Mahalanobis distance in 6-D is at least the one of either marginal (the marginal
+/// quadratic form minimises the joint one over the other variables) and a quadratic form is at
+/// least |e|^2 / lambda_max.
+#include <cstdint>
+#include <vector>
+
+#include "smoe/core/math.h"
+
+namespace smoe {
+
+struct KernelBvhNode {
+  Bounds3f box, meanBox, dirBox;
+  float maxLogPeak = 0.f;
+  float maxLogPeakX = 0.f;  ///< Same for the position marginal, log pi + log N(mu_x; mu_x, Sigma_xx).
+  float invVarX = 0.f, invVarD = 0.f;
+  int first = 0;   ///< Leaf: first kernel. Inner: index of the left child (always node index + 1).
+  int count = 0;   ///< Leaf: kernel count (> 0). Inner: 0.
+  int right = -1;  ///< Inner: index of the right child.
+  int kernels = 0; ///< Kernels below this node.
+};
+
+/// What the BVH needs to know of one kernel.
+struct KernelExtent {
+  Vec3f mean, dir;       ///< Position and direction means.
+  Bounds3f box;          ///< Truncated position extent.
+  float logPeak = 0.f;   ///< log pi + log N(mu; mu, Sigma_uu).
+  float logPeakX = 0.f;  ///< log pi + log N(mu_x; mu_x, Sigma_xx).
+  float varX = 0.f, varD = 0.f;  ///< Largest eigenvalues of Sigma_xx and Sigma_dd.
+};
+
+struct KernelBvh {
+  static constexpr int kLeafSize = 8;
+  std::vector<KernelBvhNode> nodes;  ///< nodes[0] is the root (empty when there are no kernels).
+  int leafCount = 0;
+
+  /// Builds over extents; writes into order the kernel permutation (order[i] = original index of
+  /// the i-th kernel in BVH order). Deterministic.
+  static KernelBvh Build(const std::vector<KernelExtent>& extents, std::vector<int>* order);
+
+  /// Calls leaf(first, count) for every leaf whose box overlaps q (in depth-first order).
+  template <typename F>
+  void ForEachLeafOverlapping(const Bounds3f& q, F&& leaf) const {
+    if (nodes.empty()) return;
+    int stack[64];
+    int sp = 0;
+    stack[sp++] = 0;
+    while (sp > 0) {
+      const KernelBvhNode& n = nodes[stack[--sp]];
+      if (!Overlaps(n.box, q)) continue;
+      if (n.count > 0) {
+        leaf(n.first, n.count);
+      } else {
+        const int self = static_cast<int>(&n - nodes.data());
+        stack[sp++] = n.right;
+        stack[sp++] = self + 1;
+      }
+    }
+  }
+
+  static bool Overlaps(const Bounds3f& a, const Bounds3f& b) {
+    return (a.min.array() <= b.max.array()).all() && (b.min.array() <= a.max.array()).all();
+  }
+  /// Squared distance between two boxes (0 when they overlap).
+  static float Distance2(const Bounds3f& a, const Bounds3f& b) {
+    const Eigen::Array3f gap = (a.min.array() - b.max.array()).cwiseMax(b.min.array() - a.max.array()).cwiseMax(0.f);
+    return gap.matrix().squaredNorm();
+  }
+};
+
+}  // namespace smoe

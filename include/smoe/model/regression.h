@@ -1,0 +1,133 @@
+#pragma once
+/// The SMoE regression (PIPELINE.md "Background"), precomputed for evaluation at many points.
+///
+///   gate    g_k(u) = pi_k N(u; mu_u,k, S_uu,k) / sum_j pi_j N(u; mu_u,j, S_uu,j)
+///   expert  m_k(u) = mu_c,k + S_cu,k S_uu,k^-1 (u - mu_u,k), clamped to [0, 1] per channel
+///   colour  c(u)   = sum_k g_k(u) m_k(u)
+/// Gates are computed in the log domain with the largest log weight subtracted (log-sum-exp),
+/// so they never overflow and never divide by zero, also far from every kernel. Clamping each
+/// expert (not only the sum) keeps a linear expert from extrapolating far outside its kernel,
+/// and it bounds |m_k - c| <= 1, which the safe culling below relies on.
+///
+/// Per kernel, PrepareObject precomputes (issue 4, item 1): P = L^-1 where L L^T = S_uu is the
+/// Cholesky factor (so the squared Mahalanobis distance is |P (u - mu_u)|^2), the log
+/// normaliser log pi - 3 log 2pi - log det L, the gain S_cu S_uu^-1 (3x6) and offset. Because P
+/// is lower triangular with x before d, z = P e splits into z_x = z[0,3), the Mahalanobis
+/// vector of the position marginal, and z_d = z[3,6), that of the direction given the
+/// position: |z|^2 = |z_x|^2 + |z_d|^2.
+///
+/// Culling (RegressionParams::cull, issue 5 item 2), for a group of points of one object:
+///   kObject  every kernel of the object (the exact reference);
+///   kBvh     first the kernels whose truncated position extent (extentRadius standard
+///            deviations along each axis) overlaps the group's position box; then a second
+///            BVH traversal skips a node only when an upper bound on the summed gate weight of
+///            all its kernels (KernelBvh's bound, both position and direction) is below
+///            budget = colorTolerance * W_min / leafCount, where W_min is the smallest total
+///            weight found in the first pass over the group's points; everything else is
+///            evaluated. Skipping kernels of total weight S changes the colour by at most
+///              |c_all - c_incl| = |sum_S w (m - c_incl)| / (W_incl + S) <= S / W_incl
+///            per channel (|m - c_incl| <= 1 with clamped experts), so with S <= tolerance *
+///            W_incl every channel moves by at most colorTolerance (default half an 8-bit
+///            step: the 8-bit output then differs by at most 1 from kObject). Points whose final
+///            W_incl is too small for the skipped bound (far from every found kernel) are
+///            evaluated against all kernels of the object instead (RegressionStats::exact).
+///   kNone    the classic global SMoE: every kernel of every object, gates normalised over all
+///            of them, each object's priors scaled by its share of the training samples
+///            (EvaluateGlobal).
+///
+/// Graceful degradation (issue 5 item 3; the "treat under-observed surface as Lambertian" idea
+/// of the 2020 thesis, sec. 6): let D(u) = sum_k gx_k(x) exp(-|z_d,k|^2 / 2), with gx the gates of
+/// the position marginals; D is 1 when u's direction sits at the centre of every nearby kernel
+/// and tiny when it is far out in direction for all of them (a direction no camera saw). The
+/// colour blends from c(u) to the direction-marginalised colour
+///   c_x(x) = sum_k gx_k(x) (mu_c,k + S_cx,k S_xx,k^-1 (x - mu_x,k))
+/// with weight a = clamp((lambertianStart^2 + 2 log D) / (lambertianStart^2 - lambertianFull^2),
+/// 0, 1), i.e. a = 0 while some kernel is within lambertianStart conditional standard
+/// deviations in direction and a = 1 once all are beyond lambertianFull.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "smoe/model/kernel.h"
+#include "smoe/model/kernel_bvh.h"
+
+namespace smoe {
+
+enum class CullMode { kBvh, kObject, kNone };
+/// "bvh" | "object" | "none"; throws smoe::Error on anything else.
+CullMode ParseCullMode(const std::string& s);
+std::string CullModeName(CullMode m);
+
+struct RegressionParams {
+  CullMode cull = CullMode::kBvh;
+  double extentRadius = 3.0;          ///< First-pass truncated extent, in standard deviations.
+  double colorTolerance = 0.5 / 255;  ///< Largest colour change culling may cause (kBvh).
+  bool lambertianFallback = true;     ///< Direction-marginalised colour for unseen directions.
+  double lambertianStart = 3.0;       ///< Direction Mahalanobis radius where blending starts...
+  double lambertianFull = 4.0;        ///< ...and where the colour is fully direction-marginalised.
+
+  void Validate() const;  ///< Throws smoe::Error naming the parameter.
+};
+
+/// One kernel, ready to evaluate (float: rendering precision; 64 floats, one cache line pair).
+struct KernelEval {
+  float mu[6];
+  float P[21];      ///< L^-1 packed by rows: row r holds r + 1 entries starting at r (r + 1) / 2.
+  float logNorm;    ///< log pi - 3 log 2pi - log det L.
+  float logNormX;   ///< log pi - 1.5 log 2pi - log det L_xx (position marginal).
+  float W[18];      ///< Gain S_cu S_uu^-1, row-major 3x6.
+  float b[3];       ///< mu_c - W mu_u.
+  float Wx[9];      ///< Direction-marginalised gain S_cx S_xx^-1, row-major 3x3.
+  float bx[3];      ///< mu_c - Wx mu_x.
+  float pad[2];
+};
+static_assert(sizeof(KernelEval) == 64 * sizeof(float), "KernelEval is 64 floats");
+
+struct PreparedObject {
+  std::vector<KernelEval> kernels;  ///< In BVH order.
+  std::vector<int> order;           ///< kernels[i] is the object's kernel order[i].
+  KernelBvh bvh;
+  double logShare = 0.0;            ///< log(object samples / all samples) (kNone).
+};
+
+struct PreparedModel {
+  std::vector<PreparedObject> objects;  ///< By object ID.
+  RegressionParams params;
+};
+
+/// Precomputes one object's kernels; throws smoe::Error("<context>: kernel <i>: ...") when a
+/// covariance (or its input block) is not positive definite or a value is not finite.
+PreparedObject PrepareObject(const std::vector<Kernel>& kernels, const RegressionParams& params,
+                             const std::string& context = "object");
+/// Prepares every object (in parallel); logShare from ModelObject::samples.
+PreparedModel PrepareModel(const Model& model, const RegressionParams& params);
+
+struct RegressionStats {
+  int64_t points = 0;             ///< Points evaluated.
+  int64_t kernelEvals = 0;        ///< Kernel-point evaluations.
+  int64_t exactPoints = 0;        ///< Points that needed every kernel of the object (kBvh).
+  int64_t lambertianPoints = 0;   ///< Points with a blend weight a > 0.
+  void Add(const RegressionStats& o);
+};
+
+/// Points in structure-of-arrays form: coordinate j of point i is u[j * stride + i], j < 6.
+struct PointsSoA {
+  const float* u = nullptr;
+  int n = 0;
+  int stride = 0;
+};
+
+/// Evaluates the regression of one object at a group of points (best when they are close
+/// together, e.g. the pixels of a tile that hit the object); writes rgb[3 i + c] in [0, 1].
+/// An object without kernels gives `fallback`. Thread safe; scratch memory is per thread and
+/// reused, so there is no allocation per point.
+void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const RegressionParams& params,
+                    const Vec3f& fallback, float* rgb, RegressionStats* stats = nullptr);
+/// One point (convenience for tests and the fitter).
+Vec3f EvaluateObjectAt(const PreparedObject& obj, const Vec6f& u, const RegressionParams& params,
+                       const Vec3f& fallback = Vec3f::Zero(), RegressionStats* stats = nullptr);
+/// The global SMoE (kNone): all kernels of all objects, priors scaled by logShare.
+void EvaluateGlobal(const PreparedModel& model, const PointsSoA& pts, const RegressionParams& params,
+                    const Vec3f& fallback, float* rgb, RegressionStats* stats = nullptr);
+
+}  // namespace smoe

@@ -1,0 +1,80 @@
+// smoe fit SAMPLES --kernels K --out MODEL.smoe: minibatch EM of per-object SMoE models.
+#include <cstdio>
+#include <unistd.h>
+
+#include <fmt/format.h>
+
+#include "commands.h"
+#include "options.h"
+#include "smoe/core/error.h"
+#include "smoe/core/fs.h"
+#include "smoe/fit/fit.h"
+#include "smoe/model/model_io.h"
+
+namespace smoe::cli {
+
+void AddFitCommand(CLI::App& app) {
+  auto* cmd = app.add_subcommand("fit", "Fit per-object SMoE models to SAMPLES by minibatch EM");
+  struct Opts {
+    std::string samples, out, memory = "2G", resume;
+    FitParams p;
+    bool exact = false, noReseed = false, quiet = false;
+  };
+  static Opts o;
+  FitParams& p = o.p;
+  cmd->add_option("SAMPLES", o.samples, "SAMPLES folder written by smoe preprocess")->required();
+  cmd->add_option("--out", o.out, "output MODEL.smoe (the fit log goes to MODEL.smoe.fit.json)")->required();
+  cmd->add_option("--kernels", p.kernels, "kernel budget shared across objects by sample count")->capture_default_str();
+  cmd->add_option("--kernels-per-object", p.kernelsPerObject, "kernels for every object (overrides --kernels)");
+  cmd->add_option("--seed", p.seed, "seed of the initialisation")->capture_default_str();
+  cmd->add_option("--threads", p.threads, "worker threads (0 = all cores)")->capture_default_str();
+  cmd->add_option("--microbatch", p.microbatch, "samples drawn from every block per iteration")->capture_default_str();
+  cmd->add_option("--max-iters", p.maxIters, "iteration limit")->capture_default_str();
+  cmd->add_option("--tol", p.tol, "stop when validation PSNR gains less than this (dB) over --patience iterations")
+      ->capture_default_str();
+  cmd->add_option("--patience", p.patience, "iterations of the convergence test")->capture_default_str();
+  cmd->add_option("--time-limit", p.timeLimit, "stop after this many seconds (0 = none)")->capture_default_str();
+  cmd->add_option("--truncation", p.truncation, "E-step kernel extent (standard deviations)")->capture_default_str();
+  cmd->add_option("--pos-floor", p.posFloor, "floor of position standard deviations, x object diagonal")->capture_default_str();
+  cmd->add_option("--dir-floor", p.dirFloor, "floor of direction standard deviations")->capture_default_str();
+  cmd->add_option("--color-floor", p.colorFloor, "floor of colour standard deviations")->capture_default_str();
+  cmd->add_option("--step-offset", p.stepOffset, "stepwise EM: eta_t = (t + offset)^-power")->capture_default_str();
+  cmd->add_option("--step-power", p.stepPower, "stepwise EM power in (0.5, 1]")->capture_default_str();
+  cmd->add_flag("--exact-e-step", o.exact, "evaluate every kernel for every sample (reference; slow)");
+  cmd->add_flag("--no-reseed", o.noReseed, "keep kernels that lose their support");
+  cmd->add_option("--min-support", p.minSupport, "re-seed kernels below this expected sample count")->capture_default_str();
+  cmd->add_option("--validation", p.validationFraction, "fraction of every block held out for validation")
+      ->capture_default_str();
+  cmd->add_option("--memory", o.memory, "cache decoded samples in memory below this size (K, M, G)")->capture_default_str();
+  cmd->add_option("--resume", o.resume, "continue from a saved MODEL.smoe");
+  cmd->add_flag("--quiet", o.quiet, "print only the summary line");
+  cmd->callback([] {
+    FitParams& p = o.p;
+    p.exactEStep = o.exact;
+    p.reseed = !o.noReseed;
+    p.memory = ParseBytes(o.memory, "--memory");
+    p.resume = o.resume;
+    p.Validate();
+    const bool tty = isatty(fileno(stderr)) != 0;
+    FitResult r = FitSamples(o.samples, p, [&](const FitIteration& it) {
+      if (o.quiet) return;
+      const double per = it.seconds / std::max(1, static_cast<int>(it.iteration));
+      const double eta = per * std::max(0, p.maxIters - it.iteration);
+      const std::string line = fmt::format(
+          "iter {:4d}  log-lik {:9.3f}  val PSNR {:6.2f} dB  alive {:6d}  reseeded {:4d}  {:7.1f} s  ETA <= {:.0f} s",
+          it.iteration, it.logLikelihood, it.validationPsnr, it.alive, it.reseeded, it.seconds, eta);
+      std::fprintf(stderr, "%s%s", line.c_str(), tty ? "\r" : "\n");
+      std::fflush(stderr);
+    });
+    if (tty && !o.quiet) std::fprintf(stderr, "\n");
+    WriteModel(o.out, r.model);
+    WriteFileAtomically(o.out + ".fit.json", FitLogJson(r, p).dump(2) + "\n");
+    const double final = r.log.empty() ? r.initialPsnr : r.log.back().validationPsnr;
+    if (!o.quiet)
+      fmt::print("  stopped: {} after {} iterations (initial PSNR {:.2f} dB, {} validation samples) -> {}\n", r.stop,
+                 r.log.size(), r.initialPsnr, r.validationSamples, o.out);
+    fmt::print("fit: {} kernels, validation PSNR {:.2f} dB, {:.1f} s\n", r.model.KernelCount(), final, r.seconds);
+  });
+}
+
+}  // namespace smoe::cli

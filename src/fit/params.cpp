@@ -1,0 +1,104 @@
+// FitParams validation and serialisation; kernel budget sharing.
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "smoe/core/error.h"
+#include "smoe/fit/fit.h"
+
+namespace smoe {
+
+void FitParams::Validate() const {
+  if (kernels < 1) throw Error("--kernels {} must be >= 1", kernels);
+  if (kernelsPerObject < 0) throw Error("--kernels-per-object {} must be >= 0", kernelsPerObject);
+  if (threads < 0) throw Error("--threads {} must be >= 0", threads);
+  if (microbatch < 1) throw Error("--microbatch {} must be >= 1", microbatch);
+  if (maxIters < 0) throw Error("--max-iters {} must be >= 0", maxIters);
+  if (!(tol >= 0) || !std::isfinite(tol)) throw Error("--tol {} must be >= 0 (dB)", tol);
+  if (patience < 1) throw Error("--patience {} must be >= 1", patience);
+  if (!(timeLimit >= 0) || !std::isfinite(timeLimit)) throw Error("--time-limit {} must be >= 0 seconds", timeLimit);
+  if (!(stepPower > 0.5 && stepPower <= 1.0)) throw Error("step power {} must be in (0.5, 1]", stepPower);
+  if (!(stepOffset >= 1.0) || !std::isfinite(stepOffset)) throw Error("step offset {} must be >= 1", stepOffset);
+  if (!(truncation > 0) || !std::isfinite(truncation)) throw Error("--truncation {} must be > 0", truncation);
+  if (!(posFloor > 0 && dirFloor > 0 && colorFloor > 0) || !std::isfinite(posFloor + dirFloor + colorFloor))
+    throw Error("covariance floors ({}, {}, {}) must be > 0", posFloor, dirFloor, colorFloor);
+  if (!(minSupport >= 0) || !std::isfinite(minSupport)) throw Error("--min-support {} must be >= 0", minSupport);
+  if (!(validationFraction >= 0 && validationFraction < 0.5))
+    throw Error("--validation {} must be in [0, 0.5)", validationFraction);
+  if (validationMax < 0) throw Error("validation maximum {} must be >= 0", validationMax);
+  if (memory < 0) throw Error("--memory {} must be >= 0", memory);
+}
+
+nlohmann::json FitParams::ToJson() const {
+  return {{"kernels", kernels},
+          {"kernels_per_object", kernelsPerObject},
+          {"seed", seed},
+          {"microbatch", microbatch},
+          {"max_iters", maxIters},
+          {"tol", tol},
+          {"patience", patience},
+          {"time_limit", timeLimit},
+          {"step_power", stepPower},
+          {"step_offset", stepOffset},
+          {"truncation", truncation},
+          {"exact_e_step", exactEStep},
+          {"full_batch", fullBatch},
+          {"regularize", regularize},
+          {"pos_floor", posFloor},
+          {"dir_floor", dirFloor},
+          {"color_floor", colorFloor},
+          {"reseed", reseed},
+          {"min_support", minSupport},
+          {"validation_fraction", validationFraction},
+          {"validation_max", validationMax},
+          {"resumed", !resume.empty()}};
+}
+
+std::vector<int64_t> ShareKernels(const std::vector<int64_t>& samples, int64_t budget, int perObject) {
+  const size_t n = samples.size();
+  std::vector<int64_t> k(n, 0);
+  auto cap = [](int64_t s) { return std::max<int64_t>(1, s / 8); };
+  if (perObject > 0) {
+    for (size_t o = 0; o < n; ++o)
+      if (samples[o] > 0) k[o] = std::min<int64_t>(perObject, cap(samples[o]));
+    return k;
+  }
+  const double total = static_cast<double>(std::accumulate(samples.begin(), samples.end(), int64_t(0)));
+  if (total <= 0) return k;
+  // Largest remainders (Hamilton's method) of budget * share, with the floor of one kernel.
+  std::vector<std::pair<double, size_t>> rem;
+  int64_t used = 0;
+  for (size_t o = 0; o < n; ++o) {
+    if (samples[o] <= 0) continue;
+    const double q = static_cast<double>(budget) * static_cast<double>(samples[o]) / total;
+    k[o] = std::max<int64_t>(1, static_cast<int64_t>(std::floor(q)));
+    used += k[o];
+    rem.push_back({q - std::floor(q), o});
+  }
+  std::stable_sort(rem.begin(), rem.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  for (size_t i = 0; used < budget && i < rem.size(); ++i, ++used) ++k[rem[i].second];
+  for (size_t o = 0; o < n; ++o) k[o] = std::min(k[o], samples[o] > 0 ? cap(samples[o]) : 0);
+  return k;
+}
+
+nlohmann::json FitLogJson(const FitResult& r, const FitParams& p) {
+  nlohmann::json it = nlohmann::json::array();
+  for (const auto& i : r.log)
+    it.push_back({{"iteration", i.iteration},
+                  {"log_likelihood", i.logLikelihood},
+                  {"validation_psnr", i.validationPsnr},
+                  {"alive", i.alive},
+                  {"reseeded", i.reseeded},
+                  {"seconds", i.seconds}});
+  nlohmann::json params = p.ToJson();
+  params["threads"] = p.threads;
+  return {{"params", params},
+          {"iterations", it},
+          {"stop", r.stop},
+          {"seconds", r.seconds},
+          {"initial_validation_psnr", r.initialPsnr},
+          {"validation_samples", r.validationSamples},
+          {"kernels", r.model.KernelCount()}};
+}
+
+}  // namespace smoe

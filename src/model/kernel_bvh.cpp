@@ -1,0 +1,83 @@
+// Kernel BVH construction: recursive median split of the position means on the longest axis.
+#include "smoe/model/kernel_bvh.h"
+
+#include <algorithm>
+#include <limits>
+#include <numeric>
+
+#include "smoe/core/error.h"
+
+namespace smoe {
+namespace {
+
+struct Builder {
+  const std::vector<KernelExtent>& ext;
+  std::vector<int>& idx;
+  std::vector<KernelBvhNode>& nodes;
+  int leaves = 0;
+
+  int Build(int begin, int end, int depth) {
+    const int self = static_cast<int>(nodes.size());
+    nodes.emplace_back();
+    KernelBvhNode n;
+    n.maxLogPeak = -std::numeric_limits<float>::infinity();
+    n.maxLogPeakX = -std::numeric_limits<float>::infinity();
+    float maxVarX = 0.f, maxVarD = 0.f;
+    for (int i = begin; i < end; ++i) {
+      const KernelExtent& e = ext[idx[i]];
+      n.box.Extend(e.box);
+      n.meanBox.Extend(e.mean);
+      n.dirBox.Extend(e.dir);
+      n.maxLogPeak = std::max(n.maxLogPeak, e.logPeak);
+      n.maxLogPeakX = std::max(n.maxLogPeakX, e.logPeakX);
+      maxVarX = std::max(maxVarX, e.varX);
+      maxVarD = std::max(maxVarD, e.varD);
+    }
+    n.invVarX = maxVarX > 0.f ? 1.f / maxVarX : 0.f;
+    n.invVarD = maxVarD > 0.f ? 1.f / maxVarD : 0.f;
+    n.kernels = end - begin;
+    // The stack of ForEachLeafOverlapping holds at most depth + 1 entries; median splits keep
+    // the depth at log2(K / kLeafSize) + 1, far below 60 for any kernel count that fits in memory.
+    if (end - begin <= KernelBvh::kLeafSize || depth >= 60) {
+      n.first = begin;
+      n.count = end - begin;
+      nodes[self] = n;
+      ++leaves;
+      return self;
+    }
+    const Vec3f extent = n.meanBox.Extent();
+    int axis = 0;
+    if (extent[1] > extent[axis]) axis = 1;
+    if (extent[2] > extent[axis]) axis = 2;
+    const int mid = begin + (end - begin) / 2;
+    // Ties broken by original index so the order is deterministic.
+    std::nth_element(idx.begin() + begin, idx.begin() + mid, idx.begin() + end, [&](int a, int b) {
+      const float ka = ext[a].mean[axis], kb = ext[b].mean[axis];
+      return ka < kb || (ka == kb && a < b);
+    });
+    nodes[self] = n;
+    Build(begin, mid, depth + 1);
+    const int right = Build(mid, end, depth + 1);
+    nodes[self].right = right;
+    nodes[self].first = self + 1;
+    return self;
+  }
+};
+
+}  // namespace
+
+KernelBvh KernelBvh::Build(const std::vector<KernelExtent>& extents, std::vector<int>* order) {
+  KernelBvh bvh;
+  std::vector<int> idx(extents.size());
+  std::iota(idx.begin(), idx.end(), 0);
+  if (!extents.empty()) {
+    bvh.nodes.reserve(2 * extents.size() / kLeafSize + 2);
+    Builder b{extents, idx, bvh.nodes};
+    b.Build(0, static_cast<int>(extents.size()), 0);
+    bvh.leafCount = b.leaves;
+  }
+  if (order) *order = std::move(idx);
+  return bvh;
+}
+
+}  // namespace smoe

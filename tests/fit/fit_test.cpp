@@ -1,0 +1,207 @@
+#include "smoe/fit/fit.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "smoe/core/error.h"
+#include "smoe/core/rng.h"
+#include "smoe/model/model_io.h"
+#include "smoe/model/regression.h"
+#include "smoe/preprocess/samples.h"
+#include "test_util.h"
+
+namespace smoe {
+namespace {
+
+struct Truth {
+  Vec3d x, d, c;
+  double sx, sd, sc;  // isotropic standard deviations (direction noise before normalising)
+  double weight;
+};
+
+// Writes samples drawn from known Gaussians into a SAMPLES folder (one object, shuffled blocks).
+std::string MakeSamples(const std::vector<Truth>& truth, int64_t n, int blocks, uint64_t seed,
+                        const std::function<Vec3f(const Vec3f&, const Vec3f&)>& colour = {}) {
+  Rng rng(seed);
+  std::vector<Block> bl(blocks);
+  double wsum = 0;
+  for (const auto& t : truth) wsum += t.weight;
+  for (int64_t i = 0; i < n; ++i) {
+    double r = rng.UniformDouble() * wsum;
+    size_t k = 0;
+    while (k + 1 < truth.size() && (r -= truth[k].weight) > 0) ++k;
+    const Truth& t = truth[k];
+    Sample s;
+    s.position = (t.x + t.sx * Vec3d(rng.Normal(), rng.Normal(), rng.Normal())).cast<float>();
+    s.direction = (t.d + t.sd * Vec3d(rng.Normal(), rng.Normal(), rng.Normal())).normalized().cast<float>();
+    s.color = (t.c + t.sc * Vec3d(rng.Normal(), rng.Normal(), rng.Normal())).cwiseMax(0.0).cwiseMin(1.0).cast<float>();
+    if (colour) s.color = colour(s.position, s.direction);
+    Block& b = bl[i % blocks];
+    b.objectId = 0;
+    b.samples.push_back(s);
+  }
+  SamplesIndex index;
+  index.objects = {"obj"};
+  index.stats.trainingPixels = n;
+  const std::string dir = test::TempDir() + "/samples" + std::to_string(seed);
+  WriteSamples(dir, bl, index);
+  return dir;
+}
+
+std::vector<Truth> ThreeKernels() {
+  return {{Vec3d(0, 0, 0), Vec3d(0, 0, 1), Vec3d(0.8, 0.2, 0.2), 0.05, 0.05, 0.02, 0.5},
+          {Vec3d(1, 0, 0), Vec3d(0, 1, 0), Vec3d(0.2, 0.8, 0.2), 0.05, 0.05, 0.02, 0.3},
+          {Vec3d(0, 1, 0.5), Vec3d(1, 0, 0), Vec3d(0.2, 0.2, 0.8), 0.05, 0.05, 0.02, 0.2}};
+}
+
+FitParams FullBatch(int K) {
+  FitParams p;
+  p.kernels = K;
+  p.fullBatch = true;
+  p.maxIters = 30;
+  p.patience = 100;
+  p.dirFloor = 0.001;
+  p.posFloor = 1e-4;
+  p.colorFloor = 1e-4;
+  return p;
+}
+
+TEST(Fit, RecoversThreeKernelMixture) {
+  const auto truth = ThreeKernels();
+  const std::string dir = MakeSamples(truth, 30000, 6, 1);
+  FitParams p = FullBatch(3);
+  p.exactEStep = true;
+  const FitResult r = FitSamples(dir, p);
+  ASSERT_EQ(r.model.objects.size(), 1u);
+  const auto& ks = r.model.objects[0].kernels;
+  ASSERT_EQ(ks.size(), 3u);
+  for (const Truth& t : truth) {
+    // The fitted kernel nearest in position.
+    const Kernel* best = nullptr;
+    for (const auto& k : ks)
+      if (!best || (k.mean.head<3>() - t.x).norm() < (best->mean.head<3>() - t.x).norm()) best = &k;
+    EXPECT_LT((best->mean.head<3>() - t.x).norm(), 0.01);
+    EXPECT_LT((best->mean.tail<3>() - t.c).norm(), 0.01);
+    EXPECT_NEAR(best->prior, t.weight, 0.02);
+    EXPECT_NEAR(std::sqrt(best->cov(0, 0)), t.sx, 0.005);
+    EXPECT_NEAR(std::sqrt(best->cov(6, 6)), t.sc, 0.003);
+    EXPECT_GT(best->mean.segment<3>(3).dot(t.d), 0.99);
+  }
+}
+
+TEST(Fit, FullBatchEmNeverDecreasesLikelihood) {
+  const std::string dir = MakeSamples(ThreeKernels(), 6000, 3, 2);
+  FitParams p = FullBatch(5);
+  p.exactEStep = true;
+  p.regularize = false;
+  p.reseed = false;
+  p.maxIters = 25;
+  const FitResult r = FitSamples(dir, p);
+  ASSERT_EQ(r.log.size(), 25u);
+  for (size_t i = 1; i < r.log.size(); ++i)
+    EXPECT_GE(r.log[i].logLikelihood, r.log[i - 1].logLikelihood - 1e-9) << "iteration " << i + 1;
+  EXPECT_GT(r.log.back().logLikelihood, r.log.front().logLikelihood);
+}
+
+TEST(Fit, OneKernelReproducesLinearColourField) {
+  // c = A (x, d) + b, exactly linear: one kernel's expert is the least-squares fit, so with no
+  // regularisation the regression reproduces it to the colour quantisation (1/65535).
+  auto colour = [](const Vec3f& x, const Vec3f& d) {
+    return Vec3f(0.5f + 0.2f * x[0] + 0.1f * d[2], 0.4f - 0.1f * x[1] + 0.2f * d[0], 0.3f + 0.1f * x[2] - 0.1f * d[1]);
+  };
+  const std::string dir = MakeSamples({{Vec3d(0, 0, 0), Vec3d(0, 0, 1), Vec3d(0, 0, 0), 0.3, 0.3, 0, 1}}, 20000, 2, 3,
+                                      colour);
+  FitParams p = FullBatch(1);
+  p.regularize = false;
+  p.reseed = false;
+  p.maxIters = 3;
+  const FitResult r = FitSamples(dir, p);
+  RegressionParams rp;
+  rp.lambertianFallback = false;
+  const PreparedObject po = PrepareObject(r.model.objects[0].kernels, rp);
+  Rng rng(8);
+  double worst = 0;
+  for (int i = 0; i < 500; ++i) {
+    const Vec3f x = (0.3 * Vec3d(rng.Normal(), rng.Normal(), rng.Normal())).cast<float>();
+    const Vec3f d = Vec3d(0.3 * rng.Normal(), 0.3 * rng.Normal(), 1).normalized().cast<float>();
+    Vec6f u;
+    u << x, d;
+    worst = std::max(worst, double((EvaluateObjectAt(po, u, rp) - colour(x, d)).cwiseAbs().maxCoeff()));
+  }
+  EXPECT_LT(worst, 2e-4);
+}
+
+TEST(Fit, TruncatedEStepMatchesExact) {
+  const std::string dir = MakeSamples(ThreeKernels(), 8000, 4, 4);
+  FitParams p = FullBatch(3);
+  p.maxIters = 10;
+  p.truncation = 5;
+  FitParams q = p;
+  q.exactEStep = true;
+  const FitResult a = FitSamples(dir, p), b = FitSamples(dir, q);
+  const auto &ka = a.model.objects[0].kernels, &kb = b.model.objects[0].kernels;
+  ASSERT_EQ(ka.size(), kb.size());
+  for (size_t k = 0; k < ka.size(); ++k) {
+    EXPECT_LT((ka[k].mean - kb[k].mean).cwiseAbs().maxCoeff(), 1e-3) << k;
+    EXPECT_NEAR(ka[k].prior, kb[k].prior, 1e-3) << k;
+  }
+  EXPECT_NEAR(a.log.back().validationPsnr, b.log.back().validationPsnr, 0.05);
+}
+
+TEST(Fit, SameBytesForAnyThreadCount) {
+  const std::string dir = MakeSamples(ThreeKernels(), 20000, 8, 5);
+  FitParams p;
+  p.kernels = 40;
+  p.maxIters = 6;
+  p.microbatch = 300;
+  p.seed = 7;
+  p.threads = 1;
+  const std::string one = EncodeModel(FitSamples(dir, p).model);
+  p.threads = 2;
+  const std::string two = EncodeModel(FitSamples(dir, p).model);
+  EXPECT_EQ(one, two);
+  p.memory = 0;  // out of core: windows read from the block files give the same model
+  EXPECT_EQ(EncodeModel(FitSamples(dir, p).model), one);
+  p.seed = 8;
+  EXPECT_NE(EncodeModel(FitSamples(dir, p).model), one);
+}
+
+TEST(Fit, ResumeContinuesIterations) {
+  const std::string dir = MakeSamples(ThreeKernels(), 5000, 2, 6);
+  FitParams p;
+  p.kernels = 8;
+  p.maxIters = 3;
+  p.patience = 100;
+  const FitResult a = FitSamples(dir, p);
+  const std::string path = test::TempDir() + "/a.smoe";
+  WriteModel(path, a.model);
+  p.resume = path;
+  const FitResult b = FitSamples(dir, p);
+  ASSERT_FALSE(b.log.empty());
+  EXPECT_EQ(b.log.front().iteration, 4);
+  EXPECT_EQ(b.model.fitParams["iterations"], 6);
+}
+
+TEST(Fit, ShareKernels) {
+  EXPECT_EQ(ShareKernels({100, 300, 0}, 8, 0), (std::vector<int64_t>{2, 6, 0}));
+  // Fewer kernels than objects: still one each.
+  EXPECT_EQ(ShareKernels({1000, 1000, 1000}, 1, 0), (std::vector<int64_t>{1, 1, 1}));
+  // Capped at samples / 8.
+  EXPECT_EQ(ShareKernels({16, 8000}, 1000, 0)[0], 2);
+  EXPECT_EQ(ShareKernels({800, 800}, 10, 5), (std::vector<int64_t>{5, 5}));
+}
+
+TEST(Fit, RejectsImpossibleParameters) {
+  FitParams p;
+  p.kernels = 0;
+  EXPECT_THROW(p.Validate(), Error);
+  p = FitParams();
+  p.stepPower = 0.3;
+  EXPECT_THROW(p.Validate(), Error);
+  EXPECT_THROW(FitSamples(test::TempDir() + "/nothing", FitParams()), Error);
+}
+
+}  // namespace
+}  // namespace smoe

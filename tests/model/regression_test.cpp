@@ -1,0 +1,213 @@
+#include "smoe/model/regression.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "smoe/core/error.h"
+#include "smoe/core/rng.h"
+
+namespace smoe {
+namespace {
+
+// A kernel whose colour is exactly linear in u: c = A u + c0 (joint covariance of an affine map
+// plus a small independent colour noise).
+Kernel LinearKernel(const Vec6d& mu, const Mat6d& Suu, const Eigen::Matrix<double, 3, 6>& A, const Vec3d& c0,
+                    double prior = 1.0) {
+  Kernel k;
+  k.prior = prior;
+  k.mean.head<6>() = mu;
+  k.mean.tail<3>() = A * mu + c0;
+  k.cov.setZero();
+  k.cov.topLeftCorner<6, 6>() = Suu;
+  k.cov.block<3, 6>(6, 0) = A * Suu;
+  k.cov.block<6, 3>(0, 6) = (A * Suu).transpose();
+  k.cov.bottomRightCorner<3, 3>() = A * Suu * A.transpose() + 1e-4 * Mat3d::Identity();
+  return k;
+}
+
+Kernel RandomKernel(Rng& rng, double spread) {
+  Vec6d mu;
+  for (int i = 0; i < 3; ++i) mu[i] = spread * (rng.UniformDouble() - 0.5);
+  Vec3d d(rng.Normal(), rng.Normal(), rng.Normal());
+  mu.tail<3>() = d.normalized();
+  Mat6d B;
+  for (int r = 0; r < 6; ++r)
+    for (int c = 0; c < 6; ++c) B(r, c) = 0.3 * rng.Normal();
+  Vec6d scale;
+  scale << 0.1, 0.1, 0.1, 1, 1, 1;
+  Mat6d S = scale.asDiagonal() * (B * B.transpose() / 6.0) * scale.asDiagonal();
+  S.diagonal().head<3>().array() += 1e-4;
+  S.diagonal().tail<3>().array() += 0.02;
+  Eigen::Matrix<double, 3, 6> A;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 6; ++c) A(r, c) = 0.5 * rng.Normal();
+  Vec3d c0(rng.UniformDouble(), rng.UniformDouble(), rng.UniformDouble());
+  return LinearKernel(mu, S, A, c0 - A * mu, 0.1 + rng.UniformDouble());
+}
+
+std::vector<Kernel> RandomKernels(int K, uint64_t seed, double spread = 1.0) {
+  Rng rng(seed);
+  std::vector<Kernel> ks;
+  double total = 0;
+  for (int k = 0; k < K; ++k) ks.push_back(RandomKernel(rng, spread)), total += ks.back().prior;
+  for (auto& k : ks) k.prior /= total;
+  return ks;
+}
+
+Vec6f RandomPoint(Rng& rng, double spread) {
+  Vec6f u;
+  for (int i = 0; i < 3; ++i) u[i] = static_cast<float>(spread * (rng.UniformDouble() - 0.5));
+  Vec3d d(rng.Normal(), rng.Normal(), rng.Normal());
+  u.tail<3>() = d.normalized().cast<float>();
+  return u;
+}
+
+TEST(Regression, SingleKernelReproducesLinearField) {
+  Mat6d S = Mat6d::Identity() * 0.04;
+  S(0, 1) = S(1, 0) = 0.01;
+  Eigen::Matrix<double, 3, 6> A;
+  A << 0.1, 0.2, 0.0, 0.05, 0.0, 0.1, -0.1, 0.0, 0.1, 0.0, 0.1, 0.0, 0.0, 0.05, -0.05, 0.1, 0.1, -0.1;
+  const Vec6d mu = (Vec6d() << 0.1, 0.2, 0.3, 0, 0, 1).finished();
+  const Vec3d c0(0.5, 0.4, 0.3);
+  RegressionParams p;
+  p.lambertianFallback = false;
+  const PreparedObject obj = PrepareObject({LinearKernel(mu, S, A, c0)}, p);
+  Rng rng(3);
+  for (int i = 0; i < 200; ++i) {
+    Vec6f u = mu.cast<float>();
+    for (int j = 0; j < 6; ++j) u[j] += static_cast<float>(0.3 * (rng.UniformDouble() - 0.5));
+    const Vec3d want = A * u.cast<double>() + c0;
+    const Vec3f got = EvaluateObjectAt(obj, u, p);
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(got[c], std::clamp(want[c], 0.0, 1.0), 2e-6);
+  }
+}
+
+TEST(Regression, FarFromEveryKernelStaysFiniteAndBounded) {
+  const std::vector<Kernel> ks = RandomKernels(20, 5);
+  const PreparedObject obj = PrepareObject(ks, RegressionParams());
+  for (float far : {10.f, 1e3f, 1e6f}) {
+    for (CullMode m : {CullMode::kBvh, CullMode::kObject}) {
+      RegressionParams p;
+      p.cull = m;
+      Vec6f u;
+      u << far, -far, far, 0, 1, 0;
+      const Vec3f c = EvaluateObjectAt(obj, u, p);
+      for (int i = 0; i < 3; ++i) {
+        EXPECT_TRUE(std::isfinite(c[i])) << far;
+        EXPECT_GE(c[i], 0.f);
+        EXPECT_LE(c[i], 1.f);
+      }
+    }
+  }
+}
+
+// The bvh cull may move a colour by at most colorTolerance (regression.h's bound).
+TEST(Regression, BvhMatchesObjectWithinTolerance) {
+  for (bool lamb : {false, true}) {
+    const std::vector<Kernel> ks = RandomKernels(600, 11, 4.0);
+    RegressionParams po, pb;
+    po.cull = CullMode::kObject;
+    po.lambertianFallback = pb.lambertianFallback = lamb;
+    const PreparedObject obj = PrepareObject(ks, pb);
+    Rng rng(17);
+    RegressionStats st;
+    double worst = 0;
+    // Groups of nearby points (like a tile) and isolated points.
+    for (int g = 0; g < 60; ++g) {
+      const Vec6f c = RandomPoint(rng, 4.0);
+      const int n = 1 + static_cast<int>(rng.UniformInt(32));
+      std::vector<float> soa(6 * n);
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < 6; ++j) soa[j * n + i] = c[j] + static_cast<float>(0.05 * (rng.UniformDouble() - 0.5));
+      std::vector<float> a(3 * n), b(3 * n);
+      EvaluateObject(obj, PointsSoA{soa.data(), n, n}, po, Vec3f::Zero(), a.data());
+      EvaluateObject(obj, PointsSoA{soa.data(), n, n}, pb, Vec3f::Zero(), b.data(), &st);
+      for (int i = 0; i < 3 * n; ++i) worst = std::max(worst, std::abs(double(a[i]) - b[i]));
+    }
+    // Lambertian blending weights come from the evaluated kernels, so allow the tolerance twice.
+    EXPECT_LE(worst, (lamb ? 2 : 1) * pb.colorTolerance + 1e-5) << "lambertian " << lamb;
+    EXPECT_LT(st.kernelEvals, st.points * 600) << "the bvh evaluated every kernel: no culling happened";
+  }
+}
+
+TEST(Regression, KernelOfOneObjectNeverColoursAnother) {
+  // Object A's kernels are red and object B's green: evaluating B gives green even at A's points.
+  std::vector<Kernel> a = RandomKernels(10, 1), b = RandomKernels(10, 2);
+  auto paint = [](std::vector<Kernel>& ks, const Vec3d& c) {
+    for (auto& k : ks) {
+      k.mean.tail<3>() = c;
+      k.cov.block<3, 6>(6, 0).setZero();
+      k.cov.block<6, 3>(0, 6).setZero();
+    }
+  };
+  paint(a, Vec3d(1, 0, 0));
+  paint(b, Vec3d(0, 1, 0));
+  const PreparedObject pb = PrepareObject(b, RegressionParams());
+  Vec6f u;
+  u.head<6>() = a[0].mean.head<6>().cast<float>();
+  const Vec3f c = EvaluateObjectAt(pb, u, RegressionParams());
+  EXPECT_NEAR(c[0], 0.f, 1e-6);
+  EXPECT_NEAR(c[1], 1.f, 1e-6);
+}
+
+TEST(Regression, UnseenDirectionFallsBackToDirectionMarginalColour) {
+  // One kernel seen only from +z with a colour that depends strongly on direction; viewed from
+  // -z (far out in direction) the colour is the direction-marginalised one, mu_c at x = mu_x.
+  Mat6d S = Mat6d::Identity() * 0.01;
+  Eigen::Matrix<double, 3, 6> A = Eigen::Matrix<double, 3, 6>::Zero();
+  A(0, 5) = 2.0;  // red rises steeply with d_z
+  const Vec6d mu = (Vec6d() << 0, 0, 0, 0, 0, 1).finished();
+  const Kernel k = LinearKernel(mu, S, A, Vec3d(-1.5, 0.3, 0.3));  // mu_c = (0.5, 0.3, 0.3)
+  Vec6f u;
+  u << 0, 0, 0, 0, 0, -1;
+  RegressionParams on, off;
+  off.lambertianFallback = false;
+  const PreparedObject obj = PrepareObject({k}, on);
+  const Vec3f fall = EvaluateObjectAt(obj, u, on);
+  EXPECT_NEAR(fall[0], 0.5f, 1e-5);
+  EXPECT_NEAR(fall[1], 0.3f, 1e-5);
+  const Vec3f raw = EvaluateObjectAt(obj, u, off);
+  EXPECT_NEAR(raw[0], 0.f, 1e-6);  // the expert extrapolates to 2 * -1 - 1.5, clamped to 0
+  // Near the seen direction both agree.
+  u << 0, 0, 0, 0, 0.05f, 0.9987f;
+  EXPECT_NEAR(EvaluateObjectAt(obj, u, on)[0], EvaluateObjectAt(obj, u, off)[0], 1e-6);
+}
+
+TEST(Regression, GlobalModeMixesObjects) {
+  Model m;
+  m.objects.resize(2);
+  m.objects[0].kernels = RandomKernels(5, 1);
+  m.objects[1].kernels = RandomKernels(5, 2);
+  m.objects[0].samples = m.objects[1].samples = 10;
+  const PreparedModel pm = PrepareModel(m, RegressionParams());
+  Vec6f u = m.objects[0].kernels[0].mean.head<6>().cast<float>();
+  float rgb[3];
+  EvaluateGlobal(pm, PointsSoA{u.data(), 1, 1}, RegressionParams(), Vec3f::Zero(), rgb);
+  for (float c : rgb) EXPECT_TRUE(c >= 0 && c <= 1);
+}
+
+TEST(Regression, RejectsNonPositiveDefiniteWithIndex) {
+  std::vector<Kernel> ks = RandomKernels(4, 9);
+  ks[2].cov(0, 0) = -1;
+  try {
+    PrepareObject(ks, RegressionParams(), "object 'a'");
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("kernel 2"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Regression, ParamsValidate) {
+  RegressionParams p;
+  p.colorTolerance = 0;
+  EXPECT_THROW(p.Validate(), Error);
+  p = RegressionParams();
+  p.lambertianFull = 1;
+  EXPECT_THROW(p.Validate(), Error);
+  EXPECT_THROW(ParseCullMode("fast"), Error);
+  EXPECT_EQ(ParseCullMode("object"), CullMode::kObject);
+}
+
+}  // namespace
+}  // namespace smoe
