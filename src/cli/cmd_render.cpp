@@ -1,7 +1,8 @@
 // smoe render [INPUT] (--dataset DATASET [--split S] | --eye/--look-at) --out RENDERS: renders
-// views of a representation. Built: --method points (SAMPLES). The SMoE renderer and the ULR /
-// nearest baselines are later stages and say so.
+// views of a representation: --method smoe (MODEL.smoe + proxy) or points (SAMPLES). The ULR /
+// nearest baselines are the evaluation stage and say so.
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 
 #include <fmt/format.h>
@@ -15,21 +16,108 @@
 #include "smoe/core/progress.h"
 #include "smoe/io/dataset.h"
 #include "smoe/io/image.h"
+#include "smoe/model/model_io.h"
 #include "smoe/render/points.h"
+#include "smoe/render/smoe_render.h"
+#include "smoe/scene/gltf.h"
+#include "smoe/scene/raycast.h"
 
 namespace smoe::cli {
 namespace fs = std::filesystem;
 
+
+namespace {
+
+struct Opts {
+  std::string input, dataset, split = "test", out, method = "smoe", res, eye, lookAt, up = "0,1,0", flatten,
+              background, proxy, cull = "bvh";
+  double fov = 50, angle = 4, flattenValue = 0;
+  int threads = 0, splat = 1;
+  bool showBlocks = false, noLambertian = false, raycastOnly = false, video = false;
+  int tile = 8;
+};
+static Opts o;
+
+double MsSince(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+}
+
+
+// Renders every view with the SMoE renderer and writes PNGs + timing.json (PIPELINE.md).
+void RenderSmoeViews(const Model& model, const std::vector<std::pair<std::string, Camera>>& views,
+                     const Vec3f& background, std::chrono::steady_clock::time_point t0) {
+  const Scene proxy = LoadGltf(o.proxy);
+  SmoeRenderParams rp;
+  rp.regression.cull = ParseCullMode(o.cull);
+  rp.regression.lambertianFallback = !o.noLambertian;
+  rp.tileSize = o.tile;
+  rp.background = background;
+  rp.raycastOnly = o.raycastOnly;
+  rp.Validate();
+  const double loadMs = MsSince(t0);
+  const auto b0 = std::chrono::steady_clock::now();
+  const PreparedModel pm = PrepareModel(model, rp.regression);
+  const RayCaster caster(proxy);
+  const std::vector<int> map = MatchObjects(proxy.ObjectNames(), [&] {
+    std::vector<std::string> names;
+    for (const auto& mo : model.objects) names.push_back(mo.name);
+    return names;
+  }());
+  const double buildMs = MsSince(b0);
+  MakeDirectories(o.out);
+  nlohmann::json timing = {{"views", nlohmann::json::array()}, {"threads", MaxThreads()},
+                           {"method", o.raycastOnly ? "raycast" : "smoe"}, {"cull", CullModeName(rp.regression.cull)},
+                           {"load_ms", loadMs}, {"build_ms", buildMs}};
+  double writeMs = 0, sumRay = 0, sumShade = 0, sumKpp = 0;
+  RegressionStats total;
+  Progress progress("render", int64_t(views.size()));
+  for (const auto& [name, cam] : views) {
+    const RenderedImage img = RenderSmoe(pm, caster, map, cam, rp);
+    const auto w0 = std::chrono::steady_clock::now();
+    WritePng8((fs::path(o.out) / (name + ".png")).string(), img.width, img.height, 3, img.rgb);
+    writeMs += MsSince(w0);
+    sumRay += img.raycastMs, sumShade += img.shadeMs, sumKpp += img.KernelsPerPixel();
+    total.Add(img.stats);
+    timing["views"].push_back({{"name", name}, {"raycast_ms", img.raycastMs}, {"shade_ms", img.shadeMs},
+                               {"total_ms", img.raycastMs + img.shadeMs}, {"kernels_per_pixel", img.KernelsPerPixel()},
+                               {"hit_pixels", img.hitPixels}, {"exact_pixels", img.stats.exactPoints},
+                               {"lambertian_pixels", img.stats.lambertianPoints}});
+    progress.Add();
+  }
+  progress.Done();
+  const double n = double(views.size());
+  timing["mean"] = {{"raycast_ms", sumRay / n}, {"shade_ms", sumShade / n}, {"total_ms", (sumRay + sumShade) / n},
+                    {"kernels_per_pixel", sumKpp / n}};
+  timing["width"] = views.front().second.width;
+  timing["height"] = views.front().second.height;
+  timing["write_ms"] = writeMs;
+  WriteFileAtomically((fs::path(o.out) / "timing.json").string(), timing.dump(2) + "\n");
+  fmt::print("render: {} views ({}x{}, smoe, cull {}, {} threads): {:.1f} ms per frame (ray cast {:.1f} + shade {:.1f}), "
+             "{:.1f} kernels per pixel -> {}\n",
+             views.size(), views.front().second.width, views.front().second.height, CullModeName(rp.regression.cull),
+             MaxThreads(), (sumRay + sumShade) / n, sumRay / n, sumShade / n, sumKpp / n, o.out);
+  if (total.exactPoints > 0)
+    fmt::print("  {} pixels needed every kernel of their object (the culling bound did not hold)\n", total.exactPoints);
+  if (o.video) {
+    const std::string mp4 = fs::path(o.out).lexically_normal().string();
+    const std::string out = (mp4.back() == '/' ? mp4.substr(0, mp4.size() - 1) : mp4) + ".mp4";
+    if (std::system("command -v ffmpeg >/dev/null 2>&1") != 0) {
+      fmt::print("  ffmpeg is not installed: frames are in {}; encode them with\n"
+                 "  ffmpeg -framerate 30 -pattern_type glob -i '{}/*.png' -pix_fmt yuv420p {}\n", o.out, o.out, out);
+    } else {
+      const std::string cmd = fmt::format("ffmpeg -y -loglevel error -framerate 30 -pattern_type glob -i '{}/*.png' "
+                                          "-pix_fmt yuv420p -vf 'pad=ceil(iw/2)*2:ceil(ih/2)*2' '{}.tmp.mp4' && mv '{}.tmp.mp4' '{}'",
+                                          o.out, out, out, out);
+      if (std::system(cmd.c_str()) != 0) throw Error("ffmpeg failed to encode {}", out);
+      fmt::print("  video: {}\n", out);
+    }
+  }
+}
+
+}  // namespace
+
 void AddRenderCommand(CLI::App& app) {
   auto* cmd = app.add_subcommand("render", "Render views of a model (smoe), of samples (points) or of training views (ulr, nearest)");
-  struct Opts {
-    std::string input, dataset, split = "test", out, method = "smoe", res, eye, lookAt, up = "0,1,0", flatten,
-                background;
-    double fov = 50, angle = 4, flattenValue = 0;
-    int threads = 0, splat = 1;
-    bool showBlocks = false;
-  };
-  static Opts o;
   cmd->add_option("INPUT", o.input, "MODEL.smoe (--method smoe) or SAMPLES folder (--method points)");
   cmd->add_option("--dataset", o.dataset, "cameras: a data set or RIG.json (e.g. an orbit)");
   cmd->add_option("--split", o.split, "train | val | test | all")->check(CLI::IsMember({"train", "val", "test", "all"}))->capture_default_str();
@@ -49,11 +137,20 @@ void AddRenderCommand(CLI::App& app) {
       ->check(CLI::IsMember({"x", "y", "z"}));
   cmd->add_option("--flatten-at", o.flattenValue, "points: coordinate of the flattening plane")->capture_default_str();
   cmd->add_flag("--show-blocks", o.showBlocks, "points: draw the partition's block bounds");
+  cmd->add_option("--proxy", o.proxy, "smoe: proxy geometry (glTF) whose object paths match the model's");
+  cmd->add_option("--cull", o.cull, "smoe: bvh (safe culling) | object (every kernel of the hit object) | none (global SMoE)")
+      ->check(CLI::IsMember({"bvh", "object", "none"}))->capture_default_str();
+  cmd->add_flag("--no-lambertian", o.noLambertian, "smoe: no direction-marginalised fallback for unseen directions");
+  cmd->add_option("--tile", o.tile, "smoe: tile size in pixels")->capture_default_str();
+  cmd->add_flag("--raycast-only", o.raycastOnly, "smoe: ray cast the proxy but shade nothing (the speed floor)");
+  cmd->add_flag("--video", o.video, "also encode RENDERS.mp4 beside RENDERS with ffmpeg, when it is installed");
   cmd->callback([] {
-    if (o.method != "points")
-      throw Error("render --method {} is not built yet (the SMoE renderer and baselines are later stages); "
-                  "use --method points with a SAMPLES folder", o.method);
-    if (o.input.empty()) throw Error("render --method points needs a SAMPLES folder as INPUT");
+    if (o.method == "ulr" || o.method == "nearest")
+      throw Error("render --method {} is not built yet (the baselines are the evaluation stage); use --method smoe "
+                  "or points", o.method);
+    if (o.input.empty())
+      throw Error("render --method {} needs {} as INPUT", o.method, o.method == "points" ? "a SAMPLES folder" : "a MODEL.smoe");
+    if (o.method == "smoe" && o.proxy.empty()) throw Error("render --method smoe needs --proxy PROXY.glb");
     if (o.threads < 0) throw Error("--threads {} must be >= 0", o.threads);
     const bool single = !o.eye.empty() || !o.lookAt.empty();
     if (single == !o.dataset.empty())
@@ -69,8 +166,17 @@ void AddRenderCommand(CLI::App& app) {
     pp.showBlocks = o.showBlocks;
     pp.flattenAxis = o.flatten.empty() ? -1 : o.flatten[0] - 'x';
     pp.flattenValue = o.flattenValue;
-    const SamplesIndex index = ReadSamplesIndex(o.input);
-    pp.background = index.background;
+    // Background: --background, else the data set's, else the model's / SAMPLES' estimate.
+    const auto t0 = std::chrono::steady_clock::now();
+    SamplesIndex index;
+    Model model;
+    if (o.method == "points") {
+      index = ReadSamplesIndex(o.input);
+      pp.background = index.background;
+    } else {
+      model = ReadModel(o.input);
+      pp.background = model.background;
+    }
     if (!o.background.empty()) pp.background = ParseVec3(o.background, "--background").cast<float>();
 
     // Cameras and output names.
@@ -92,9 +198,12 @@ void AddRenderCommand(CLI::App& app) {
       }
       if (views.empty()) throw Error("{}: the {} split has no cameras", o.dataset, o.split);
     }
-    pp.Validate();
     ThreadLimit limit(o.threads);
-    const auto t0 = std::chrono::steady_clock::now();
+    if (o.method == "smoe") {
+      RenderSmoeViews(model, views, pp.background, t0);
+      return;
+    }
+    pp.Validate();
     const PointCloud cloud = LoadPointCloud(o.input, index, pp);
     const double loadMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     MakeDirectories(o.out);

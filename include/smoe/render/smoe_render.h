@@ -1,0 +1,47 @@
+#pragma once
+/// The SMoE renderer (issue 5; PIPELINE.md "Background"): for every pixel the camera ray is
+/// cast against the proxy with Embree (coherent rays per tile), the hit gives the position x,
+/// the object and d = -ray direction, and the regression of that object's kernels is evaluated
+/// at u = (x, d) (smoe/model/regression.h: culling modes, the safe bound and the Lambertian
+/// fallback). Pixels are shaded per tile and per object as one group, so a tile's pixels share
+/// one BVH query and the kernel loop vectorises over pixels. Misses get the background colour.
+///
+/// Two passes per view, timed apart: ray casting of all tiles, then shading; the frame time is
+/// their sum (model loading, BVH building and image writing are reported separately).
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "smoe/core/camera.h"
+#include "smoe/model/regression.h"
+#include "smoe/scene/raycast.h"
+
+namespace smoe {
+
+struct SmoeRenderParams {
+  RegressionParams regression;
+  int tileSize = 8;
+  Vec3f background = Vec3f::Zero();  ///< Display sRGB; also the colour of proxy objects without kernels.
+  bool raycastOnly = false;          ///< Shade nothing (hit pixels white): the ray-cast floor for benchmarks.
+  void Validate() const;
+};
+
+/// For every proxy object, the index of the model object with the same path (-1 when the model
+/// has none; a warning names them), and a warning for model objects missing from the proxy.
+std::vector<int> MatchObjects(const std::vector<std::string>& proxyObjects, const std::vector<std::string>& modelObjects,
+                              bool warn = true);
+
+struct RenderedImage {
+  int width = 0, height = 0;
+  std::vector<uint8_t> rgb;  ///< 8-bit display sRGB.
+  double raycastMs = 0, shadeMs = 0;
+  int64_t hitPixels = 0;
+  RegressionStats stats;
+  double KernelsPerPixel() const { return hitPixels > 0 ? double(stats.kernelEvals) / double(hitPixels) : 0.0; }
+};
+
+/// Renders one camera. proxyToModel comes from MatchObjects. Deterministic (pixels independent).
+RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, const std::vector<int>& proxyToModel,
+                         const Camera& camera, const SmoeRenderParams& params);
+
+}  // namespace smoe
