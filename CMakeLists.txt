@@ -56,6 +56,9 @@ smoe_stage(scene DEPS smoe_core smoe_io PRIVATE_DEPS TinyGLTF::TinyGLTF embree)
 smoe_stage(capture DEPS smoe_scene smoe_io smoe_core)
 smoe_stage(preprocess DEPS smoe_scene smoe_io smoe_core PRIVATE_DEPS OpenMeshCore OpenMeshTools)
 smoe_stage(model DEPS smoe_core nlohmann_json::nlohmann_json)
+# The regression's kernel loops clamp before a float-to-int conversion (FastExp); GCC vectorises
+# them only when it may assume floating-point operations do not trap, which smoe never relies on.
+set_source_files_properties(${CMAKE_SOURCE_DIR}/src/model/regression.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 smoe_stage(fit DEPS smoe_model smoe_preprocess smoe_core)
 smoe_stage(render DEPS smoe_model smoe_preprocess smoe_scene smoe_io smoe_core)
 

@@ -21,13 +21,15 @@ constexpr double kLog2Pi = 1.8378770664093454836;
 // exp(x) for float, branch free so loops over points vectorise. Cody-Waite range reduction
 // x = n ln2 + r, |r| <= ln2 / 2, and the minimax polynomial of the Cephes library's expf
 // (S. L. Moshier, Cephes Math Library 2.2, expf.c): e^r = 1 + r + r^2 P(r), relative error about
-// 1e-7 (2 ulp). Inputs below -87 give 0 (never a denormal or NaN), so -inf maps to 0.
+// 1e-7 (2 ulp). Inputs are clamped to [-87, 88], so anything below -87 (also -inf) gives
+// e^-87 = 1.6e-38 instead of 0: never a denormal, infinity or NaN. Rounding to the nearest
+// integer uses the 1.5 * 2^23 trick so the function has no branch and loops over it vectorise.
 inline float FastExp(float x) {
-  x = std::max(x, -87.0f);
-  x = std::min(x, 88.0f);
+  x = x < -87.0f ? -87.0f : x;
+  x = x > 88.0f ? 88.0f : x;
   const float t = x * 1.44269504088896341f;
-  const int n = static_cast<int>(t + (t >= 0.f ? 0.5f : -0.5f));
-  const float fn = static_cast<float>(n);
+  const float fn = (t + 12582912.0f) - 12582912.0f;
+  const int n = static_cast<int>(fn);
   float r = x - fn * 0.693359375f;
   r = r - fn * -2.12194440e-4f;
   const float r2 = r * r;
@@ -38,28 +40,34 @@ inline float FastExp(float x) {
   p = p * r + 1.6666665459E-1f;
   p = p * r + 5.0000001201E-1f;
   const float er = p * r2 + r + 1.0f;
-  int32_t bits = (n + 127) << 23;
-  float scale;
-  std::memcpy(&scale, &bits, sizeof scale);
-  return x <= -87.0f ? 0.0f : er * scale;
+  const int32_t bits = (n + 127) << 23;
+  return er * __builtin_bit_cast(float, bits);
 }
 
-inline float Clamp01(float v) { return std::min(std::max(v, 0.0f), 1.0f); }
+inline float Clamp01(float v) {
+  v = v < 0.0f ? 0.0f : v;
+  return v > 1.0f ? 1.0f : v;
+}
 
 // Per-point running accumulators of the streaming log-sum-exp.
+//   6-D gates (shift maxLw): sumW, r, g, b, and swc = sum_k w_k exp(-c_k) with c_k = logNorm_k -
+//   logNormX_k, which is the direction support D of regression.h without an exp per kernel:
+//   exp(lwx_k - |z_d|^2 / 2) = exp(lw_k - c_k), so D = swc e^maxLw / (sumWx e^maxLx).
+//   Position-marginal gates (shift maxLx): sumWx, and the direction-marginalised colour rx, gx, bx
+//   (accumulated only in the second pass, for the few points that need it).
 struct Acc {
-  std::vector<float> maxLw, sumW, r, g, b;          // 6-D gates, experts
-  std::vector<float> maxLx, sumWx, rx, gx, bx, sumD;  // position-marginal gates (Lambertian)
+  std::vector<float> maxLw, sumW, r, g, b, swc;
+  std::vector<float> maxLx, sumWx, rx, gx, bx;
   void Reset(int n, bool lamb) {
     auto init = [n](std::vector<float>& v, float x) { v.assign(n, x); };
-    init(maxLw, kNegInf), init(sumW, 0.f), init(r, 0.f), init(g, 0.f), init(b, 0.f);
-    if (lamb) init(maxLx, kNegInf), init(sumWx, 0.f), init(rx, 0.f), init(gx, 0.f), init(bx, 0.f), init(sumD, 0.f);
+    init(maxLw, kNegInf), init(sumW, 0.f), init(r, 0.f), init(g, 0.f), init(b, 0.f), init(swc, 0.f);
+    if (lamb) init(maxLx, kNegInf), init(sumWx, 0.f), init(rx, 0.f), init(gx, 0.f), init(bx, 0.f);
   }
 };
 
 struct Scratch {
   static constexpr int kChunk = 64;  // kernels evaluated per streaming step
-  std::vector<float> lw, lwx, zd;    // kChunk x n
+  std::vector<float> lw, lwx;        // kChunk x n
   std::vector<float> chunkMax, chunkMaxX;
   Acc acc, accExact;
   std::vector<std::pair<int, int>> ranges;
@@ -68,6 +76,10 @@ struct Scratch {
   std::vector<float> sub;            // SoA of the points that need the exact path
   std::vector<int> subIdx;
   std::vector<float> subRgb;
+  std::vector<KernelEval> gather;
+  Acc accLamb;                       // second pass (direction-marginalised colours)
+  std::vector<float> subL;
+  std::vector<int> subLIdx;
 };
 
 Scratch& ThreadScratch() {
@@ -78,24 +90,25 @@ Scratch& ThreadScratch() {
 // Log weights of kernels [k0, k0 + m) at all points (rows of n). The body is written so that
 // the loop over points vectorises; target_clones lets it use AVX2 where the CPU has it.
 __attribute__((target_clones("avx2", "default")))
-void LogWeights(const KernelEval* ks, int m, const float* u, int n, int stride, float logOffset, bool lamb,
-                float* lw, float* lwx, float* zd) {
-  const float* u0 = u;
-  const float* u1 = u + stride;
-  const float* u2 = u + 2 * stride;
-  const float* u3 = u + 3 * stride;
-  const float* u4 = u + 4 * stride;
-  const float* u5 = u + 5 * stride;
+void LogWeights(const KernelEval* ks, int m, const float* __restrict u, int n, int stride, float logOffset,
+                float* __restrict lw, float* __restrict lwx) {
+  const float* __restrict u0 = u;
+  const float* __restrict u1 = u + stride;
+  const float* __restrict u2 = u + 2 * stride;
+  const float* __restrict u3 = u + 3 * stride;
+  const float* __restrict u4 = u + 4 * stride;
+  const float* __restrict u5 = u + 5 * stride;
   for (int j = 0; j < m; ++j) {
     const KernelEval& k = ks[j];
-    const float* P = k.P;
-    float* out = lw + static_cast<size_t>(j) * n;
-    float* outx = lwx + static_cast<size_t>(j) * n;
-    float* outd = zd + static_cast<size_t>(j) * n;
+    float P[21];
+    for (int t = 0; t < 21; ++t) P[t] = k.P[t];
+    const float m0 = k.mu[0], m1 = k.mu[1], m2 = k.mu[2], m3 = k.mu[3], m4 = k.mu[4], m5 = k.mu[5];
+    float* __restrict out = lw + static_cast<size_t>(j) * n;
+    float* __restrict outx = lwx + static_cast<size_t>(j) * n;
     const float ln = k.logNorm + logOffset, lnx = k.logNormX + logOffset;
     for (int i = 0; i < n; ++i) {
-      const float e0 = u0[i] - k.mu[0], e1 = u1[i] - k.mu[1], e2 = u2[i] - k.mu[2];
-      const float e3 = u3[i] - k.mu[3], e4 = u4[i] - k.mu[4], e5 = u5[i] - k.mu[5];
+      const float e0 = u0[i] - m0, e1 = u1[i] - m1, e2 = u2[i] - m2;
+      const float e3 = u3[i] - m3, e4 = u4[i] - m4, e5 = u5[i] - m5;
       const float z0 = P[0] * e0;
       const float z1 = P[1] * e0 + P[2] * e1;
       const float z2 = P[3] * e0 + P[4] * e1 + P[5] * e2;
@@ -104,114 +117,171 @@ void LogWeights(const KernelEval* ks, int m, const float* u, int n, int stride, 
       const float z5 = P[15] * e0 + P[16] * e1 + P[17] * e2 + P[18] * e3 + P[19] * e4 + P[20] * e5;
       const float zx2 = z0 * z0 + z1 * z1 + z2 * z2;
       const float zd2 = z3 * z3 + z4 * z4 + z5 * z5;
+      // Written also when the Lambertian fallback is off: a store is cheaper than the branch,
+      // which would keep the loop from vectorising.
       out[i] = ln - 0.5f * (zx2 + zd2);
-      if (lamb) {
-        outx[i] = lnx - 0.5f * zx2;
-        outd[i] = zd2;
-      }
+      outx[i] = lnx - 0.5f * zx2;
+    }
+  }
+}
+
+// One kernel's contribution to the 6-D accumulators: gate weight times clamped expert.
+__attribute__((target_clones("avx2", "default")))
+void ExpertRow(const KernelEval& k, int n, const float* __restrict row, const float* __restrict maxLw,
+               const float* __restrict u0, const float* __restrict u1, const float* __restrict u2,
+               const float* __restrict u3, const float* __restrict u4, const float* __restrict u5,
+               float* __restrict sumW, float* __restrict ar, float* __restrict ag, float* __restrict ab,
+               float* __restrict swc) {
+  const float W0 = k.W[0], W1 = k.W[1], W2 = k.W[2], W3 = k.W[3], W4 = k.W[4], W5 = k.W[5];
+  const float W6 = k.W[6], W7 = k.W[7], W8 = k.W[8], W9 = k.W[9], W10 = k.W[10], W11 = k.W[11];
+  const float W12 = k.W[12], W13 = k.W[13], W14 = k.W[14], W15 = k.W[15], W16 = k.W[16], W17 = k.W[17];
+  const float b0 = k.b[0], b1 = k.b[1], b2 = k.b[2];
+  const float ec = k.expNegC;
+  for (int i = 0; i < n; ++i) {
+    const float w = FastExp(row[i] - maxLw[i]);
+    const float x0 = u0[i], x1 = u1[i], x2 = u2[i], x3 = u3[i], x4 = u4[i], x5 = u5[i];
+    const float mr = Clamp01(b0 + W0 * x0 + W1 * x1 + W2 * x2 + W3 * x3 + W4 * x4 + W5 * x5);
+    const float mg = Clamp01(b1 + W6 * x0 + W7 * x1 + W8 * x2 + W9 * x3 + W10 * x4 + W11 * x5);
+    const float mb = Clamp01(b2 + W12 * x0 + W13 * x1 + W14 * x2 + W15 * x3 + W16 * x4 + W17 * x5);
+    sumW[i] += w;
+    ar[i] += w * mr;
+    ag[i] += w * mg;
+    ab[i] += w * mb;
+    swc[i] += w * ec;
+  }
+}
+
+// One kernel's contribution to the position-marginal accumulators: the weight sum always, the
+// direction-marginalised colour only when Colours (a function of its own so GCC vectorises it).
+template <bool Colours>
+__attribute__((target_clones("avx2", "default")))
+void LambertianRow(const KernelEval& k, int n, const float* __restrict rowx, const float* __restrict maxLx,
+                   const float* __restrict u0, const float* __restrict u1, const float* __restrict u2,
+                   float* __restrict sumWx, float* __restrict rx, float* __restrict gx, float* __restrict bx) {
+  const float V0 = k.Wx[0], V1 = k.Wx[1], V2 = k.Wx[2], V3 = k.Wx[3], V4 = k.Wx[4], V5 = k.Wx[5];
+  const float V6 = k.Wx[6], V7 = k.Wx[7], V8 = k.Wx[8];
+  const float c0 = k.bx[0], c1 = k.bx[1], c2 = k.bx[2];
+  for (int i = 0; i < n; ++i) {
+    const float wx = FastExp(rowx[i] - maxLx[i]);
+    sumWx[i] += wx;
+    if (Colours) {
+      const float x0 = u0[i], x1 = u1[i], x2 = u2[i];
+      rx[i] += wx * Clamp01(c0 + V0 * x0 + V1 * x1 + V2 * x2);
+      gx[i] += wx * Clamp01(c1 + V3 * x0 + V4 * x1 + V5 * x2);
+      bx[i] += wx * Clamp01(c2 + V6 * x0 + V7 * x1 + V8 * x2);
     }
   }
 }
 
 // Adds rows of log weights into the accumulators (rescaling where a new maximum appears).
+// Raw __restrict pointers tell the compiler that rows and accumulators never alias, so the
+// loops over points vectorise.
 __attribute__((target_clones("avx2", "default")))
-void Accumulate(const KernelEval* ks, int m, const float* u, int n, int stride, bool lamb, const float* lw,
-                const float* lwx, const float* zd, float* chunkMax, float* chunkMaxX, Acc& a) {
-  for (int i = 0; i < n; ++i) chunkMax[i] = a.maxLw[i];
+// mode 0: 6-D only; 1: also the position-marginal weights (direction support); 2: also the
+// direction-marginalised colours.
+void Accumulate(const KernelEval* ks, int m, const float* __restrict u, int n, int stride, int mode,
+                const float* __restrict lw, const float* __restrict lwx, float* __restrict chunkMax,
+                float* __restrict chunkMaxX, Acc& a) {
+  const bool lamb = mode > 0;
+  float* __restrict maxLw = a.maxLw.data();
+  float* __restrict sumW = a.sumW.data();
+  float* __restrict ar = a.r.data();
+  float* __restrict ag = a.g.data();
+  float* __restrict ab = a.b.data();
+  float* __restrict maxLx = a.maxLx.data();
+  float* __restrict sumWx = a.sumWx.data();
+  float* __restrict rx = a.rx.data();
+  float* __restrict gx = a.gx.data();
+  float* __restrict bx = a.bx.data();
+  float* __restrict swc = a.swc.data();
+  for (int i = 0; i < n; ++i) chunkMax[i] = maxLw[i];
   for (int j = 0; j < m; ++j)
     for (int i = 0; i < n; ++i) chunkMax[i] = std::max(chunkMax[i], lw[static_cast<size_t>(j) * n + i]);
   for (int i = 0; i < n; ++i) {
-    if (chunkMax[i] > a.maxLw[i]) {
-      const float s = a.maxLw[i] == kNegInf ? 0.f : FastExp(a.maxLw[i] - chunkMax[i]);
-      a.sumW[i] *= s, a.r[i] *= s, a.g[i] *= s, a.b[i] *= s;
-      a.maxLw[i] = chunkMax[i];
+    if (chunkMax[i] > maxLw[i]) {
+      const float s = maxLw[i] == kNegInf ? 0.f : FastExp(maxLw[i] - chunkMax[i]);
+      sumW[i] *= s, ar[i] *= s, ag[i] *= s, ab[i] *= s, swc[i] *= s;
+      maxLw[i] = chunkMax[i];
     }
   }
   if (lamb) {
-    for (int i = 0; i < n; ++i) chunkMaxX[i] = a.maxLx[i];
+    for (int i = 0; i < n; ++i) chunkMaxX[i] = maxLx[i];
     for (int j = 0; j < m; ++j)
       for (int i = 0; i < n; ++i) chunkMaxX[i] = std::max(chunkMaxX[i], lwx[static_cast<size_t>(j) * n + i]);
     for (int i = 0; i < n; ++i) {
-      if (chunkMaxX[i] > a.maxLx[i]) {
-        const float s = a.maxLx[i] == kNegInf ? 0.f : FastExp(a.maxLx[i] - chunkMaxX[i]);
-        a.sumWx[i] *= s, a.rx[i] *= s, a.gx[i] *= s, a.bx[i] *= s, a.sumD[i] *= s;
-        a.maxLx[i] = chunkMaxX[i];
+      if (chunkMaxX[i] > maxLx[i]) {
+        const float s = maxLx[i] == kNegInf ? 0.f : FastExp(maxLx[i] - chunkMaxX[i]);
+        sumWx[i] *= s, rx[i] *= s, gx[i] *= s, bx[i] *= s;
+        maxLx[i] = chunkMaxX[i];
       }
     }
   }
-  const float* u0 = u;
-  const float* u1 = u + stride;
-  const float* u2 = u + 2 * stride;
-  const float* u3 = u + 3 * stride;
-  const float* u4 = u + 4 * stride;
-  const float* u5 = u + 5 * stride;
+  const float* __restrict u0 = u;
+  const float* __restrict u1 = u + stride;
+  const float* __restrict u2 = u + 2 * stride;
+  const float* __restrict u3 = u + 3 * stride;
+  const float* __restrict u4 = u + 4 * stride;
+  const float* __restrict u5 = u + 5 * stride;
   for (int j = 0; j < m; ++j) {
     const KernelEval& k = ks[j];
-    const float* W = k.W;
-    const float* row = lw + static_cast<size_t>(j) * n;
-    for (int i = 0; i < n; ++i) {
-      const float w = FastExp(row[i] - a.maxLw[i]);
-      const float x0 = u0[i], x1 = u1[i], x2 = u2[i], x3 = u3[i], x4 = u4[i], x5 = u5[i];
-      const float mr = Clamp01(k.b[0] + W[0] * x0 + W[1] * x1 + W[2] * x2 + W[3] * x3 + W[4] * x4 + W[5] * x5);
-      const float mg = Clamp01(k.b[1] + W[6] * x0 + W[7] * x1 + W[8] * x2 + W[9] * x3 + W[10] * x4 + W[11] * x5);
-      const float mb = Clamp01(k.b[2] + W[12] * x0 + W[13] * x1 + W[14] * x2 + W[15] * x3 + W[16] * x4 + W[17] * x5);
-      a.sumW[i] += w;
-      a.r[i] += w * mr;
-      a.g[i] += w * mg;
-      a.b[i] += w * mb;
-    }
-    if (lamb) {
-      const float* Wx = k.Wx;
-      const float* rowx = lwx + static_cast<size_t>(j) * n;
-      const float* rowd = zd + static_cast<size_t>(j) * n;
-      for (int i = 0; i < n; ++i) {
-        const float wx = FastExp(rowx[i] - a.maxLx[i]);
-        const float wd = FastExp(rowx[i] - a.maxLx[i] - 0.5f * rowd[i]);
-        const float x0 = u0[i], x1 = u1[i], x2 = u2[i];
-        a.sumWx[i] += wx;
-        a.sumD[i] += wd;
-        a.rx[i] += wx * Clamp01(k.bx[0] + Wx[0] * x0 + Wx[1] * x1 + Wx[2] * x2);
-        a.gx[i] += wx * Clamp01(k.bx[1] + Wx[3] * x0 + Wx[4] * x1 + Wx[5] * x2);
-        a.bx[i] += wx * Clamp01(k.bx[2] + Wx[6] * x0 + Wx[7] * x1 + Wx[8] * x2);
-      }
-    }
+    ExpertRow(k, n, lw + static_cast<size_t>(j) * n, maxLw, u0, u1, u2, u3, u4, u5, sumW, ar, ag, ab, swc);
+    if (mode == 1)
+      LambertianRow<false>(k, n, lwx + static_cast<size_t>(j) * n, maxLx, u0, u1, u2, sumWx, rx, gx, bx);
+    else if (mode == 2)
+      LambertianRow<true>(k, n, lwx + static_cast<size_t>(j) * n, maxLx, u0, u1, u2, sumWx, rx, gx, bx);
   }
 }
 
-// Streams kernel ranges through the accumulators; returns kernel-point evaluations.
+// Streams kernel ranges through the accumulators in chunks of kChunk kernels; fragmented ranges
+// are gathered into a contiguous copy first, so every chunk (and its max/rescale pass over the
+// points) is full. Returns kernel-point evaluations.
 int64_t Stream(Scratch& s, const KernelEval* ks, const std::vector<std::pair<int, int>>& ranges, const float* u, int n,
-               int stride, float logOffset, bool lamb, Acc& acc) {
+               int stride, float logOffset, int mode, Acc& acc) {
   const size_t need = static_cast<size_t>(Scratch::kChunk) * n;
-  if (s.lw.size() < need) s.lw.resize(need), s.lwx.resize(need), s.zd.resize(need);
+  if (s.lw.size() < need) s.lw.resize(need), s.lwx.resize(need);
   if (s.chunkMax.size() < static_cast<size_t>(n)) s.chunkMax.resize(n), s.chunkMaxX.resize(n);
+  s.gather.resize(Scratch::kChunk);
   int64_t evals = 0;
+  auto run = [&](const KernelEval* chunk, int m) {
+    LogWeights(chunk, m, u, n, stride, logOffset, s.lw.data(), s.lwx.data());
+    Accumulate(chunk, m, u, n, stride, mode, s.lw.data(), s.lwx.data(), s.chunkMax.data(), s.chunkMaxX.data(), acc);
+    evals += static_cast<int64_t>(m) * n;
+  };
+  int pending = 0;
   for (const auto& [first, count] : ranges) {
-    for (int c = 0; c < count; c += Scratch::kChunk) {
-      const int m = std::min(Scratch::kChunk, count - c);
-      LogWeights(ks + first + c, m, u, n, stride, logOffset, lamb, s.lw.data(), s.lwx.data(), s.zd.data());
-      Accumulate(ks + first + c, m, u, n, stride, lamb, s.lw.data(), s.lwx.data(), s.zd.data(), s.chunkMax.data(),
-                 s.chunkMaxX.data(), acc);
-      evals += static_cast<int64_t>(m) * n;
+    int c = 0;
+    // Whole chunks straight from the kernel array when nothing is pending.
+    while (pending == 0 && count - c >= Scratch::kChunk) {
+      run(ks + first + c, Scratch::kChunk);
+      c += Scratch::kChunk;
+    }
+    for (; c < count; ++c) {
+      s.gather[pending++] = ks[first + c];
+      if (pending == Scratch::kChunk) run(s.gather.data(), pending), pending = 0;
     }
   }
+  if (pending > 0) run(s.gather.data(), pending);
   return evals;
 }
 
-// Final colours from the accumulators (Lambertian blend as in regression.h).
-void Finish(const Acc& a, int i, const RegressionParams& p, bool lamb, const Vec3f& fallback, float* out,
+// Final colour of point i (Lambertian blend as in regression.h). Returns false, writing nothing,
+// when the blend is needed but the direction-marginalised colours were not accumulated (mode 1).
+bool Finish(const Acc& a, int i, const RegressionParams& p, int mode, const Vec3f& fallback, float* out,
             RegressionStats* stats) {
   if (!(a.sumW[i] > 0.f)) {
     out[0] = fallback[0], out[1] = fallback[1], out[2] = fallback[2];
-    return;
+    return true;
   }
   const float inv = 1.f / a.sumW[i];
   float c[3] = {a.r[i] * inv, a.g[i] * inv, a.b[i] * inv};
-  if (lamb && a.sumWx[i] > 0.f) {
-    const float invx = 1.f / a.sumWx[i];
-    const double logD = std::log(std::max(static_cast<double>(a.sumD[i] * invx), 1e-300));
+  if (mode > 0 && a.sumWx[i] > 0.f && a.swc[i] > 0.f) {
+    const double logD = std::log(static_cast<double>(a.swc[i])) + a.maxLw[i] -
+                        std::log(static_cast<double>(a.sumWx[i])) - a.maxLx[i];
     const double s2 = p.lambertianStart * p.lambertianStart, f2 = p.lambertianFull * p.lambertianFull;
     const float alpha = static_cast<float>(std::clamp((s2 + 2.0 * logD) / (s2 - f2), 0.0, 1.0));
     if (alpha > 0.f) {
+      if (mode == 1) return false;
+      const float invx = 1.f / a.sumWx[i];
       c[0] += alpha * (a.rx[i] * invx - c[0]);
       c[1] += alpha * (a.gx[i] * invx - c[1]);
       c[2] += alpha * (a.bx[i] * invx - c[2]);
@@ -219,14 +289,42 @@ void Finish(const Acc& a, int i, const RegressionParams& p, bool lamb, const Vec
     }
   }
   for (int ch = 0; ch < 3; ++ch) out[ch] = Clamp01(c[ch]);
+  return true;
 }
 
-// log(e^a + e^b) without overflow.
-inline double LogAddExp(double a, double b) {
-  if (a == -std::numeric_limits<double>::infinity()) return b;
-  if (b == -std::numeric_limits<double>::infinity()) return a;
-  const double m = std::max(a, b);
-  return m + std::log(std::exp(a - m) + std::exp(b - m));
+// Copies points idx of pts into a dense SoA.
+void GatherPoints(const PointsSoA& pts, const std::vector<int>& idx, std::vector<float>& out) {
+  const int m = static_cast<int>(idx.size());
+  out.resize(static_cast<size_t>(6) * m);
+  for (int j = 0; j < 6; ++j)
+    for (int t = 0; t < m; ++t) out[static_cast<size_t>(j) * m + t] = pts.u[static_cast<size_t>(j) * pts.stride + idx[t]];
+}
+
+// Finishes points [subset of acc's points, mapped by idx to rgb] and runs the second pass over
+// `ranges` for those that need the direction-marginalised colour. idx == nullptr: identity.
+int64_t FinishAll(Scratch& s, const KernelEval* ks, const std::vector<std::pair<int, int>>& ranges,
+                  const PointsSoA& pts, const std::vector<char>* skip, float logOffset, const RegressionParams& p,
+                  const Vec3f& fallback, float* rgb, const Acc& acc, RegressionStats* stats,
+                  const std::vector<int>* idx = nullptr) {
+  const bool lamb = p.lambertianFallback;
+  s.subLIdx.clear();
+  for (int i = 0; i < pts.n; ++i) {
+    if (skip && (*skip)[i]) continue;
+    const int o = idx ? (*idx)[i] : i;
+    if (!Finish(acc, i, p, lamb ? 1 : 0, fallback, rgb + 3 * o, stats)) s.subLIdx.push_back(i);
+  }
+  if (s.subLIdx.empty()) return 0;
+  const std::vector<int> need = s.subLIdx;
+  GatherPoints(pts, need, s.subL);
+  const int m = static_cast<int>(need.size());
+  const std::vector<float> sub = s.subL;
+  s.accLamb.Reset(m, true);
+  const int64_t evals = Stream(s, ks, ranges, sub.data(), m, m, logOffset, 2, s.accLamb);
+  for (int t = 0; t < m; ++t) {
+    const int o = idx ? (*idx)[need[t]] : need[t];
+    Finish(s.accLamb, t, p, 2, fallback, rgb + 3 * o, stats);
+  }
+  return evals;
 }
 
 }  // namespace
@@ -301,6 +399,7 @@ PreparedObject PrepareObject(const std::vector<Kernel>& kernels, const Regressio
       e.b[r] = static_cast<float>(b[r]);
       e.bx[r] = static_cast<float>(bx[r]);
     }
+    e.expNegC = static_cast<float>(std::exp(std::clamp(double(e.logNormX) - double(e.logNorm), -80.0, 80.0)));
     if (!std::isfinite(e.logNorm) || !std::isfinite(e.logNormX))
       throw Error("{}: kernel {}: covariance too close to singular for float evaluation", context, k);
 
@@ -322,7 +421,8 @@ PreparedObject PrepareObject(const std::vector<Kernel>& kernels, const Regressio
   PreparedObject obj;
   obj.bvh = KernelBvh::Build(ext, &obj.order);
   obj.kernels.resize(K);
-  for (int i = 0; i < K; ++i) obj.kernels[i] = evals[obj.order[i]];
+  obj.extents.resize(K);
+  for (int i = 0; i < K; ++i) obj.kernels[i] = evals[obj.order[i]], obj.extents[i] = ext[obj.order[i]];
   return obj;
 }
 
@@ -363,6 +463,7 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
   }
   Scratch& s = ThreadScratch();
   const bool lamb = params.lambertianFallback;
+  const int mode = lamb ? 1 : 0;
   Acc& acc = s.acc;
   acc.Reset(n, lamb);
   s.ranges.clear();
@@ -370,7 +471,7 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
   const bool useBvh = params.cull == CullMode::kBvh && obj.bvh.leafCount > 1;
   if (!useBvh) {
     s.ranges.push_back({0, K});
-    local.kernelEvals += Stream(s, obj.kernels.data(), s.ranges, pts.u, n, pts.stride, 0.f, lamb, acc);
+    local.kernelEvals += Stream(s, obj.kernels.data(), s.ranges, pts.u, n, pts.stride, 0.f, mode, acc);
   } else {
     Bounds3f Q, R;
     for (int i = 0; i < n; ++i) {
@@ -395,7 +496,7 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
         else stack[sp++] = nd.right, stack[sp++] = ni + 1;
       }
     }
-    local.kernelEvals += Stream(s, obj.kernels.data(), s.ranges, pts.u, n, pts.stride, 0.f, lamb, acc);
+    local.kernelEvals += Stream(s, obj.kernels.data(), s.ranges, pts.u, n, pts.stride, 0.f, mode, acc);
     // Budget from the smallest total weight found (a low outlier only sends itself to the exact
     // path: the floor is the median minus 6 nats).
     std::vector<float> logW(n), logWx(lamb ? n : 0);
@@ -412,10 +513,18 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
     const double logTol = std::log(params.colorTolerance);
     const double logLeaves = std::log(static_cast<double>(bvh.leafCount));
     const double neg = -std::numeric_limits<double>::infinity();
-    const double budget = logW.empty() ? neg : logTol + floorOf(logW) - logLeaves;
-    const double budgetX = lamb ? logTol + floorOf(logWx) - logLeaves : 0.0;
-    // Pass B: skip nodes whose bound fits the budget, evaluate the remaining leaves.
-    double skipped = neg, skippedX = neg;
+    // Everything skipped must sum to at most tol * W_floor. Half of that is shared equally by at
+    // most leafCount skipped nodes, the other half by at most K skipped single kernels, so the
+    // test of each item is independent of the traversal order.
+    const double logK = std::log(static_cast<double>(K));
+    const double total = logTol + floorOf(logW) - std::log(2.0);
+    const double totalX = lamb ? logTol + floorOf(logWx) - std::log(2.0) : 0.0;
+    const double nodeBudget = total - logLeaves, nodeBudgetX = totalX - logLeaves;
+    const double kernelBudget = total - logK, kernelBudgetX = totalX - logK;
+    // Pass B: skip nodes, then single kernels of the remaining leaves, whose bound fits.
+    // Skipped weight relative to the totals (every skipped bound is below them, so each term is
+    // at most 1 and one exp per item suffices); converted back to logs below.
+    double skipRel = 0, skipRelX = 0;
     const size_t firstB = s.ranges.size();
     int stack[64], sp = 0;
     stack[sp++] = 0;
@@ -427,21 +536,42 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
       const double dd = KernelBvh::Distance2(R, nd.dirBox) * nd.invVarD;
       const double bound = logCount + nd.maxLogPeak - 0.5 * std::max(dx, dd);
       const double boundX = logCount + nd.maxLogPeakX - 0.5 * dx;
-      if (bound <= budget && (!lamb || boundX <= budgetX)) {
-        skipped = LogAddExp(skipped, bound);
-        if (lamb) skippedX = LogAddExp(skippedX, boundX);
+      if (bound <= nodeBudget && (!lamb || boundX <= nodeBudgetX)) {
+        skipRel += FastExp(static_cast<float>(bound - total));
+        if (lamb) skipRelX += FastExp(static_cast<float>(boundX - totalX));
         continue;
       }
       if (nd.count > 0) {
-        if (s.stamp[ni] != s.stampValue) s.ranges.push_back({nd.first, nd.count});
+        if (s.stamp[ni] == s.stampValue) continue;  // evaluated in pass A
+        for (int k = nd.first; k < nd.first + nd.count; ++k) {
+          const KernelExtent& e = obj.extents[k];
+          Bounds3f mb, db;
+          mb.Extend(e.mean);
+          db.Extend(e.dir);
+          const double kx = KernelBvh::Distance2(Q, mb) / e.varX;
+          const double kd = KernelBvh::Distance2(R, db) / e.varD;
+          const double b = e.logPeak - 0.5 * std::max(kx, kd);
+          const double bx = e.logPeakX - 0.5 * kx;
+          if (b <= kernelBudget && (!lamb || bx <= kernelBudgetX)) {
+            skipRel += FastExp(static_cast<float>(b - total));
+            if (lamb) skipRelX += FastExp(static_cast<float>(bx - totalX));
+          } else if (s.ranges.size() > firstB && s.ranges.back().first + s.ranges.back().second == k) {
+            ++s.ranges.back().second;
+          } else {
+            s.ranges.push_back({k, 1});
+          }
+        }
       } else {
         stack[sp++] = nd.right, stack[sp++] = ni + 1;
       }
     }
     if (s.ranges.size() > firstB) {
       std::vector<std::pair<int, int>> more(s.ranges.begin() + firstB, s.ranges.end());
-      local.kernelEvals += Stream(s, obj.kernels.data(), more, pts.u, n, pts.stride, 0.f, lamb, acc);
+      local.kernelEvals += Stream(s, obj.kernels.data(), more, pts.u, n, pts.stride, 0.f, mode, acc);
     }
+    // FastExp's relative error is ~1e-7; 1e-5 headroom keeps the sums upper bounds.
+    const double skipped = skipRel > 0 ? total + std::log(skipRel * (1 + 1e-5)) : neg;
+    const double skippedX = skipRelX > 0 ? totalX + std::log(skipRelX * (1 + 1e-5)) : neg;
     // Points whose included weight is too small for the skipped bound take the exact path.
     exact.assign(n, 0);
     int nExact = 0;
@@ -460,18 +590,19 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
       s.subIdx.clear();
       for (int i = 0; i < n; ++i)
         if (exact[i]) s.subIdx.push_back(i);
-      s.sub.resize(static_cast<size_t>(6) * nExact);
-      for (int j = 0; j < 6; ++j)
-        for (int t = 0; t < nExact; ++t) s.sub[j * nExact + t] = pts.u[j * pts.stride + s.subIdx[t]];
+      GatherPoints(pts, s.subIdx, s.sub);
       s.accExact.Reset(nExact, lamb);
-      std::vector<std::pair<int, int>> all{{0, K}};
-      local.kernelEvals += Stream(s, obj.kernels.data(), all, s.sub.data(), nExact, nExact, 0.f, lamb, s.accExact);
-      for (int t = 0; t < nExact; ++t) Finish(s.accExact, t, params, lamb, fallback, rgb + 3 * s.subIdx[t], &local);
+      const std::vector<std::pair<int, int>> all{{0, K}};
+      local.kernelEvals += Stream(s, obj.kernels.data(), all, s.sub.data(), nExact, nExact, 0.f, mode, s.accExact);
+      const std::vector<int> idx = s.subIdx;
+      local.kernelEvals += FinishAll(s, obj.kernels.data(), all, PointsSoA{s.sub.data(), nExact, nExact}, nullptr, 0.f,
+                                     params, fallback, rgb, s.accExact, &local, &idx);
       local.exactPoints += nExact;
     }
   }
-  for (int i = 0; i < n; ++i)
-    if (exact.empty() || !exact[i]) Finish(acc, i, params, lamb, fallback, rgb + 3 * i, &local);
+  const std::vector<std::pair<int, int>> ranges = s.ranges;
+  local.kernelEvals += FinishAll(s, obj.kernels.data(), ranges, pts, exact.empty() ? nullptr : &exact, 0.f, params,
+                                 fallback, rgb, acc, &local);
   if (stats) stats->Add(local);
 }
 
@@ -491,12 +622,25 @@ void EvaluateGlobal(const PreparedModel& model, const PointsSoA& pts, const Regr
   s.acc.Reset(n, lamb);
   RegressionStats local;
   local.points = n;
-  for (const PreparedObject& o : model.objects) {
-    if (o.kernels.empty() || !std::isfinite(o.logShare)) continue;
-    std::vector<std::pair<int, int>> all{{0, static_cast<int>(o.kernels.size())}};
-    local.kernelEvals += Stream(s, o.kernels.data(), all, pts.u, n, pts.stride, static_cast<float>(o.logShare), lamb, s.acc);
+  auto streamAll = [&](const float* u, int m, int stride, int mode, Acc& acc) {
+    for (const PreparedObject& o : model.objects) {
+      if (o.kernels.empty() || !std::isfinite(o.logShare)) continue;
+      const std::vector<std::pair<int, int>> all{{0, static_cast<int>(o.kernels.size())}};
+      local.kernelEvals += Stream(s, o.kernels.data(), all, u, m, stride, static_cast<float>(o.logShare), mode, acc);
+    }
+  };
+  streamAll(pts.u, n, pts.stride, lamb ? 1 : 0, s.acc);
+  std::vector<int> need;
+  for (int i = 0; i < n; ++i)
+    if (!Finish(s.acc, i, params, lamb ? 1 : 0, fallback, rgb + 3 * i, &local)) need.push_back(i);
+  if (!need.empty()) {
+    std::vector<float> sub;
+    GatherPoints(pts, need, sub);
+    const int m = static_cast<int>(need.size());
+    s.accLamb.Reset(m, true);
+    streamAll(sub.data(), m, m, 2, s.accLamb);
+    for (int t = 0; t < m; ++t) Finish(s.accLamb, t, params, 2, fallback, rgb + 3 * need[t], &local);
   }
-  for (int i = 0; i < n; ++i) Finish(s.acc, i, params, lamb, fallback, rgb + 3 * i, &local);
   if (stats) stats->Add(local);
 }
 

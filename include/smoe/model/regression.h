@@ -22,9 +22,11 @@
 ///            deviations along each axis) overlaps the group's position box; then a second
 ///            BVH traversal skips a node only when an upper bound on the summed gate weight of
 ///            all its kernels (KernelBvh's bound, both position and direction) is below
-///            budget = colorTolerance * W_min / leafCount, where W_min is the smallest total
-///            weight found in the first pass over the group's points; everything else is
-///            evaluated. Skipping kernels of total weight S changes the colour by at most
+///            colorTolerance * W_min / (2 leafCount), where W_min is the smallest total weight
+///            found in the first pass over the group's points, and in the leaves it reaches it
+///            skips single kernels whose own bound is below colorTolerance * W_min / (2 K);
+///            everything else is evaluated. At most leafCount nodes and K kernels are skipped,
+///            so the skipped weight S is at most colorTolerance * W_min. Skipping kernels of total weight S changes the colour by at most
 ///              |c_all - c_incl| = |sum_S w (m - c_incl)| / (W_incl + S) <= S / W_incl
 ///            per channel (|m - c_incl| <= 1 with clamped experts), so with S <= tolerance *
 ///            W_incl every channel moves by at most colorTolerance (default half an 8-bit
@@ -79,12 +81,14 @@ struct KernelEval {
   float b[3];       ///< mu_c - W mu_u.
   float Wx[9];      ///< Direction-marginalised gain S_cx S_xx^-1, row-major 3x3.
   float bx[3];      ///< mu_c - Wx mu_x.
-  float pad[2];
+  float expNegC;    ///< exp(logNormX - logNorm) (clamped to e^+-80): turns 6-D weights into D's terms.
+  float pad;
 };
 static_assert(sizeof(KernelEval) == 64 * sizeof(float), "KernelEval is 64 floats");
 
 struct PreparedObject {
   std::vector<KernelEval> kernels;  ///< In BVH order.
+  std::vector<KernelExtent> extents;///< In BVH order: per-kernel bounds for the culling.
   std::vector<int> order;           ///< kernels[i] is the object's kernel order[i].
   KernelBvh bvh;
   double logShare = 0.0;            ///< log(object samples / all samples) (kNone).
