@@ -1,24 +1,58 @@
-// smoe info FILE: a human summary of any file smoe reads or writes (scene, rig, data set).
+// smoe info FILE: a human summary of any file smoe reads or writes: a scene or proxy (.gltf/.glb,
+// or a built-in scene name), a rig (RIG.json), a data set, or a SAMPLES folder.
+// `smoe info PROXY.glb --original SCENE` adds the per-object Hausdorff distance of the proxy
+// to the scene it was made from.
+#include <algorithm>
+#include <cctype>
+#include <cmath>
 #include <filesystem>
+#include <memory>
+#include <set>
+#include <string>
+#include <vector>
 
 #include <fmt/format.h>
 
 #include "commands.h"
 #include "smoe/core/error.h"
 #include "smoe/io/dataset.h"
+#include "smoe/preprocess/proxy.h"
+#include "smoe/preprocess/samples.h"
+#include "smoe/scene/builtin.h"
 #include "smoe/scene/gltf.h"
 
 namespace smoe::cli {
 namespace fs = std::filesystem;
 namespace {
 
+struct InfoArgs {
+  std::string path;
+  std::string original;    ///< Scene a proxy was made from (file or built-in name); empty: none.
+  int hausdorffSamples = 20000;
+};
+
 std::string Lower(std::string s) {
   for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
   return s;
 }
 
-void PrintScene(const std::string& path) {
-  const Scene scene = LoadGltf(path);
+bool IsGltfPath(const std::string& path) {
+  const std::string ext = Lower(fs::path(path).extension().string());
+  return ext == ".gltf" || ext == ".glb";
+}
+
+// "1.23 MiB" style size.
+std::string HumanBytes(double bytes) {
+  const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
+  int u = 0;
+  while (bytes >= 1024 && u < 4) {
+    bytes /= 1024;
+    ++u;
+  }
+  return u == 0 ? fmt::format("{:.0f} B", bytes) : fmt::format("{:.2f} {}", bytes, units[u]);
+}
+
+void PrintScene(const Scene& scene, const std::string& path) {
   const Bounds3f b = scene.Bounds();
   fmt::print("scene {}\n", path);
   fmt::print("  objects: {}, triangles: {}, materials: {}, textures: {}, lights: {}, cameras: {}\n",
@@ -30,6 +64,38 @@ void PrintScene(const std::string& path) {
   for (size_t i = 0; i < scene.objects.size(); ++i)
     fmt::print("  object {:3d}  {:>8d} triangles  {}\n", i, scene.objects[i].mesh.TriangleCount(),
                scene.objects[i].path);
+}
+
+// The proxy's objects against the original's: faces of both and the symmetric Hausdorff
+// distance (absolute and as a fraction of the original's bounding-box diagonal).
+void PrintHausdorff(const Scene& proxy, const Scene& original, const std::string& originalName, int samples) {
+  const std::vector<double> h = ObjectHausdorff(proxy, original, samples);
+  const double diag = original.Bounds().Diagonal();
+  fmt::print("hausdorff distance to the original {} ({} samples per mesh, diagonal {:.4g}):\n", originalName,
+             samples, diag);
+  double worst = 0;
+  size_t matched = 0;
+  std::set<std::string> proxyPaths;
+  for (size_t i = 0; i < proxy.objects.size(); ++i) {
+    const Object& o = proxy.objects[i];
+    proxyPaths.insert(o.path);
+    const Object* orig = nullptr;
+    for (const Object& c : original.objects)
+      if (c.path == o.path) orig = &c;
+    if (!orig) {
+      fmt::print("  object {:3d}  {:>8d} faces  not in the original  {}\n", i, o.mesh.TriangleCount(), o.path);
+      continue;
+    }
+    ++matched;
+    worst = std::max(worst, h[i]);
+    fmt::print("  object {:3d}  {:>8d} -> {:>7d} faces  hausdorff {:.4g} ({:.3f} % of the diagonal)  {}\n", i,
+               orig->mesh.TriangleCount(), o.mesh.TriangleCount(), h[i], diag > 0 ? 100 * h[i] / diag : 0.0,
+               o.path);
+  }
+  for (const Object& c : original.objects)
+    if (!proxyPaths.count(c.path)) fmt::print("  missing from the proxy: {}\n", c.path);
+  fmt::print("  max over {} matched objects: {:.4g} ({:.3f} % of the diagonal)\n", matched, worst,
+             diag > 0 ? 100 * worst / diag : 0.0);
 }
 
 void PrintDataset(const std::string& path) {
@@ -58,21 +124,113 @@ void PrintDataset(const std::string& path) {
   for (size_t i = 0; i < d.objects.size(); ++i) fmt::print("    {:3d} {}\n", i + 1, d.objects[i]);
 }
 
+// A SAMPLES folder (samples.h): counts, per-object statistics, background, training pixels,
+// size on disk and bits per training pixel of the stored samples (8 x block bytes / pixels).
+void PrintSamples(const std::string& folder) {
+  const SamplesIndex idx = ReadSamplesIndex(folder);  // checks the index and the block files' sizes
+  const int64_t stored = idx.StoredSamples(), padding = idx.PaddingSamples();
+  const size_t nObjects = idx.objects.size();
+  std::vector<int64_t> blocks(nObjects, 0), pad(nObjects, 0), stor(nObjects, 0);
+  int64_t minBlock = 0, maxBlock = 0;
+  for (size_t i = 0; i < idx.blocks.size(); ++i) {
+    const BlockInfo& b = idx.blocks[i];
+    blocks[size_t(b.objectId)] += 1;
+    pad[size_t(b.objectId)] += b.paddingCount;
+    stor[size_t(b.objectId)] += b.count;
+    minBlock = i == 0 ? b.count : std::min(minBlock, b.count);
+    maxBlock = std::max(maxBlock, b.count);
+  }
+  std::set<std::string> files;
+  for (const BlockInfo& b : idx.blocks) files.insert(b.file);
+  int64_t blockBytes = 0;
+  for (const std::string& f : files) blockBytes += int64_t(fs::file_size(fs::path(folder) / f));
+  const int64_t indexBytes = int64_t(fs::file_size(fs::path(folder) / "index.json"));
+  const SampleStats& st = idx.stats;
+
+  fmt::print("samples {} (format version {}, {} bytes per sample)\n", folder, idx.version, kSampleBytes);
+  fmt::print("  blocks: {} (samples per block {}..{})\n", idx.blocks.size(), minBlock, maxBlock);
+  fmt::print("  samples: {} stored = {} original + {} padding ({:.1f} % padding)\n", stored, stored - padding,
+             padding, stored > 0 ? 100.0 * double(padding) / double(stored) : 0.0);
+  fmt::print("  background: ({:.3f}, {:.3f}, {:.3f})\n", idx.background.x(), idx.background.y(),
+             idx.background.z());
+  fmt::print("  training pixels: {} (skipped: {} missed the proxy, {} masked, {} invalid depth, {} outside the fov)\n",
+             st.trainingPixels, st.skippedMiss, st.skippedMasked, st.skippedInvalidDepth, st.skippedOutsideFov);
+  fmt::print("  size on disk: {} ({} bytes: {} block file{} {} bytes, index {} bytes)\n",
+             HumanBytes(double(blockBytes + indexBytes)), blockBytes + indexBytes, files.size(),
+             files.size() == 1 ? "" : "s", blockBytes, indexBytes);
+  if (st.trainingPixels > 0)
+    fmt::print("  bits per training pixel: {:.2f} (8 x {} block bytes / {} training pixels)\n",
+               8.0 * double(blockBytes) / double(st.trainingPixels), blockBytes, st.trainingPixels);
+  else
+    fmt::print("  bits per training pixel: n/a (no training pixels recorded)\n");
+  if (idx.params.is_object() && !idx.params.empty()) {
+    std::string line;
+    for (const auto& [key, value] : idx.params.items())
+      line += fmt::format("{}{}={}", line.empty() ? "" : ", ", key, value.is_string() ? value.get<std::string>() : value.dump());
+    fmt::print("  params: {}\n", line);
+  }
+  fmt::print("  objects: {}\n", nObjects);
+  fmt::print("    {:>3}  {:>10}  {:>6}  {:>10}  {:>12}  {}\n", "id", "samples", "blocks", "padding", "per area", "path");
+  for (size_t i = 0; i < nObjects; ++i) {
+    const int64_t original = i < st.samplesPerObject.size() ? st.samplesPerObject[i] : stor[i] - pad[i];
+    const std::string perArea =
+        i < st.directionsPerArea.size() ? fmt::format("{:.4g}", st.directionsPerArea[i]) : std::string("-");
+    fmt::print("    {:>3}  {:>10}  {:>6}  {:>10}  {:>12}  {}\n", i, original, blocks[i], pad[i], perArea,
+               idx.objects[i]);
+  }
+}
+
+void RunInfo(const InfoArgs& a) {
+  const std::string& path = a.path;
+  const bool exists = fs::exists(path);
+  if (!exists && !IsBuiltinScene(path)) throw Error("{}: no such file or folder (nor a built-in scene name)", path);
+  const bool isScene = exists ? IsGltfPath(path) : true;
+  if (!a.original.empty() && !isScene)
+    throw Error("--original '{}' goes with a proxy scene FILE (.gltf/.glb), not '{}'", a.original, path);
+  if (a.hausdorffSamples < 1) throw Error("--hausdorff-samples {} must be at least 1", a.hausdorffSamples);
+  if (!a.original.empty() && !fs::is_regular_file(a.original) && !IsBuiltinScene(a.original))
+    throw Error("--original '{}': no such scene file, nor a built-in scene (smoe scene list)", a.original);
+  if (isScene) {  // both scenes are loaded before anything is printed
+    const Scene scene = LoadSceneArgument(path);
+    const Scene original = a.original.empty() ? Scene() : LoadSceneArgument(a.original);
+    PrintScene(scene, path);
+    if (!a.original.empty()) PrintHausdorff(scene, original, a.original, a.hausdorffSamples);
+    return;
+  }
+  const fs::path p(path);
+  if (fs::is_regular_file(p) && p.extension() == ".smoe") {
+    PrintModelInfo(path);
+    return;
+  }
+  if (fs::is_directory(p) && fs::exists(p / "index.json") && !fs::exists(p / "transforms.json")) {
+    PrintSamples(path);
+    return;
+  }
+  if (fs::is_regular_file(p) && p.filename() == "index.json") {
+    PrintSamples(p.parent_path().empty() ? "." : p.parent_path().string());
+    return;
+  }
+  PrintDataset(path);
+}
+
 }  // namespace
 
 void AddInfoCommand(CLI::App& app) {
-  auto* cmd = app.add_subcommand("info", "Summarise a scene (.gltf/.glb), a rig (RIG.json) or a data set");
-  static std::string path;
-  cmd->add_option("FILE", path, "glTF scene, RIG.json, transforms.json, lightfield.json or a data-set folder")
+  auto* cmd = app.add_subcommand(
+      "info",
+      "Summarise a scene or proxy (.gltf/.glb or a built-in scene name), a rig (RIG.json), a data set, a "
+      "SAMPLES folder or a MODEL.smoe: smoe info FILE [--original SCENE]");
+  auto args = std::make_shared<InfoArgs>();
+  cmd->add_option("FILE", args->path,
+                  "glTF scene, built-in scene name, RIG.json, transforms.json, lightfield.json, a data-set folder, "
+                  "a SAMPLES folder or a MODEL.smoe")
       ->required();
-  cmd->callback([] {
-    if (!fs::exists(path)) throw Error("{}: no such file or folder", path);
-    const std::string ext = Lower(fs::path(path).extension().string());
-    if (ext == ".gltf" || ext == ".glb")
-      PrintScene(path);
-    else
-      PrintDataset(path);
-  });
+  cmd->add_option("--original", args->original,
+                  "With a proxy FILE: the scene it was made from (file or built-in name); prints every object's "
+                  "Hausdorff distance to the original");
+  cmd->add_option("--hausdorff-samples", args->hausdorffSamples,
+                  "With --original: area-uniform samples per mesh of the Hausdorff estimate (default 20000)");
+  cmd->callback([args] { RunInfo(*args); });
 }
 
 }  // namespace smoe::cli

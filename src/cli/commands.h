@@ -2,6 +2,7 @@
 /// Each subcommand lives in src/cli/cmd_<name>.cpp: it parses flags into Params, validates,
 /// calls one library function and writes outputs.
 #include <CLI/CLI.hpp>
+#include <string>
 
 namespace smoe::cli {
 
@@ -13,5 +14,7 @@ void AddPreprocessCommand(CLI::App& app);
 void AddFitCommand(CLI::App& app);
 void AddRenderCommand(CLI::App& app);
 void AddInfoCommand(CLI::App& app);
+/// smoe info MODEL.smoe (src/cli/info_model.cpp).
+void PrintModelInfo(const std::string& path);
 
 }  // namespace smoe::cli

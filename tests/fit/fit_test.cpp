@@ -127,7 +127,7 @@ TEST(Fit, OneKernelReproducesLinearColourField) {
     const Vec3f x = (0.3 * Vec3d(rng.Normal(), rng.Normal(), rng.Normal())).cast<float>();
     const Vec3f d = Vec3d(0.3 * rng.Normal(), 0.3 * rng.Normal(), 1).normalized().cast<float>();
     Vec6f u;
-    u << x, d;
+    for (int j = 0; j < 3; ++j) u[j] = x[j], u[3 + j] = d[j];
     worst = std::max(worst, double((EvaluateObjectAt(po, u, rp) - colour(x, d)).cwiseAbs().maxCoeff()));
   }
   EXPECT_LT(worst, 2e-4);

@@ -1,0 +1,143 @@
+// End to end through the command line: capture -> proxy -> preprocess -> fit -> render, on the
+// tiny built-in scene at small resolution; and the errors of fit and render on bad input.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <regex>
+
+#include "smoe/core/fs.h"
+#include "test_util.h"
+
+namespace smoe {
+namespace {
+namespace fs = std::filesystem;
+
+struct Pipeline {
+  std::string dir, log;
+  int status = -1;
+};
+
+// Built once per test binary (the stages take a few seconds together).
+const Pipeline& TinyPipeline() {
+  static Pipeline p = [] {
+    Pipeline r;
+    r.dir = test::TempDir() + "/tiny";
+    const std::string s = test::SmoeBinary();
+    const std::string d = r.dir;
+    r.status = test::Run(s + " capture tiny --rig sphere --inward --count 24 --holdout 3 --res 48x48 --spp 2 --out " +
+                             d + "/ds && " + s + " proxy tiny --ratio 0.5 --out " + d + "/proxy.glb && " + s +
+                             " preprocess " + d + "/ds --proxy " + d + "/proxy.glb --out " + d + "/samples && " + s +
+                             " fit " + d + "/samples --kernels 96 --max-iters 12 --seed 3 --out " + d + "/m.smoe",
+                         &r.log);
+    return r;
+  }();
+  return p;
+}
+
+TEST(FitRenderCli, FitWritesModelLogAndSummaryLast) {
+  const Pipeline& p = TinyPipeline();
+  ASSERT_EQ(p.status, 0) << p.log;
+  EXPECT_TRUE(fs::exists(p.dir + "/m.smoe"));
+  const auto log = nlohmann::json::parse(ReadFile(p.dir + "/m.smoe.fit.json"));
+  ASSERT_FALSE(log["iterations"].empty());
+  EXPECT_TRUE(log["iterations"][0].contains("validation_psnr"));
+  EXPECT_EQ(log["params"]["kernels"], 96);
+  // The last line is the summary: fit: <K> kernels, validation PSNR <X> dB, <T> s
+  std::string last = p.log.substr(0, p.log.find_last_not_of('\n') + 1);
+  last = last.substr(last.find_last_of('\n') + 1);
+  std::smatch m;
+  ASSERT_TRUE(std::regex_match(last, m, std::regex(R"(fit: (\d+) kernels, validation PSNR ([0-9.]+) dB, [0-9.]+ s)")))
+      << last;
+  EXPECT_LE(std::stoi(m[1]), 96);
+  // Golden value of this fixed pipeline (seed 3), recorded 2026-12-15; the tolerance absorbs
+  // float differences between CPUs (AVX2 or not), not a change of algorithm.
+  EXPECT_NEAR(std::stod(m[2]), 16.37, 0.5) << last;
+}
+
+TEST(FitRenderCli, SameSeedSameBytesForAnyThreadCount) {
+  const Pipeline& p = TinyPipeline();
+  ASSERT_EQ(p.status, 0) << p.log;
+  std::string out;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " fit " + p.dir + "/samples --kernels 96 --max-iters 12 --seed 3 --threads 1 --out " +
+                          p.dir + "/m1.smoe",
+                      &out),
+            0)
+      << out;
+  EXPECT_EQ(ReadFile(p.dir + "/m1.smoe"), ReadFile(p.dir + "/m.smoe"));
+}
+
+TEST(FitRenderCli, RendersTestViewsWithTiming) {
+  const Pipeline& p = TinyPipeline();
+  ASSERT_EQ(p.status, 0) << p.log;
+  const std::string out = p.dir + "/renders";
+  std::string log;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " render " + p.dir + "/m.smoe --proxy " + p.dir + "/proxy.glb --dataset " + p.dir +
+                          "/ds --split test --out " + out,
+                      &log),
+            0)
+      << log;
+  int pngs = 0;
+  for (const auto& e : fs::directory_iterator(out)) {
+    const std::string ext = e.path().extension().string();
+    EXPECT_TRUE(ext == ".png" || e.path().filename() == "timing.json") << e.path();  // nothing else in RENDERS
+    pngs += ext == ".png";
+  }
+  EXPECT_EQ(pngs, 3);
+  const auto t = nlohmann::json::parse(ReadFile(out + "/timing.json"));
+  for (const char* k : {"views", "mean", "threads", "width", "height", "method", "cull", "load_ms", "build_ms", "write_ms"})
+    EXPECT_TRUE(t.contains(k)) << k;
+  EXPECT_EQ(t["views"].size(), 3u);
+  for (const char* k : {"name", "raycast_ms", "shade_ms", "total_ms", "kernels_per_pixel"})
+    EXPECT_TRUE(t["views"][0].contains(k)) << k;
+  EXPECT_EQ(t["method"], "smoe");
+  EXPECT_EQ(t["cull"], "bvh");
+  // A single camera writes camera.png at the requested size.
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " render " + p.dir + "/m.smoe --proxy " + p.dir +
+                          "/proxy.glb --eye 0.6,0.5,0.6 --look-at 0,0,0 --res 40x30 --out " + p.dir + "/single",
+                      &log),
+            0)
+      << log;
+  EXPECT_TRUE(fs::exists(p.dir + "/single/camera.png"));
+}
+
+TEST(FitRenderCli, BadInputGivesOneLineErrors) {
+  const Pipeline& p = TinyPipeline();
+  ASSERT_EQ(p.status, 0) << p.log;
+  const std::string s = test::SmoeBinary();
+  std::string out;
+  // Corrupt model: one flipped byte.
+  std::string bytes = ReadFile(p.dir + "/m.smoe");
+  bytes[bytes.size() / 2] ^= 0x10;
+  WriteFileAtomically(p.dir + "/bad.smoe", bytes);
+  EXPECT_NE(test::Run(s + " render " + p.dir + "/bad.smoe --proxy " + p.dir + "/proxy.glb --dataset " + p.dir +
+                          "/ds --out " + p.dir + "/r2",
+                      &out),
+            0);
+  EXPECT_NE(out.find("bad.smoe"), std::string::npos) << out;
+  EXPECT_NE(out.find("checksum"), std::string::npos) << out;
+  // Truncated model.
+  WriteFileAtomically(p.dir + "/short.smoe", bytes.substr(0, 100));
+  EXPECT_NE(test::Run(s + " info " + p.dir + "/short.smoe", &out), 0);
+  EXPECT_NE(test::Run(s + " fit " + p.dir + "/samples --kernels 0 --out " + p.dir + "/x.smoe", &out), 0);
+  EXPECT_NE(out.find("--kernels"), std::string::npos) << out;
+  EXPECT_NE(test::Run(s + " fit " + p.dir + "/nothing --out " + p.dir + "/x.smoe", &out), 0);
+  EXPECT_NE(out.find("nothing"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(p.dir + "/x.smoe"));
+  EXPECT_NE(test::Run(s + " render " + p.dir + "/m.smoe --dataset " + p.dir + "/ds --out " + p.dir + "/r3", &out), 0);
+  EXPECT_NE(out.find("--proxy"), std::string::npos) << out;
+}
+
+TEST(FitRenderCli, InfoDescribesAModel) {
+  const Pipeline& p = TinyPipeline();
+  ASSERT_EQ(p.status, 0) << p.log;
+  std::string out;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " info " + p.dir + "/m.smoe", &out), 0) << out;
+  EXPECT_NE(out.find("kernels"), std::string::npos) << out;
+  EXPECT_NE(out.find("bits per training pixel"), std::string::npos) << out;
+  EXPECT_NE(out.find("ball"), std::string::npos) << out;
+}
+
+}  // namespace
+}  // namespace smoe
