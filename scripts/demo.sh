@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The pipeline on the default built-in scene, as far as it is built:
-# scene -> rig -> capture -> proxy -> preprocess -> point-viewer renders.
+# scene -> rig -> capture -> proxy -> preprocess -> fit -> SMoE renders of the held-out views
+# (and point-viewer renders of the samples).
 # Usage: scripts/demo.sh SMOE_BINARY OUT_DIR
 set -euo pipefail
 SMOE=${1:-build/smoe}
@@ -16,5 +17,9 @@ echo "== demo on built-in scene '$SCENE' -> $OUT"
 "$SMOE" proxy "$OUT/$SCENE.glb" --ratio 0.05 --out "$OUT/proxy.glb"
 "$SMOE" preprocess "$OUT/dataset" --proxy "$OUT/proxy.glb" --out "$OUT/samples"
 "$SMOE" render "$OUT/samples" --method points --dataset "$OUT/dataset" --split test --out "$OUT/points"
-echo "== demo done: data set in $OUT/dataset, samples in $OUT/samples, point-viewer renders in $OUT/points"
-echo "   (fit, render from a model and eval are not built yet; see the open issues)"
+"$SMOE" fit "$OUT/samples" --kernels 4096 --max-iters 60 --out "$OUT/model.smoe"
+"$SMOE" info "$OUT/model.smoe" | head -n 4
+"$SMOE" render "$OUT/model.smoe" --proxy "$OUT/proxy.glb" --dataset "$OUT/dataset" --split test --out "$OUT/renders"
+echo "== demo done: data set in $OUT/dataset, samples in $OUT/samples, model $OUT/model.smoe,"
+echo "   SMoE renders of the held-out views in $OUT/renders (ground truth: $OUT/dataset/images), point-viewer renders in $OUT/points"
+echo "   (evaluation with PSNR/SSIM and the baselines is not built yet; see the open issues)"
