@@ -78,6 +78,9 @@ struct Scratch {
   std::vector<float> subRgb;
   std::vector<KernelEval> gather;
   Acc accLamb;                       // second pass (direction-marginalised colours)
+  std::vector<float> logW, logWx, sorted;
+  std::vector<std::pair<int, int>> more;
+  std::vector<char> exact;
   std::vector<float> subL;
   std::vector<int> subLIdx;
 };
@@ -467,7 +470,8 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
   Acc& acc = s.acc;
   acc.Reset(n, lamb);
   s.ranges.clear();
-  std::vector<char> exact;  // filled only on the bvh path
+  std::vector<char>& exact = s.exact;  // filled only on the bvh path
+  exact.clear();
   const bool useBvh = params.cull == CullMode::kBvh && obj.bvh.leafCount > 1;
   if (!useBvh) {
     s.ranges.push_back({0, K});
@@ -499,16 +503,19 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
     local.kernelEvals += Stream(s, obj.kernels.data(), s.ranges, pts.u, n, pts.stride, 0.f, mode, acc);
     // Budget from the smallest total weight found (a low outlier only sends itself to the exact
     // path: the floor is the median minus 6 nats).
-    std::vector<float> logW(n), logWx(lamb ? n : 0);
+    std::vector<float>& logW = s.logW;
+    std::vector<float>& logWx = s.logWx;
+    logW.resize(n);
+    logWx.resize(lamb ? n : 0);
     for (int i = 0; i < n; ++i) {
       logW[i] = acc.sumW[i] > 0 ? acc.maxLw[i] + std::log(acc.sumW[i]) : kNegInf;
       if (lamb) logWx[i] = acc.sumWx[i] > 0 ? acc.maxLx[i] + std::log(acc.sumWx[i]) : kNegInf;
     }
-    auto floorOf = [n](std::vector<float> v) {
-      std::vector<float> sorted = v;
-      std::nth_element(sorted.begin(), sorted.begin() + n / 2, sorted.end());
-      const float median = sorted[n / 2];
-      return std::max(*std::min_element(v.begin(), v.end()), median - 6.f);
+    auto floorOf = [n, &s](const std::vector<float>& v) {
+      s.sorted.assign(v.begin(), v.begin() + n);
+      std::nth_element(s.sorted.begin(), s.sorted.begin() + n / 2, s.sorted.end());
+      const float median = s.sorted[n / 2];
+      return std::max(*std::min_element(v.begin(), v.begin() + n), median - 6.f);
     };
     const double logTol = std::log(params.colorTolerance);
     const double logLeaves = std::log(static_cast<double>(bvh.leafCount));
@@ -566,8 +573,8 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
       }
     }
     if (s.ranges.size() > firstB) {
-      std::vector<std::pair<int, int>> more(s.ranges.begin() + firstB, s.ranges.end());
-      local.kernelEvals += Stream(s, obj.kernels.data(), more, pts.u, n, pts.stride, 0.f, mode, acc);
+      s.more.assign(s.ranges.begin() + firstB, s.ranges.end());
+      local.kernelEvals += Stream(s, obj.kernels.data(), s.more, pts.u, n, pts.stride, 0.f, mode, acc);
     }
     // FastExp's relative error is ~1e-7; 1e-5 headroom keeps the sums upper bounds.
     const double skipped = skipRel > 0 ? total + std::log(skipRel * (1 + 1e-5)) : neg;
@@ -600,8 +607,7 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
       local.exactPoints += nExact;
     }
   }
-  const std::vector<std::pair<int, int>> ranges = s.ranges;
-  local.kernelEvals += FinishAll(s, obj.kernels.data(), ranges, pts, exact.empty() ? nullptr : &exact, 0.f, params,
+  local.kernelEvals += FinishAll(s, obj.kernels.data(), s.ranges, pts, exact.empty() ? nullptr : &exact, 0.f, params,
                                  fallback, rgb, acc, &local);
   if (stats) stats->Add(local);
 }

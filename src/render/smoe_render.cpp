@@ -51,8 +51,11 @@ RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, con
   std::vector<char> hit(static_cast<size_t>(W) * H, 0);
   const auto t0 = Clock::now();
   ParallelForTiles(W, H, T, [&](int x0, int y0, int x1, int y1) {
-    std::vector<Ray> rays;
-    std::vector<int> pix;
+    thread_local std::vector<Ray> rays;
+    thread_local std::vector<int> pix;
+    thread_local std::vector<std::optional<Hit>> hits;
+    rays.clear();
+    pix.clear();
     for (int y = y0; y < y1; ++y)
       for (int x = x0; x < x1; ++x) {
         const auto ray = GenerateRay(cam, Vec2d(x + 0.5, y + 0.5));
@@ -60,7 +63,6 @@ RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, con
         rays.push_back(*ray);
         pix.push_back(y * W + x);
       }
-    std::vector<std::optional<Hit>> hits;
     proxy.IntersectCoherent(rays, hits);
     for (size_t i = 0; i < rays.size(); ++i) {
       if (!hits[i]) continue;
@@ -83,9 +85,10 @@ RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, con
   const uint8_t bg[3] = {ToByte(p.background[0]), ToByte(p.background[1]), ToByte(p.background[2])};
   ParallelForTiles(W, H, T, [&](int x0, int y0, int x1, int y1) {
     const size_t tile = static_cast<size_t>(y0 / T) * tilesX + x0 / T;
-    std::vector<int> pix;
-    std::vector<float> soa, rgb;
-    std::vector<int> objects;
+    // Per-thread buffers: no allocation per tile once they have grown.
+    thread_local std::vector<int> pix, objects;
+    thread_local std::vector<float> soa, rgb;
+    objects.clear();
     for (int y = y0; y < y1; ++y)
       for (int x = x0; x < x1; ++x) {
         const int px = y * W + x;
