@@ -2,6 +2,7 @@
 #include "smoe/model/kernel_bvh.h"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <numeric>
 
@@ -36,6 +37,7 @@ struct Builder {
     n.invVarX = maxVarX > 0.f ? 1.f / maxVarX : 0.f;
     n.invVarD = maxVarD > 0.f ? 1.f / maxVarD : 0.f;
     n.kernels = end - begin;
+    n.logCount = std::log(static_cast<float>(n.kernels));
     // The stack of ForEachLeafOverlapping holds at most depth + 1 entries; median splits keep
     // the depth at log2(K / kLeafSize) + 1, far below 60 for any kernel count that fits in memory.
     if (end - begin <= KernelBvh::kLeafSize || depth >= 60) {

@@ -92,7 +92,7 @@ Scratch& ThreadScratch() {
 
 // Log weights of kernels [k0, k0 + m) at all points (rows of n). The body is written so that
 // the loop over points vectorises; target_clones lets it use AVX2 where the CPU has it.
-__attribute__((target_clones("avx2", "default")))
+__attribute__((target_clones("avx512f", "avx2", "default")))
 void LogWeights(const KernelEval* ks, int m, const float* __restrict u, int n, int stride, float logOffset,
                 float* __restrict lw, float* __restrict lwx) {
   const float* __restrict u0 = u;
@@ -129,7 +129,7 @@ void LogWeights(const KernelEval* ks, int m, const float* __restrict u, int n, i
 }
 
 // One kernel's contribution to the 6-D accumulators: gate weight times clamped expert.
-__attribute__((target_clones("avx2", "default")))
+__attribute__((target_clones("avx512f", "avx2", "default")))
 void ExpertRow(const KernelEval& k, int n, const float* __restrict row, const float* __restrict maxLw,
                const float* __restrict u0, const float* __restrict u1, const float* __restrict u2,
                const float* __restrict u3, const float* __restrict u4, const float* __restrict u5,
@@ -157,7 +157,7 @@ void ExpertRow(const KernelEval& k, int n, const float* __restrict row, const fl
 // One kernel's contribution to the position-marginal accumulators: the weight sum always, the
 // direction-marginalised colour only when Colours (a function of its own so GCC vectorises it).
 template <bool Colours>
-__attribute__((target_clones("avx2", "default")))
+__attribute__((target_clones("avx512f", "avx2", "default")))
 void LambertianRow(const KernelEval& k, int n, const float* __restrict rowx, const float* __restrict maxLx,
                    const float* __restrict u0, const float* __restrict u1, const float* __restrict u2,
                    float* __restrict sumWx, float* __restrict rx, float* __restrict gx, float* __restrict bx) {
@@ -179,7 +179,7 @@ void LambertianRow(const KernelEval& k, int n, const float* __restrict rowx, con
 // Adds rows of log weights into the accumulators (rescaling where a new maximum appears).
 // Raw __restrict pointers tell the compiler that rows and accumulators never alias, so the
 // loops over points vectorise.
-__attribute__((target_clones("avx2", "default")))
+__attribute__((target_clones("avx512f", "avx2", "default")))
 // mode 0: 6-D only; 1: also the position-marginal weights (direction support); 2: also the
 // direction-marginalised colours.
 void Accumulate(const KernelEval* ks, int m, const float* __restrict u, int n, int stride, int mode,
@@ -424,8 +424,15 @@ PreparedObject PrepareObject(const std::vector<Kernel>& kernels, const Regressio
   PreparedObject obj;
   obj.bvh = KernelBvh::Build(ext, &obj.order);
   obj.kernels.resize(K);
-  obj.extents.resize(K);
-  for (int i = 0; i < K; ++i) obj.kernels[i] = evals[obj.order[i]], obj.extents[i] = ext[obj.order[i]];
+  obj.bounds.resize(K);
+  for (int i = 0; i < K; ++i) {
+    obj.kernels[i] = evals[obj.order[i]];
+    const KernelExtent& e = ext[obj.order[i]];
+    PreparedObject::Bound& b = obj.bounds[i];
+    for (int j = 0; j < 3; ++j) b.mean[j] = e.mean[j], b.dir[j] = e.dir[j];
+    b.invVarX = 1.f / e.varX, b.invVarD = 1.f / e.varD;
+    b.logPeak = e.logPeak, b.logPeakX = e.logPeakX;
+  }
   return obj;
 }
 
@@ -485,10 +492,7 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
     const KernelBvh& bvh = obj.bvh;
     if (s.stamp.size() < bvh.nodes.size()) s.stamp.assign(bvh.nodes.size(), 0), s.stampValue = 0;
     if (++s.stampValue == 0) std::fill(s.stamp.begin(), s.stamp.end(), 0), s.stampValue = 1;
-    // Pass A: kernels whose truncated extent overlaps the group.
-    bvh.ForEachLeafOverlapping(Q, [&](int first, int count) { s.ranges.push_back({first, count}); });
-    // Leaves are identified by their first kernel (ranges are disjoint): mark via node index.
-    // Recover node indices by a second pass that is cheap (same traversal), marking stamps.
+    // Pass A: kernels whose truncated extent overlaps the group; their leaves are stamped.
     {
       int stack[64], sp = 0;
       stack[sp++] = 0;
@@ -496,8 +500,12 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
         const int ni = stack[--sp];
         const KernelBvhNode& nd = bvh.nodes[ni];
         if (!KernelBvh::Overlaps(nd.box, Q)) continue;
-        if (nd.count > 0) s.stamp[ni] = s.stampValue;
-        else stack[sp++] = nd.right, stack[sp++] = ni + 1;
+        if (nd.count > 0) {
+          s.stamp[ni] = s.stampValue;
+          s.ranges.push_back({nd.first, nd.count});
+        } else {
+          stack[sp++] = nd.right, stack[sp++] = ni + 1;
+        }
       }
     }
     local.kernelEvals += Stream(s, obj.kernels.data(), s.ranges, pts.u, n, pts.stride, 0.f, mode, acc);
@@ -526,42 +534,48 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
     const double logK = std::log(static_cast<double>(K));
     const double total = logTol + floorOf(logW) - std::log(2.0);
     const double totalX = lamb ? logTol + floorOf(logWx) - std::log(2.0) : 0.0;
-    const double nodeBudget = total - logLeaves, nodeBudgetX = totalX - logLeaves;
-    const double kernelBudget = total - logK, kernelBudgetX = totalX - logK;
+    // Bounds are compared in float; the margin covers its rounding (|bound| < 1e3, so the float
+    // error is below 1e-4 nats).
+    const float nodeBudget = static_cast<float>(total - logLeaves - 1e-3);
+    const float nodeBudgetX = static_cast<float>(totalX - logLeaves - 1e-3);
+    const float kernelBudget = static_cast<float>(total - logK - 1e-3);
+    const float kernelBudgetX = static_cast<float>(totalX - logK - 1e-3);
     // Pass B: skip nodes, then single kernels of the remaining leaves, whose bound fits.
     // Skipped weight relative to the totals (every skipped bound is below them, so each term is
     // at most 1 and one exp per item suffices); converted back to logs below.
     double skipRel = 0, skipRelX = 0;
+    const float totalF = static_cast<float>(total), totalXF = static_cast<float>(totalX);
     const size_t firstB = s.ranges.size();
     int stack[64], sp = 0;
     stack[sp++] = 0;
     while (sp > 0) {
       const int ni = stack[--sp];
       const KernelBvhNode& nd = bvh.nodes[ni];
-      const double logCount = std::log(static_cast<double>(nd.kernels));
-      const double dx = KernelBvh::Distance2(Q, nd.meanBox) * nd.invVarX;
-      const double dd = KernelBvh::Distance2(R, nd.dirBox) * nd.invVarD;
-      const double bound = logCount + nd.maxLogPeak - 0.5 * std::max(dx, dd);
-      const double boundX = logCount + nd.maxLogPeakX - 0.5 * dx;
+      const float dx = KernelBvh::Distance2(Q, nd.meanBox) * nd.invVarX;
+      const float dd = KernelBvh::Distance2(R, nd.dirBox) * nd.invVarD;
+      const float bound = nd.logCount + nd.maxLogPeak - 0.5f * std::max(dx, dd);
+      const float boundX = nd.logCount + nd.maxLogPeakX - 0.5f * dx;
       if (bound <= nodeBudget && (!lamb || boundX <= nodeBudgetX)) {
-        skipRel += FastExp(static_cast<float>(bound - total));
-        if (lamb) skipRelX += FastExp(static_cast<float>(boundX - totalX));
+        skipRel += FastExp(bound - totalF);
+        if (lamb) skipRelX += FastExp(boundX - totalXF);
         continue;
       }
       if (nd.count > 0) {
         if (s.stamp[ni] == s.stampValue) continue;  // evaluated in pass A
         for (int k = nd.first; k < nd.first + nd.count; ++k) {
-          const KernelExtent& e = obj.extents[k];
-          Bounds3f mb, db;
-          mb.Extend(e.mean);
-          db.Extend(e.dir);
-          const double kx = KernelBvh::Distance2(Q, mb) / e.varX;
-          const double kd = KernelBvh::Distance2(R, db) / e.varD;
-          const double b = e.logPeak - 0.5 * std::max(kx, kd);
-          const double bx = e.logPeakX - 0.5 * kx;
+          const PreparedObject::Bound& e = obj.bounds[k];
+          float gx = 0.f, gd = 0.f;
+          for (int j = 0; j < 3; ++j) {
+            const float ox = std::max(std::max(Q.min[j] - e.mean[j], e.mean[j] - Q.max[j]), 0.f);
+            const float od = std::max(std::max(R.min[j] - e.dir[j], e.dir[j] - R.max[j]), 0.f);
+            gx += ox * ox, gd += od * od;
+          }
+          const float kx = gx * e.invVarX, kd = gd * e.invVarD;
+          const float b = e.logPeak - 0.5f * std::max(kx, kd);
+          const float bx = e.logPeakX - 0.5f * kx;
           if (b <= kernelBudget && (!lamb || bx <= kernelBudgetX)) {
-            skipRel += FastExp(static_cast<float>(b - total));
-            if (lamb) skipRelX += FastExp(static_cast<float>(bx - totalX));
+            skipRel += FastExp(b - totalF);
+            if (lamb) skipRelX += FastExp(bx - totalXF);
           } else if (s.ranges.size() > firstB && s.ranges.back().first + s.ranges.back().second == k) {
             ++s.ranges.back().second;
           } else {
@@ -576,9 +590,9 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
       s.more.assign(s.ranges.begin() + firstB, s.ranges.end());
       local.kernelEvals += Stream(s, obj.kernels.data(), s.more, pts.u, n, pts.stride, 0.f, mode, acc);
     }
-    // FastExp's relative error is ~1e-7; 1e-5 headroom keeps the sums upper bounds.
-    const double skipped = skipRel > 0 ? total + std::log(skipRel * (1 + 1e-5)) : neg;
-    const double skippedX = skipRelX > 0 ? totalX + std::log(skipRelX * (1 + 1e-5)) : neg;
+    // FastExp (relative error ~1e-7) and float bounds (~1e-4 nats): 1e-3 headroom keeps the sums upper bounds.
+    const double skipped = skipRel > 0 ? total + std::log(skipRel * (1 + 1e-3)) : neg;
+    const double skippedX = skipRelX > 0 ? totalX + std::log(skipRelX * (1 + 1e-3)) : neg;
     // Points whose included weight is too small for the skipped bound take the exact path.
     exact.assign(n, 0);
     int nExact = 0;

@@ -30,6 +30,7 @@ struct KernelBvhNode {
   int count = 0;   ///< Leaf: kernel count (> 0). Inner: 0.
   int right = -1;  ///< Inner: index of the right child.
   int kernels = 0; ///< Kernels below this node.
+  float logCount = 0.f;  ///< log(kernels).
 };
 
 /// What the BVH needs to know of one kernel.

@@ -88,7 +88,13 @@ static_assert(sizeof(KernelEval) == 64 * sizeof(float), "KernelEval is 64 floats
 
 struct PreparedObject {
   std::vector<KernelEval> kernels;  ///< In BVH order.
-  std::vector<KernelExtent> extents;///< In BVH order: per-kernel bounds for the culling.
+  /// In BVH order: what the culling bound needs of each kernel.
+  struct Bound {
+    float mean[3], dir[3];
+    float invVarX, invVarD;   ///< 1 / largest eigenvalue of Sigma_xx, Sigma_dd.
+    float logPeak, logPeakX;
+  };
+  std::vector<Bound> bounds;
   std::vector<int> order;           ///< kernels[i] is the object's kernel order[i].
   KernelBvh bvh;
   double logShare = 0.0;            ///< log(object samples / all samples) (kNone).
