@@ -47,6 +47,10 @@ void AddFitCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--memory", o.memory, "cache decoded samples in memory below this size (K, M, G)")->capture_default_str();
   cmd->add_option("--resume", o.resume, "continue from a saved MODEL.smoe");
+  cmd->add_option("--refine", p.refine, "epochs of gradient refinement (Adam on the colour error) after EM")
+      ->capture_default_str();
+  cmd->add_option("--refine-rate", p.refineRate, "refinement step, relative to each parameter's scale")->capture_default_str();
+  cmd->add_option("--refine-samples", p.refineSamples, "training samples the refinement uses")->capture_default_str();
   cmd->add_flag("--quiet", o.quiet, "print only the summary line");
   cmd->callback([] {
     FitParams& p = o.p;
@@ -69,7 +73,11 @@ void AddFitCommand(CLI::App& app) {
     if (tty && !o.quiet) std::fprintf(stderr, "\n");
     WriteModel(o.out, r.model);
     WriteFileAtomically(o.out + ".fit.json", FitLogJson(r, p).dump(2) + "\n");
-    const double final = r.log.empty() ? r.initialPsnr : r.log.back().validationPsnr;
+    const double final = p.refine > 0 ? r.refinePsnrAfter : (r.log.empty() ? r.initialPsnr : r.log.back().validationPsnr);
+    if (p.refine > 0 && !o.quiet)
+      fmt::print("  refine: {} epochs, training MSE {:.3g} -> {:.3g}, validation PSNR {:.2f} -> {:.2f} dB\n", p.refine,
+                 r.refineInitialMse, r.refineEpochMse.empty() ? r.refineInitialMse : r.refineEpochMse.back(),
+                 r.refinePsnrBefore, r.refinePsnrAfter);
     if (!o.quiet)
       fmt::print("  stopped: {} after {} iterations (initial PSNR {:.2f} dB, {} validation samples) -> {}\n", r.stop,
                  r.log.size(), r.initialPsnr, r.validationSamples, o.out);

@@ -2,6 +2,7 @@
 // Parallelism lives here only: objects in parallel, and within an object the E-step over
 // fixed-size chunks of the minibatch and the statistics over kernels.
 #include "smoe/fit/fit.h"
+#include "smoe/fit/refine.h"
 
 #include <Eigen/Cholesky>
 #include <algorithm>
@@ -794,9 +795,38 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
       break;
     }
   }
+  if (p.refine > 0) {
+    // Refinement on a prefix of every block's training part (uniform: blocks are shuffled).
+    result.refinePsnrBefore = result.log.empty() ? result.initialPsnr : result.log.back().validationPsnr;
+    const double frac = std::min(1.0, static_cast<double>(p.refineSamples) /
+                                          static_cast<double>(std::max<int64_t>(1, nonRepeat)));
+    RefineParams rp;
+    rp.epochs = p.refine;
+    rp.learningRate = p.refineRate;
+    result.refineEpochMse.assign(p.refine, 0.0);
+    double weightSum = 0;
+    for (ObjectFit& o : objs) {
+      if (o.kernels.empty()) continue;
+      std::vector<float> y;
+      for (size_t i = 0; i < o.blocks.size(); ++i)
+        src.Read(o.blocks[i], 0, static_cast<int64_t>(std::ceil(frac * static_cast<double>(o.trainEnd[i]))), y);
+      Center(y, o.origin);
+      const RefineResult rr = RefineObject(o.kernels, y, rp);
+      const double w = static_cast<double>(y.size() / 9);
+      weightSum += w;
+      result.refineInitialMse += w * rr.initialMse;
+      for (int e = 0; e < p.refine; ++e) result.refineEpochMse[e] += w * rr.epochMse[e];
+    }
+    if (weightSum > 0) {
+      result.refineInitialMse /= weightSum;
+      for (double& m : result.refineEpochMse) m /= weightSum;
+    }
+    result.refinePsnrAfter = psnr();
+  }
   result.model = ToModel(objs, index, p);
   result.model.fitParams["iterations"] = iterOffset + static_cast<int>(result.log.size());
-  result.model.fitParams["validation_psnr"] = result.log.empty() ? result.initialPsnr : result.log.back().validationPsnr;
+  result.model.fitParams["validation_psnr"] =
+      p.refine > 0 ? result.refinePsnrAfter : (result.log.empty() ? result.initialPsnr : result.log.back().validationPsnr);
   result.model.fitParams["stop"] = result.stop;
   // What is stored is float32: make sure the stored kernels are valid as read back.
   result.model = RoundTripFloat(result.model);

@@ -27,6 +27,9 @@ void FitParams::Validate() const {
     throw Error("--validation {} must be in [0, 0.5)", validationFraction);
   if (validationMax < 0) throw Error("validation maximum {} must be >= 0", validationMax);
   if (memory < 0) throw Error("--memory {} must be >= 0", memory);
+  if (refine < 0) throw Error("--refine {} must be >= 0 epochs", refine);
+  if (!(refineRate > 0 && refineRate < 1)) throw Error("--refine-rate {} must be in (0, 1)", refineRate);
+  if (refineSamples < 1) throw Error("--refine-samples {} must be >= 1", refineSamples);
 }
 
 nlohmann::json FitParams::ToJson() const {
@@ -51,7 +54,10 @@ nlohmann::json FitParams::ToJson() const {
           {"min_support", minSupport},
           {"validation_fraction", validationFraction},
           {"validation_max", validationMax},
-          {"resumed", !resume.empty()}};
+          {"resumed", !resume.empty()},
+          {"refine", refine},
+          {"refine_rate", refineRate},
+          {"refine_samples", refineSamples}};
 }
 
 std::vector<int64_t> ShareKernels(const std::vector<int64_t>& samples, int64_t budget, int perObject) {
@@ -98,7 +104,11 @@ nlohmann::json FitLogJson(const FitResult& r, const FitParams& p) {
           {"seconds", r.seconds},
           {"initial_validation_psnr", r.initialPsnr},
           {"validation_samples", r.validationSamples},
-          {"kernels", r.model.KernelCount()}};
+          {"kernels", r.model.KernelCount()},
+          {"refine", {{"validation_psnr_before", r.refinePsnrBefore},
+                      {"validation_psnr_after", r.refinePsnrAfter},
+                      {"initial_training_mse", r.refineInitialMse},
+                      {"epoch_training_mse", r.refineEpochMse}}}};
 }
 
 }  // namespace smoe

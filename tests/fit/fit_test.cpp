@@ -205,3 +205,32 @@ TEST(Fit, RejectsImpossibleParameters) {
 
 }  // namespace
 }  // namespace smoe
+
+namespace smoe {
+namespace {
+
+TEST(Refine, LowersTrainingErrorAndIsDeterministic) {
+  // A colour field that is not linear (a sine in x): EM's few kernels leave an error the
+  // refinement reduces.
+  auto colour = [](const Vec3f& x, const Vec3f& d) {
+    return Vec3f(0.5f + 0.4f * std::sin(6 * x[0]), 0.5f + 0.3f * d[0], 0.4f + 0.2f * std::cos(5 * x[1]));
+  };
+  const std::string dir = MakeSamples({{Vec3d(0, 0, 0), Vec3d(0, 0, 1), Vec3d(0, 0, 0), 0.4, 0.3, 0, 1}}, 20000, 4, 9,
+                                      colour);
+  FitParams p;
+  p.kernels = 12;
+  p.maxIters = 15;
+  p.patience = 100;
+  p.refine = 6;
+  const FitResult r = FitSamples(dir, p);
+  ASSERT_EQ(r.refineEpochMse.size(), 6u);
+  EXPECT_LT(r.refineEpochMse.back(), 0.8 * r.refineInitialMse);
+  EXPECT_GT(r.refinePsnrAfter, r.refinePsnrBefore);
+  p.threads = 1;
+  const std::string one = EncodeModel(FitSamples(dir, p).model);
+  p.threads = 2;
+  EXPECT_EQ(EncodeModel(FitSamples(dir, p).model), one);
+}
+
+}  // namespace
+}  // namespace smoe

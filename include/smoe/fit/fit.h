@@ -34,7 +34,9 @@
 ///  4. Kernels whose expected sample count s0 N_o falls below minSupport are re-seeded at the
 ///     minibatch samples with the largest colour error of the current regression (distinct, in
 ///     order of error), taking half the statistical mass of the kernel most responsible there.
-///  5. Validation: the last validationFraction of every block (at most validationMax samples in
+///  5. Optional gradient refinement (refine > 0 epochs, refine.h): Adam on the colour error of
+///     the regression over up to refineSamples training samples, after EM.
+///  6. Validation: the last validationFraction of every block (at most validationMax samples in
 ///     all) is never trained on; its colour PSNR (10 log10(1 / MSE), RGB in [0, 1]) is measured
 ///     after every iteration. The fit stops when it improved by less than tol dB over the last
 ///     patience iterations, at maxIters, or at timeLimit seconds (the only non-deterministic stop).
@@ -73,6 +75,9 @@ struct FitParams {
   int64_t validationMax = 20000;
   int64_t memory = int64_t(2) << 30;  ///< Decoded samples are cached in memory below this size.
   std::string resume;             ///< A MODEL.smoe to continue from.
+  int refine = 0;                 ///< --refine: epochs of gradient refinement after EM (refine.h).
+  double refineRate = 2e-3;       ///< Adam step relative to each parameter's scale.
+  int64_t refineSamples = 200000; ///< Training samples refined on (a prefix of every block's training part).
 
   void Validate() const;          ///< Throws smoe::Error naming the parameter.
   nlohmann::json ToJson() const;  ///< Stored in the model: everything but threads and paths.
@@ -94,6 +99,9 @@ struct FitResult {
   double seconds = 0;
   double initialPsnr = 0;         ///< Validation PSNR of the initial model.
   int64_t validationSamples = 0;
+  double refinePsnrBefore = 0, refinePsnrAfter = 0;  ///< Validation PSNR around the refinement.
+  std::vector<double> refineEpochMse;                ///< Training MSE (per channel) per epoch, summed over objects.
+  double refineInitialMse = 0;
 };
 
 /// Fits a model to a SAMPLES folder. onIteration (optional) is called after every iteration.

@@ -1,0 +1,29 @@
+#pragma once
+/// Gradient refinement of an object's kernels on the colour error (src/fit/refine.cpp has the
+/// parametrisation and the gradients).
+#include <cstdint>
+#include <vector>
+
+#include "smoe/model/kernel.h"
+
+namespace smoe {
+
+struct RefineParams {
+  int epochs = 0;              ///< Passes over the samples.
+  double learningRate = 2e-3;  ///< Adam step, relative to each parameter's scale.
+  int64_t batch = 2048;        ///< Samples per Adam step.
+  double truncation = 3.0;     ///< Kernels whose position extent contains a sample take part.
+};
+
+struct RefineResult {
+  double initialMse = 0, finalMse = 0;  ///< Per channel, over the samples given.
+  std::vector<double> epochMse;
+};
+
+/// Refines kernels in place on samples y (9 floats each: x, d, c), in the kernels' coordinates.
+/// Deterministic for any thread count.
+RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>& y, const RefineParams& p);
+/// The colour MSE of the regression used by the refinement (truncated like it).
+double RefineMse(const std::vector<Kernel>& kernels, const std::vector<float>& y, double truncation = 3.0);
+
+}  // namespace smoe
