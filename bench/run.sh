@@ -1,18 +1,133 @@
 #!/usr/bin/env bash
 # Writes BENCHMARKS.md: every stage's table with machine, threads, date and the command.
 # Usage: bench/run.sh [BUILD_DIR]   (from the project root; `make bench` calls it)
+# Environment:
+#   BENCH_LARGE=1 (default) also runs preprocessing benchmark (b), 676 views of 512x512 (about
+#                 4 minutes on the 2-core machine, 2 GB of temporary disk); BENCH_LARGE=0 skips it.
+#   TMPDIR        where the temporary data sets and SAMPLES go (removed at exit).
+# Needs GNU time (/usr/bin/time, Debian package `time`, in scripts/install-deps.sh) for the peak
+# resident memory of preprocessing.
 set -euo pipefail
 BUILD=${1:-build}
 OUT=BENCHMARKS.md
+BENCH_LARGE=${BENCH_LARGE:-1}
 TMP=$(mktemp -d)
 trap 'rm -rf "$TMP"' EXIT
 SMOE="$BUILD/smoe"
+for exe in "$SMOE" "$BUILD/rig_bench" "$BUILD/partition_bench"; do
+  [ -x "$exe" ] || { echo "bench/run.sh: $exe is missing: build the smoe, rig_bench and partition_bench targets first" >&2; exit 1; }
+done
+[ -x /usr/bin/time ] || { echo "bench/run.sh: /usr/bin/time (GNU time) is missing: run scripts/install-deps.sh" >&2; exit 1; }
+DATE=$(date -u +%Y-%m-%d)
+# Seconds of GNU time's "Elapsed (wall clock) time (h:mm:ss or m:ss): M:SS.ss" line.
+elapsed_seconds() {
+  awk -F': ' '/Elapsed \(wall clock\)/ { n = split($NF, t, ":"); s = 0; for (i = 1; i <= n; ++i) s = s * 60 + t[i]; print s }' "$1"
+}
+
+# Captures still-life with an inward sphere rig of $1 views at 512x512 into $2 (timed, one line).
+capture_set() {
+  local views=$1 dir=$2 start end
+  start=$(date +%s.%N)
+  "$SMOE" capture still-life --rig sphere --inward --count "$views" --res 512x512 --spp 1 --out "$dir" >/dev/null 2>&1
+  end=$(date +%s.%N)
+  awk -v s="$start" -v e="$end" -v n="$views" 'BEGIN { printf "%.1f s (%.3f s per view)", e - s, (e - s) / n }'
+}
+
+# One preprocessing run under GNU time; prints a table row:
+# preprocess_row CASE VIEWS DATASET MEMORY_FLAG BOUND_BYTES
+preprocess_row() {
+  local name=$1 views=$2 dataset=$3 memory=$4 bound=$5
+  local out="$TMP/samples-$views-$memory" log="$TMP/pp-$views-$memory.log" tv="$TMP/time-$views-$memory.txt"
+  /usr/bin/time -v "$SMOE" preprocess "$dataset" --proxy "$TMP/proxy.glb" --memory "$memory" --out "$out" >"$log" 2>"$tv"
+  local secs rss_kb cpu samples pixels blocks ooc
+  secs=$(elapsed_seconds "$tv")
+  cpu=$(awk -F': ' '/Percent of CPU this job got/ { print $NF }' "$tv")
+  rss_kb=$(awk -F': ' '/Maximum resident set size/ { print $NF }' "$tv")
+  samples=$(sed -n 's/^preprocess: \([0-9]*\) samples in.*/\1/p' "$log")
+  blocks=$(sed -n 's/^preprocess: [0-9]* samples in \([0-9]*\) blocks.*/\1/p' "$log")
+  pixels=$(sed -n 's/.* from \([0-9]*\) training pixels.*/\1/p' "$log")
+  ooc=$(grep -q '"out_of_core": *true' "$out/index.json" && echo "out of core" || echo "in memory")
+  awk -v name="$name" -v views="$views" -v mem="$memory" -v ooc="$ooc" -v t="$secs" -v kb="$rss_kb" \
+      -v n="$samples" -v px="$pixels" -v blocks="$blocks" -v bound="$bound" -v cpu="$cpu" 'BEGIN {
+    rss = kb * 1024; mib = rss / 1048576
+    samples_ok = (n / t >= 10e6) ? "yes" : sprintf("no (%.1fx short)", 10e6 / (n / t))
+    rss_ok = (rss < bound) ? "yes" : "no"
+    printf "| %s | %d | %.1f M | %.2f M | %d | `--memory %s` (%s) | %.1f s | %s | %.2f M/s | %.2f M/s | %s | %.0f MiB | %s |\n",
+      name, views, px / 1e6, n / 1e6, blocks, mem, ooc, t, cpu, px / t / 1e6, n / t / 1e6, samples_ok, mib, rss_ok }'
+  rm -rf "$out"
+}
+
+# Issue 3's preprocessing benchmark: (a) 169 views of 512x512 (44 M pixels, the 2020 thesis's
+# largest set) in memory and within 256 MiB; (b) 4x the views within 256 MiB.
+preprocess_section() {
+  local faces cap169 cap676=""
+  faces=$("$SMOE" proxy still-life --ratio 0.05 --out "$TMP/proxy.glb" | awk '$1 == "total" { print $4 }')
+  echo "## Preprocessing (reprojection, partition, SAMPLES writing)"
+  echo
+  echo "Data: built-in scene still-life, inward Fibonacci sphere rig, 512x512 views. Captured with 1 sample per pixel:"
+  echo "preprocessing reads the images and never looks at how they were anti-aliased, so a low spp only shortens the set-up."
+  echo "Proxy: \`smoe proxy still-life --ratio 0.05 --out PROXY.glb\` ($faces faces). Every training pixel's ray is cast against it;"
+  echo "pixels that miss it (the rig sees the table and backdrop edge-on or from behind) are counted but give no sample."
+  echo "Peak RSS is GNU time's maximum resident set size of the whole process; times are the whole process's wall time;"
+  echo "CPU use is (user + system time) / wall time (200 % = both cores busy). pixels/s counts training pixels reprojected,"
+  echo "samples/s the samples written (pixels whose ray hits the proxy)."
+  echo "\"In memory\" gives a bound large enough for one bucket (\`--memory 16G\`). $THREADS threads (the default, all cores), $DATE."
+  echo "Target (issue 3): at least 10 M samples/s and peak RSS under the \`--memory\` bound."
+  echo
+  cap169=$(capture_set 169 "$TMP/set169")
+  echo "Commands: \`smoe capture still-life --rig sphere --inward --count VIEWS --res 512x512 --spp 1 --out DATASET\`,"
+  echo "then \`/usr/bin/time -v smoe preprocess DATASET --proxy PROXY.glb --memory BOUND --out SAMPLES\`."
+  echo
+  echo "| case | views | training pixels | samples | blocks | memory | wall time | CPU use | pixels/s | samples/s | >= 10 M samples/s | peak RSS | RSS < bound |"
+  echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+  preprocess_row "(a) in memory" 169 "$TMP/set169" 16G $((16 << 30))
+  preprocess_row "(a) 256 MiB" 169 "$TMP/set169" 256M $((256 << 20))
+  rm -rf "$TMP/set169"
+  if [ "$BENCH_LARGE" = 1 ]; then
+    cap676=$(capture_set 676 "$TMP/set676")
+    preprocess_row "(b) 256 MiB" 676 "$TMP/set676" 256M $((256 << 20))
+    rm -rf "$TMP/set676"
+  fi
+  echo
+  echo "Capture of the inputs (not part of the preprocessing times): 169 views $cap169${cap676:+; 676 views $cap676}."
+  # What the process holds before any work: the shared libraries smoe links (OpenImageIO and its
+  # dependencies, Embree, TBB) count towards peak RSS but not towards the --memory working set.
+  /usr/bin/time -v "$SMOE" --help >/dev/null 2>"$TMP/time-help.txt"
+  echo "Process baseline: \`smoe --help\` alone peaks at $(awk -F': ' '/Maximum resident set size/ { printf "%.0f", $NF / 1024 }' "$TMP/time-help.txt") MiB"
+  echo "($(ldd "$SMOE" | wc -l) shared libraries mapped); that part of every peak RSS above is outside the \`--memory\` working set."
+  [ "$BENCH_LARGE" = 1 ] || echo "Case (b), 676 views, was skipped (BENCH_LARGE=0)."
+}
+
+# Median-cut versus octree partition time (bench/partition_bench.cpp) on synthetic surface samples.
+partition_section() {
+  local args="--benchmark_repetitions=5 --benchmark_report_aggregates_only=true"
+  echo "## Partition: median cut versus octree, Google Benchmark"
+  echo
+  echo "Synthetic surface samples (a unit sphere and a plane, directions in the hemisphere around the normal), 4096 samples per block."
+  echo "\`BM_PartitionTree\` times the tree alone; \`BM_PartitionObject\` also pads, shuffles and gathers the blocks. Medians of 5 repetitions,"
+  echo "$THREADS threads, $DATE."
+  echo
+  echo "Command: \`$BUILD/partition_bench $args\`"
+  echo
+  echo "| benchmark | partition | space | samples | blocks | median wall time | median CPU time | M samples/s |"
+  echo "|---|---|---|---|---|---|---|---|"
+  # CSV rows: "name",iterations,real,cpu,unit,bytes/s,items/s,"label",...; split on quotes first
+  # (the label holds a comma).
+  # shellcheck disable=SC2086
+  "$BUILD/partition_bench" $args --benchmark_format=csv 2>/dev/null | awk -F'"' '/_median"/ {
+    split($2, part, "/"); split($3, v, ",")
+    split(part[3], d, ":"); split(part[4], n, ":"); split($4, lab, ", ")
+    split(lab[1], kind, " "); blocks = lab[2]; sub(/ blocks/, "", blocks)
+    printf "| %s | %s | %sd | %d | %s | %.1f %s | %.1f %s | %.1f |\n", part[1], kind[1] == "median" ? "median cut" : kind[1],
+      d[2], n[2], blocks, v[3], v[5], v[4], v[5], v[7] / 1e6 }'
+}
+
 CPU=$(grep -m1 "model name" /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')
 THREADS=$(nproc)
 {
   echo "# Benchmarks"
   echo
-  echo "Generated by \`bench/run.sh\` on $(date -u +%Y-%m-%d): $CPU, $THREADS threads, $(free -g | awk '/Mem:/{print $2}') GiB."
+  echo "Generated by \`bench/run.sh\` on $DATE: $CPU, $THREADS threads, $(free -g | awk '/Mem:/{print $2}') GiB."
   echo "The machine is shared and noisy: Google Benchmark figures are medians of repetitions; compare rows of one run as ratios."
   echo
   echo "## Rig creation (poses), Google Benchmark"
@@ -36,6 +151,27 @@ THREADS=$(nproc)
   echo "| views | resolution | spp | wall time | per view |"
   echo "|---|---|---|---|---|"
   awk -v s="$START" -v e="$END" 'BEGIN { t = e - s; printf "| 8 | 256x256 | 16 | %.2f s | %.3f s |\n", t, t / 8 }'
+  echo
+  preprocess_section
+  echo
+  partition_section
+  echo
+  echo "## Regression kernels (Google Benchmark)"
+  echo
+  echo "Command: \`$BUILD/regression_bench --benchmark_repetitions=3 --benchmark_report_aggregates_only=true\` (1 thread;"
+  echo "64 tiles of 64 coherent points on a plane of K kernels; ns_per_eval = time per kernel-point evaluation)."
+  echo
+  echo "| benchmark | median time | kernels per point | ns per evaluation |"
+  echo "|---|---|---|---|"
+  "$BUILD/regression_bench" --benchmark_repetitions=3 --benchmark_report_aggregates_only=true --benchmark_format=json 2>/dev/null \
+    | python3 -c "
+import json, sys
+for b in json.load(sys.stdin)['benchmarks']:
+    if b.get('aggregate_name') != 'median': continue
+    print('| %s | %.2f ms | %.1f | %.2f |' % (b['run_name'], b['real_time'], b['kernels_per_point'], b['ns_per_eval']))"
+  echo
+  # Fit and render (issues 4 and 5): bench/fit_render.sh prints its own sections.
+  bash bench/fit_render.sh "$BUILD" "$TMP/fit_render"
 } > "$TMP/out.md"
 mv "$TMP/out.md" "$OUT"
 echo "wrote $OUT"

@@ -5,7 +5,8 @@ set -euo pipefail
 PKGS=(build-essential cmake pkg-config
       libembree-dev libopenmesh-dev libeigen3-dev libopenimageio-dev openimageio-tools
       libtbb-dev libtinygltf-dev nlohmann-json3-dev libcli11-dev libfmt-dev
-      libgtest-dev libgmock-dev libbenchmark-dev)
+      libgtest-dev libgmock-dev libbenchmark-dev
+      time)  # GNU /usr/bin/time: bench/run.sh measures preprocessing's peak resident memory with `time -v`
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

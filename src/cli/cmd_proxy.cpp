@@ -10,6 +10,7 @@
 #include "commands.h"
 #include "smoe/core/error.h"
 #include "smoe/preprocess/proxy.h"
+#include "smoe/scene/builtin.h"
 #include "smoe/scene/gltf.h"
 
 namespace smoe::cli {
@@ -34,11 +35,15 @@ void RunProxy(const ProxyArgs& args) {
   const std::string outExt = LowerExtension(args.out);
   if (outExt != ".glb" && outExt != ".gltf")
     throw Error("smoe proxy: --out '{}' must end in .glb (binary) or .gltf", args.out);
-  if (!fs::is_regular_file(args.scene)) throw Error("{}: no such scene file", args.scene);
-  const std::string inExt = LowerExtension(args.scene);
-  if (inExt != ".glb" && inExt != ".gltf") throw Error("{}: a scene must be a .glb or .gltf file", args.scene);
+  // SCENE is a glTF file or a built-in scene name (smoe scene list), as in `smoe capture`.
+  if (fs::is_regular_file(args.scene)) {
+    const std::string inExt = LowerExtension(args.scene);
+    if (inExt != ".glb" && inExt != ".gltf") throw Error("{}: a scene must be a .glb or .gltf file", args.scene);
+  } else if (!IsBuiltinScene(args.scene)) {
+    throw Error("{}: no such scene file, nor a built-in scene (smoe scene list)", args.scene);
+  }
 
-  const Scene scene = LoadGltf(args.scene);
+  const Scene scene = LoadSceneArgument(args.scene);
   const Scene proxy = MakeProxy(scene, args.params);
   if (args.params.boxes)
     fmt::print("proxy of {}: oriented boxes, noise {}, seed {}\n", args.scene, args.params.noise, args.params.seed);
@@ -59,7 +64,7 @@ void AddProxyCommand(CLI::App& app) {
   auto args = std::make_shared<ProxyArgs>();
   auto* cmd = app.add_subcommand(
       "proxy", "approximate geometry (decimated, boxed, noisy) that keeps every object's path, written as glTF");
-  cmd->add_option("SCENE", args->scene, "input scene (.glb or .gltf)")->required();
+  cmd->add_option("SCENE", args->scene, "input scene (.glb or .gltf) or built-in scene name (smoe scene list)")->required();
   cmd->add_option("--ratio", args->params.ratio,
                   "fraction of each object's faces kept by quadric decimation, in (0, 1]; 1 = none")
       ->capture_default_str();

@@ -79,6 +79,24 @@ TEST(ProxyCli, BoxesAndSeededNoise) {
   }
 }
 
+TEST(ProxyCli, AcceptsABuiltinSceneName) {
+  // Like `smoe capture`, SCENE may be a built-in scene name: the proxy equals that of its export.
+  const std::string dir = test::TempDir();
+  std::string log;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " scene export tiny " + dir + "/tiny.glb", &log), 0) << log;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " proxy tiny --ratio 0.2 --out " + dir + "/by-name.glb", &log), 0) << log;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " proxy " + dir + "/tiny.glb --ratio 0.2 --out " + dir + "/by-file.glb", &log), 0)
+      << log;
+  const Scene byName = LoadGltf(dir + "/by-name.glb"), byFile = LoadGltf(dir + "/by-file.glb");
+  ASSERT_EQ(byName.ObjectNames(), byFile.ObjectNames());
+  ASSERT_EQ(byName.ObjectNames().size(), 3u);
+  for (size_t i = 0; i < byName.objects.size(); ++i)
+    EXPECT_EQ(byName.objects[i].mesh.TriangleCount(), byFile.objects[i].mesh.TriangleCount()) << byName.objects[i].path;
+  EXPECT_NE(test::Run(test::SmoeBinary() + " proxy no-such-scene --out " + dir + "/x.glb", &log), 0);
+  EXPECT_TRUE(Contains(log, "no-such-scene")) << log;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/x.glb"));
+}
+
 TEST(ProxyCli, BadArgumentsFailBeforeWriting) {
   const std::string dir = test::TempDir();
   const std::string in = WriteTestScene(dir);

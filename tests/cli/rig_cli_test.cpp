@@ -90,6 +90,44 @@ TEST(RigCli, FlagsReachTheRig) {
   EXPECT_EQ(c["rig"]["fisheye_fov_deg"], 180.0);
 }
 
+TEST(RigCli, SameFlagsGiveTheSameCamerasAsCapture) {
+  // `smoe rig` and `smoe capture` share their rig flags; a built-in scene frames both the same way.
+  const std::string dir = test::TempDir();
+  const std::string flags = " --rig sphere --inward --count 5 --holdout 2 --radius 3 --fov 35 --rotate 0,30,0 --res 8x6";
+  std::string log;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " capture still-life" + flags + " --spp 1 --out " + dir + "/set", &log), 0)
+      << log;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " rig sphere --inward --count 5 --holdout 2 --radius 3 --fov 35 --rotate 0,30,0 "
+                          "--res 8x6 --scene still-life --out " + dir + "/rig.json",
+                      &log),
+            0)
+      << log;
+  const Dataset captured = ReadDataset(dir + "/set"), rig = ReadDataset(dir + "/rig.json", false);
+  ASSERT_EQ(captured.frames.size(), 7u);
+  ASSERT_EQ(rig.frames.size(), captured.frames.size());
+  for (size_t i = 0; i < rig.frames.size(); ++i) {
+    EXPECT_TRUE(rig.frames[i].camera.worldFromCamera.isApprox(captured.frames[i].camera.worldFromCamera, 1e-12)) << i;
+    EXPECT_EQ(rig.frames[i].camera.width, 8);
+    EXPECT_NEAR(rig.frames[i].camera.fy, captured.frames[i].camera.fy, 1e-9) << i;
+  }
+  EXPECT_EQ(rig.testFiles, captured.testFiles);
+  const nlohmann::json r = ReadJson(dir + "/rig.json")["rig"], c = ReadJson(dir + "/set/transforms.json")["rig"];
+  EXPECT_EQ(r["center"], c["center"]);  // framed by the same built-in scene's bounds
+  EXPECT_EQ(r["scene_bounds"], c["scene_bounds"]);
+  // The built-in name frames like the exported file.
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " scene export still-life " + dir + "/still-life.glb", &log), 0) << log;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " rig sphere --inward --count 5 --scene " + dir + "/still-life.glb --out " +
+                          dir + "/file.json",
+                      &log),
+            0)
+      << log;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " rig sphere --inward --count 5 --scene still-life --out " + dir + "/name.json",
+                      &log),
+            0)
+      << log;
+  EXPECT_EQ(ReadJson(dir + "/file.json")["rig"], ReadJson(dir + "/name.json")["rig"]);
+}
+
 TEST(RigCli, BadFlagsFailNamingTheFlag) {
   const std::string dir = test::TempDir();
   struct Case {
