@@ -83,7 +83,7 @@ for K in 1024 4096 16384; do
   /usr/bin/time -v "$SMOE" fit "$L/samples" --kernels "$K" --quiet --out "$L/m$K.smoe" > "$WORK/fit$K.out" 2> "$WORK/fit$K.time"
   rss=$(awk -F: '/Maximum resident/ {printf "%.0f MiB", $2 / 1024}' "$WORK/fit$K.time")
   bytes=$(stat -c %s "$L/m$K.smoe")
-  python3 - "$L/m$K.smoe.fit.json" "$K" "$rss" "$bytes" >> /dev/stdout <<'EOF'
+  python3 - "$L/m$K.smoe.fit.json" "$K" "$rss" "$bytes" <<'EOF'
 import json, sys
 d = json.load(open(sys.argv[1])); K, rss, size = sys.argv[2], sys.argv[3], sys.argv[4]
 it = d['iterations']; s = d['seconds']
