@@ -64,7 +64,7 @@ for s in "${scenes[@]}"; do
     b=$(basename "$f")
     # -fail 0.0041: any channel off by more than 1/255 fails.
     idiff -fail 0.0041 -failpercent 0 "$f" "$d/object/$b" >/dev/null 2>&1 || equal=no
-    p=$(idiff -a "$d/ds/images/$b" "$f" 2>&1 | sed -n 's/.*Peak SNR = \([0-9.inf]*\).*/\1/p')
+    p=$(idiff -a "$d/ds/images/$b" "$f" 2>&1 | sed -n 's/.*Peak SNR = \([0-9.inf]*\).*/\1/p') || true
     [ -n "$p" ] && [ "$p" != inf ] && sum=$(awk -v a="$sum" -v b="$p" 'BEGIN { print a + b }') && n=$((n + 1))
   done
   test_db=$(awk -v a="$sum" -v n="$n" 'BEGIN { if (n) printf "%.2f", a / n; else print "-" }')
