@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The pipeline on the default built-in scene, as far as it is built:
 # scene -> rig -> capture -> proxy -> preprocess -> fit -> SMoE renders of the held-out views
-# (and point-viewer renders of the samples).
+# -> eval (PSNR, SSIM, contact sheet), and point-viewer renders of the samples.
 # Usage: scripts/demo.sh SMOE_BINARY OUT_DIR
 set -euo pipefail
 SMOE=${1:-build/smoe}
@@ -20,6 +20,7 @@ echo "== demo on built-in scene '$SCENE' -> $OUT"
 "$SMOE" fit "$OUT/samples" --kernels 4096 --max-iters 60 --out "$OUT/model.smoe"
 "$SMOE" info "$OUT/model.smoe" | head -n 4
 "$SMOE" render "$OUT/model.smoe" --proxy "$OUT/proxy.glb" --dataset "$OUT/dataset" --split test --out "$OUT/renders"
+"$SMOE" eval "$OUT/renders" --dataset "$OUT/dataset" --split test --out "$OUT/eval"
 echo "== demo done: data set in $OUT/dataset, samples in $OUT/samples, model $OUT/model.smoe,"
-echo "   SMoE renders of the held-out views in $OUT/renders (ground truth: $OUT/dataset/images), point-viewer renders in $OUT/points"
-echo "   (evaluation with PSNR/SSIM and the baselines is not built yet; see the open issues)"
+echo "   SMoE renders of the held-out views in $OUT/renders, PSNR/SSIM and the contact sheet in $OUT/eval,"
+echo "   point-viewer renders in $OUT/points (the ULR/nearest baselines and the HTML report are not built yet)"

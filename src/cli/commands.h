@@ -13,6 +13,7 @@ void AddProxyCommand(CLI::App& app);
 void AddPreprocessCommand(CLI::App& app);
 void AddFitCommand(CLI::App& app);
 void AddRenderCommand(CLI::App& app);
+void AddEvalCommand(CLI::App& app);
 void AddInfoCommand(CLI::App& app);
 /// smoe info MODEL.smoe (src/cli/info_model.cpp).
 void PrintModelInfo(const std::string& path);

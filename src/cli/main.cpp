@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
   smoe::cli::AddPreprocessCommand(app);
   smoe::cli::AddFitCommand(app);
   smoe::cli::AddRenderCommand(app);
+  smoe::cli::AddEvalCommand(app);
   smoe::cli::AddInfoCommand(app);
   try {
     app.parse(argc, argv);

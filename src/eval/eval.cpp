@@ -1,0 +1,179 @@
+// smoe eval: per-view PSNR (all pixels and ground-truth foreground) and SSIM, heat maps, contact sheet.
+#include "smoe/eval/eval.h"
+
+#include <cmath>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include <fmt/format.h>
+
+#include "smoe/core/error.h"
+#include "smoe/core/fs.h"
+#include "smoe/core/parallel.h"
+#include "smoe/eval/metrics.h"
+#include "smoe/io/dataset.h"
+#include "smoe/io/image.h"
+
+namespace smoe {
+namespace fs = std::filesystem;
+
+namespace {
+
+std::vector<uint8_t> ToBytes(const std::vector<float>& v) {
+  std::vector<uint8_t> out(v.size());
+  for (size_t i = 0; i < v.size(); ++i) out[i] = ToByte(v[i]);
+  return out;
+}
+
+// Nearest-neighbour resize of an RGB image into a (tw x th) cell of a sheet.
+void Blit(const std::vector<uint8_t>& img, int w, int h, std::vector<uint8_t>& sheet, int sheetW, int x0, int y0, int tw,
+          int th) {
+  for (int y = 0; y < th; ++y)
+    for (int x = 0; x < tw; ++x) {
+      const int sx = std::min(w - 1, x * w / tw), sy = std::min(h - 1, y * h / th);
+      for (int c = 0; c < 3; ++c)
+        sheet[(static_cast<size_t>(y0 + y) * sheetW + x0 + x) * 3 + c] = img[(static_cast<size_t>(sy) * w + sx) * 3 + c];
+    }
+}
+
+std::string Fmt(double v) { return std::isfinite(v) ? fmt::format("{:.2f}", v) : "-"; }
+
+}  // namespace
+
+void EvalParams::Validate() const {
+  if (split != "train" && split != "val" && split != "test" && split != "all")
+    throw Error("--split '{}' must be train, val, test or all", split);
+  if (thumbnail < 16 || thumbnail > 4096) throw Error("contact-sheet cell width {} must be in [16, 4096]", thumbnail);
+}
+
+std::string EvalMarkdown(const EvalResult& r) {
+  std::string s = fmt::format("Evaluation of `{}` against the {} split of `{}`\n\n", r.renders, r.split, r.dataset);
+  s += r.hasFg ? "| view | PSNR (dB) | PSNR fg (dB) | SSIM |\n|---|---|---|---|\n" : "| view | PSNR (dB) | SSIM |\n|---|---|---|\n";
+  for (const auto& v : r.views)
+    s += r.hasFg ? fmt::format("| {} | {} | {} | {:.4f} |\n", v.name, Fmt(v.psnr), Fmt(v.psnrFg), v.ssim)
+                 : fmt::format("| {} | {} | {:.4f} |\n", v.name, Fmt(v.psnr), v.ssim);
+  s += r.hasFg ? fmt::format("| **mean** | **{}** | **{}** | **{:.4f}** |\n", Fmt(r.psnr), Fmt(r.psnrFg), r.ssim)
+               : fmt::format("| **mean** | **{}** | **{:.4f}** |\n", Fmt(r.psnr), r.ssim);
+  return s;
+}
+
+EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, const EvalParams& p) {
+  p.Validate();
+  if (!fs::is_directory(renders)) throw Error("{}: no such RENDERS folder", renders);
+  std::string rendersNorm = fs::path(renders).lexically_normal().string();
+  while (rendersNorm.size() > 1 && rendersNorm.back() == '/') rendersNorm.pop_back();
+  const std::string out = p.out.empty() ? rendersNorm + ".eval" : p.out;
+  {
+    const fs::path a = fs::weakly_canonical(rendersNorm), b = fs::weakly_canonical(out);
+    const auto rel = b.lexically_relative(a);
+    if (!rel.empty() && rel.native().rfind("..", 0) != 0)
+      throw Error("--out {} lies inside RENDERS {}: eval never writes into RENDERS", out, renders);
+  }
+  const Dataset ds = ReadDataset(datasetPath);
+  const std::vector<int> frames = ds.Split(p.split);
+  if (frames.empty()) throw Error("{}: the {} split has no views", datasetPath, p.split);
+  // Check every render before computing anything.
+  for (int f : frames) {
+    const Frame& fr = ds.frames[f];
+    const std::string path = (fs::path(renders) / (fr.name + ".png")).string();
+    if (!fs::exists(path)) throw Error("{}: no render of view '{}' (expected {})", renders, fr.name, path);
+    const ImageInfo info = ReadImageInfo(path);
+    if (info.width != fr.camera.width || info.height != fr.camera.height)
+      throw Error("{}: {}x{} but the reference {} is {}x{}", path, info.width, info.height, fr.imagePath,
+                  fr.camera.width, fr.camera.height);
+  }
+  MakeDirectories(out);
+  EvalResult r;
+  r.split = p.split, r.dataset = datasetPath, r.renders = renders, r.out = out;
+  r.views.resize(frames.size());
+  std::vector<std::vector<uint8_t>> gts(frames.size()), rds(frames.size()), heats(frames.size());
+  std::vector<std::string> errors(frames.size());
+  ParallelFor(static_cast<int64_t>(frames.size()), 1, [&](int64_t i0, int64_t i1) {
+    for (int64_t i = i0; i < i1; ++i) {
+      try {
+        const Frame& fr = ds.frames[frames[i]];
+        const FrameImages gt = LoadFrame(ds, frames[i], !fr.depthPath.empty(), !fr.objectIdPath.empty(), false);
+        const int w = gt.width, h = gt.height;
+        const ImageF ren = ReadImage((fs::path(renders) / (fr.name + ".png")).string());
+        if (ren.width != w || ren.height != h || ren.channels < 3)
+          throw Error("{}/{}.png: {}x{} with {} channels, the reference is {}x{} RGB", renders, fr.name, ren.width,
+                      ren.height, ren.channels, w, h);
+        std::vector<uint8_t> a = ToBytes(gt.rgb), b(static_cast<size_t>(w) * h * 3);
+        for (int64_t px = 0; px < int64_t(w) * h; ++px)
+          for (int c = 0; c < 3; ++c) b[3 * px + c] = ToByte(ren.pixels[px * ren.channels + c]);
+        // Ground-truth foreground: object IDs, else depth, else the image's alpha.
+        std::vector<uint8_t> fg;
+        if (!gt.objectIds.empty()) {
+          fg.resize(gt.objectIds.size());
+          for (size_t k = 0; k < fg.size(); ++k) fg[k] = gt.objectIds[k] > 0;
+        } else if (!gt.depthMeters.empty()) {
+          fg.resize(gt.depthMeters.size());
+          for (size_t k = 0; k < fg.size(); ++k) fg[k] = gt.depthMeters[k] > 0 && gt.depthMeters[k] < 1e9f;
+        } else {
+          const ImageF raw = ReadImage(fr.imagePath);
+          if (raw.channels == 4) {
+            fg.resize(static_cast<size_t>(w) * h);
+            for (size_t k = 0; k < fg.size(); ++k) fg[k] = raw.pixels[4 * k + 3] > 0;
+          }
+        }
+        ViewMetrics& v = r.views[i];
+        v.name = fr.name;
+        v.psnr = Psnr(a.data(), b.data(), w, h);
+        v.ssim = Ssim(a.data(), b.data(), w, h);
+        v.hasFg = !fg.empty();
+        if (v.hasFg) v.psnrFg = Psnr(a.data(), b.data(), w, h, fg.data());
+        heats[i] = ErrorHeatMap(a.data(), b.data(), w, h);
+        WritePng8((fs::path(out) / (fr.name + "-error.png")).string(), w, h, 3, heats[i]);
+        gts[i] = std::move(a);
+        rds[i] = std::move(b);
+      } catch (const Error& e) {
+        errors[i] = e.what();
+      }
+    }
+  });
+  for (const auto& e : errors)
+    if (!e.empty()) throw Error(e);
+  r.hasFg = true;
+  int nFg = 0;
+  for (const auto& v : r.views) {
+    r.psnr += v.psnr, r.ssim += v.ssim;
+    r.hasFg = r.hasFg && v.hasFg;
+    if (v.hasFg && std::isfinite(v.psnrFg)) r.psnrFg += v.psnrFg, ++nFg;
+  }
+  const double n = static_cast<double>(r.views.size());
+  r.psnr /= n, r.ssim /= n;
+  r.psnrFg = nFg > 0 ? r.psnrFg / nFg : std::nan("");
+  // Contact sheet: a row per view, ground truth | render | error.
+  const int tw = p.thumbnail;
+  int sheetH = 0;
+  std::vector<int> th(frames.size());
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const Camera& c = ds.frames[frames[i]].camera;
+    th[i] = std::max(1, tw * c.height / c.width);
+    sheetH += th[i];
+  }
+  const int sheetW = 3 * tw;
+  std::vector<uint8_t> sheet(static_cast<size_t>(sheetW) * sheetH * 3, 0);
+  for (size_t i = 0, y = 0; i < frames.size(); y += th[i], ++i) {
+    const Camera& c = ds.frames[frames[i]].camera;
+    Blit(gts[i], c.width, c.height, sheet, sheetW, 0, static_cast<int>(y), tw, th[i]);
+    Blit(rds[i], c.width, c.height, sheet, sheetW, tw, static_cast<int>(y), tw, th[i]);
+    Blit(heats[i], c.width, c.height, sheet, sheetW, 2 * tw, static_cast<int>(y), tw, th[i]);
+  }
+  WritePng8((fs::path(out) / "contact-sheet.png").string(), sheetW, sheetH, 3, sheet);
+  nlohmann::json j;
+  j["split"] = r.split, j["dataset"] = r.dataset, j["renders"] = r.renders;
+  j["mean"] = {{"psnr", r.psnr}, {"ssim", r.ssim}};
+  if (r.hasFg) j["mean"]["psnr_fg"] = r.psnrFg;
+  j["views"] = nlohmann::json::array();
+  for (const auto& v : r.views) {
+    nlohmann::json jv = {{"name", v.name}, {"psnr", v.psnr}, {"ssim", v.ssim}};
+    if (v.hasFg && std::isfinite(v.psnrFg)) jv["psnr_fg"] = v.psnrFg;
+    j["views"].push_back(jv);
+  }
+  WriteFileAtomically((fs::path(out) / "eval.json").string(), j.dump(2) + "\n");
+  WriteFileAtomically((fs::path(out) / "eval.md").string(), EvalMarkdown(r));
+  return r;
+}
+
+}  // namespace smoe

@@ -1,0 +1,91 @@
+// smoe eval through the command line: identical renders, report files, and the error cases.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "smoe/core/fs.h"
+#include "smoe/io/dataset.h"
+#include "smoe/io/image.h"
+#include "test_util.h"
+
+namespace smoe {
+namespace {
+namespace fs = std::filesystem;
+
+struct Set {
+  std::string dir;
+  int status = -1;
+  std::string log;
+};
+
+const Set& TinySet() {
+  static Set s = [] {
+    Set r;
+    r.dir = test::TempDir() + "/eval";
+    r.status = test::Run(test::SmoeBinary() + " capture tiny --rig sphere --inward --count 4 --holdout 2 --res 32x24 --spp 1 --out " +
+                             r.dir + "/ds",
+                         &r.log);
+    return r;
+  }();
+  return s;
+}
+
+// RENDERS = copies of the test views' ground truth.
+std::string CopyRenders(const Set& s, const std::string& name) {
+  const std::string out = s.dir + "/" + name;
+  fs::create_directories(out);
+  const Dataset ds = ReadDataset(s.dir + "/ds");
+  for (int f : ds.Split("test")) fs::copy_file(ds.frames[f].imagePath, out + "/" + ds.frames[f].name + ".png", fs::copy_options::overwrite_existing);
+  return out;
+}
+
+TEST(EvalCli, IdenticalRendersGive100DbAndWellFormedReports) {
+  const Set& s = TinySet();
+  ASSERT_EQ(s.status, 0) << s.log;
+  const std::string renders = CopyRenders(s, "same");
+  std::string out;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " eval " + renders + " --dataset " + s.dir + "/ds", &out), 0) << out;
+  EXPECT_NE(out.find("PSNR 100.00 dB"), std::string::npos) << out;
+  const std::string ev = renders + ".eval";
+  const auto j = nlohmann::json::parse(ReadFile(ev + "/eval.json"));
+  EXPECT_DOUBLE_EQ(j["mean"]["psnr"].get<double>(), 100.0);
+  EXPECT_DOUBLE_EQ(j["mean"]["psnr_fg"].get<double>(), 100.0);
+  EXPECT_NEAR(j["mean"]["ssim"].get<double>(), 1.0, 1e-12);
+  ASSERT_EQ(j["views"].size(), 2u);
+  for (const char* k : {"name", "psnr", "psnr_fg", "ssim"}) EXPECT_TRUE(j["views"][0].contains(k)) << k;
+  EXPECT_EQ(j["split"], "test");
+  EXPECT_TRUE(fs::exists(ev + "/eval.md"));
+  EXPECT_TRUE(fs::exists(ev + "/contact-sheet.png"));
+  const ImageInfo sheet = ReadImageInfo(ev + "/contact-sheet.png");
+  EXPECT_EQ(sheet.width, 3 * 192);
+  EXPECT_EQ(sheet.height, 2 * 144);
+  EXPECT_TRUE(fs::exists(ev + "/" + j["views"][0]["name"].get<std::string>() + "-error.png"));
+  // Nothing was written into RENDERS.
+  int files = 0;
+  for (const auto& e : fs::directory_iterator(renders)) files += e.is_regular_file();
+  EXPECT_EQ(files, 2);
+}
+
+TEST(EvalCli, ErrorsNameTheFile) {
+  const Set& s = TinySet();
+  ASSERT_EQ(s.status, 0) << s.log;
+  const std::string renders = CopyRenders(s, "bad");
+  std::string out;
+  // Missing view.
+  const Dataset ds = ReadDataset(s.dir + "/ds");
+  const std::string victim = renders + "/" + ds.frames[ds.Split("test")[0]].name + ".png";
+  fs::remove(victim);
+  EXPECT_NE(test::Run(test::SmoeBinary() + " eval " + renders + " --dataset " + s.dir + "/ds", &out), 0);
+  EXPECT_NE(out.find(victim), std::string::npos) << out;
+  // Wrong size.
+  WritePng8(victim, 8, 8, 3, std::vector<uint8_t>(8 * 8 * 3, 0));
+  EXPECT_NE(test::Run(test::SmoeBinary() + " eval " + renders + " --dataset " + s.dir + "/ds", &out), 0);
+  EXPECT_NE(out.find("8x8"), std::string::npos) << out;
+  // EVAL inside RENDERS.
+  EXPECT_NE(test::Run(test::SmoeBinary() + " eval " + renders + " --dataset " + s.dir + "/ds --out " + renders + "/ev", &out), 0);
+  EXPECT_NE(out.find("inside RENDERS"), std::string::npos) << out;
+}
+
+}  // namespace
+}  // namespace smoe
