@@ -1,6 +1,6 @@
 // smoe render [INPUT] (--dataset DATASET [--split S] | --eye/--look-at) --out RENDERS: renders
-// views of a representation: --method smoe (MODEL.smoe + proxy) or points (SAMPLES). The ULR /
-// nearest baselines are the evaluation stage and say so.
+// views of a representation: --method smoe (MODEL.smoe + proxy), points (SAMPLES), or the
+// ulr / nearest baselines from the training views (proxy + --training).
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -19,6 +19,7 @@
 #include "smoe/model/model_io.h"
 #include "smoe/render/points.h"
 #include "smoe/render/smoe_render.h"
+#include "smoe/render/ulr.h"
 #include "smoe/scene/gltf.h"
 #include "smoe/scene/raycast.h"
 
@@ -30,11 +31,11 @@ namespace {
 
 struct Opts {
   std::string input, dataset, split = "test", out, method = "smoe", res, eye, lookAt, up = "0,1,0", flatten,
-              background, proxy, cull = "bvh";
+              background, proxy, cull = "bvh", training;
   double fov = 50, angle = 4, flattenValue = 0;
   int threads = 0, splat = 1;
   bool showBlocks = false, noLambertian = false, raycastOnly = false, video = false;
-  int tile = 8;
+  int tile = 8, ulrK = 4;
 };
 static Opts o;
 
@@ -114,6 +115,60 @@ void RenderSmoeViews(const Model& model, const std::vector<std::pair<std::string
   }
 }
 
+// Renders the ULR / nearest-view baselines from the training views (same proxy and cameras).
+void RenderBaselineViews(const std::vector<std::pair<std::string, Camera>>& views, const Vec3f& background,
+                         std::chrono::steady_clock::time_point t0) {
+  const std::string trainingPath = o.training.empty() ? o.dataset : o.training;
+  const Dataset tr = ReadDataset(trainingPath);
+  const std::vector<TrainingView> train = LoadTrainingViews(tr, "train");
+  int64_t pngBytes = 0, rawBytes = 0;
+  for (int f : tr.Split("train")) {
+    const Frame& fr = tr.frames[size_t(f)];
+    if (fs::exists(fr.imagePath)) pngBytes += int64_t(fs::file_size(fr.imagePath));
+    rawBytes += int64_t(fr.camera.width) * fr.camera.height * 3;
+  }
+  const Scene proxy = LoadGltf(o.proxy);
+  const double loadMs = MsSince(t0);
+  const auto b0 = std::chrono::steady_clock::now();
+  const RayCaster caster(proxy);
+  const double buildMs = MsSince(b0);
+  UlrParams up;
+  up.nearest = o.method == "nearest";
+  up.k = o.ulrK;
+  up.background = background;
+  up.tileSize = o.tile;
+  up.Validate();
+  MakeDirectories(o.out);
+  nlohmann::json timing = {{"views", nlohmann::json::array()}, {"threads", MaxThreads()}, {"method", o.method},
+                           {"cull", "none"}, {"load_ms", loadMs}, {"build_ms", buildMs},
+                           {"training_views", train.size()}, {"training_bytes_png", pngBytes},
+                           {"training_bytes_raw", rawBytes}};
+  double writeMs = 0, sumRay = 0, sumShade = 0;
+  Progress progress("render", int64_t(views.size()));
+  for (const auto& [name, cam] : views) {
+    const RenderedImage img = RenderUlr(train, caster, cam, up);
+    const auto w0 = std::chrono::steady_clock::now();
+    WritePng8((fs::path(o.out) / (name + ".png")).string(), img.width, img.height, 3, img.rgb);
+    writeMs += MsSince(w0);
+    sumRay += img.raycastMs, sumShade += img.shadeMs;
+    timing["views"].push_back({{"name", name}, {"raycast_ms", img.raycastMs}, {"shade_ms", img.shadeMs},
+                               {"total_ms", img.raycastMs + img.shadeMs}, {"kernels_per_pixel", 0.0},
+                               {"visibility_rays", img.stats.kernelEvals}, {"hit_pixels", img.hitPixels}});
+    progress.Add();
+  }
+  progress.Done();
+  const double n = double(views.size());
+  timing["mean"] = {{"raycast_ms", sumRay / n}, {"shade_ms", sumShade / n}, {"total_ms", (sumRay + sumShade) / n},
+                    {"kernels_per_pixel", 0.0}};
+  timing["width"] = views.front().second.width;
+  timing["height"] = views.front().second.height;
+  timing["write_ms"] = writeMs;
+  WriteFileAtomically((fs::path(o.out) / "timing.json").string(), timing.dump(2) + "\n");
+  fmt::print("render: {} views ({}x{}, {}, {} training views: {} bytes as PNG, {} raw): {:.1f} ms per frame -> {}\n",
+             views.size(), views.front().second.width, views.front().second.height, o.method, train.size(), pngBytes,
+             rawBytes, (sumRay + sumShade) / n, o.out);
+}
+
 }  // namespace
 
 void AddRenderCommand(CLI::App& app) {
@@ -143,14 +198,18 @@ void AddRenderCommand(CLI::App& app) {
   cmd->add_flag("--no-lambertian", o.noLambertian, "smoe: no direction-marginalised fallback for unseen directions");
   cmd->add_option("--tile", o.tile, "smoe: tile size in pixels")->capture_default_str();
   cmd->add_flag("--raycast-only", o.raycastOnly, "smoe: ray cast the proxy but shade nothing (the speed floor)");
+  cmd->add_option("--training", o.training, "ulr/nearest: the data set whose train split gives the images (default --dataset)");
+  cmd->add_option("--ulr-k", o.ulrK, "ulr: cameras blended per pixel")->capture_default_str();
   cmd->add_flag("--video", o.video, "also encode RENDERS.mp4 beside RENDERS with ffmpeg, when it is installed");
   cmd->callback([] {
-    if (o.method == "ulr" || o.method == "nearest")
-      throw Error("render --method {} is not built yet (the baselines are the evaluation stage); use --method smoe "
-                  "or points", o.method);
-    if (o.input.empty())
+    const bool baseline = o.method == "ulr" || o.method == "nearest";
+    if (o.input.empty() && !baseline)
       throw Error("render --method {} needs {} as INPUT", o.method, o.method == "points" ? "a SAMPLES folder" : "a MODEL.smoe");
-    if (o.method == "smoe" && o.proxy.empty()) throw Error("render --method smoe needs --proxy PROXY.glb");
+    if (!o.input.empty() && baseline)
+      throw Error("render --method {} takes no INPUT: it renders from the training views (--training DATASET)", o.method);
+    if ((o.method == "smoe" || baseline) && o.proxy.empty()) throw Error("render --method {} needs --proxy PROXY.glb", o.method);
+    if (baseline && o.training.empty() && o.dataset.empty())
+      throw Error("render --method {} needs --training DATASET (or --dataset, whose train split is used)", o.method);
     if (o.threads < 0) throw Error("--threads {} must be >= 0", o.threads);
     const bool single = !o.eye.empty() || !o.lookAt.empty();
     if (single == !o.dataset.empty())
@@ -173,6 +232,9 @@ void AddRenderCommand(CLI::App& app) {
     if (o.method == "points") {
       index = ReadSamplesIndex(o.input);
       pp.background = index.background;
+    } else if (baseline) {
+      const Dataset tr = ReadDataset(o.training.empty() ? o.dataset : o.training);
+      if (tr.background) pp.background = *tr.background;
     } else {
       model = ReadModel(o.input);
       pp.background = model.background;
@@ -201,6 +263,10 @@ void AddRenderCommand(CLI::App& app) {
     ThreadLimit limit(o.threads);
     if (o.method == "smoe") {
       RenderSmoeViews(model, views, pp.background, t0);
+      return;
+    }
+    if (baseline) {
+      RenderBaselineViews(views, pp.background, t0);
       return;
     }
     pp.Validate();

@@ -37,20 +37,10 @@ std::vector<int> MatchObjects(const std::vector<std::string>& proxyObjects, cons
   return map;
 }
 
-RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, const std::vector<int>& proxyToModel,
-                         const Camera& cam, const SmoeRenderParams& p) {
-  p.Validate();
-  using Clock = std::chrono::steady_clock;
-  const int W = cam.width, H = cam.height, T = p.tileSize;
-  RenderedImage img;
-  img.width = W, img.height = H;
-  img.rgb.assign(static_cast<size_t>(W) * H * 3, 0);
-  // Pass 1: ray casting. Per pixel: model object (-1 miss / no kernels), u = (x, -dir).
-  std::vector<int> obj(static_cast<size_t>(W) * H, -1);
-  std::vector<float> u(static_cast<size_t>(W) * H * 6, 0.f);
-  std::vector<char> hit(static_cast<size_t>(W) * H, 0);
-  const auto t0 = Clock::now();
-  ParallelForTiles(W, H, T, [&](int x0, int y0, int x1, int y1) {
+void CastCamera(const RayCaster& proxy, const Camera& cam, int tileSize,
+                const std::function<void(const Ray&, const Hit&, int)>& onHit) {
+  const int W = cam.width;
+  ParallelForTiles(cam.width, cam.height, tileSize, [&](int x0, int y0, int x1, int y1) {
     thread_local std::vector<Ray> rays;
     thread_local std::vector<int> pix;
     thread_local std::vector<std::optional<Hit>> hits;
@@ -64,17 +54,32 @@ RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, con
         pix.push_back(y * W + x);
       }
     proxy.IntersectCoherent(rays, hits);
-    for (size_t i = 0; i < rays.size(); ++i) {
-      if (!hits[i]) continue;
-      const int px = pix[i];
-      hit[px] = 1;
-      const int po = hits[i]->objectId;
-      obj[px] = po >= 0 && po < static_cast<int>(proxyToModel.size()) ? proxyToModel[po] : -1;
-      float* up = &u[static_cast<size_t>(px) * 6];
-      for (int j = 0; j < 3; ++j) {
-        up[j] = hits[i]->position[j];
-        up[3 + j] = static_cast<float>(-rays[i].direction[j]);
-      }
+    for (size_t i = 0; i < rays.size(); ++i)
+      if (hits[i]) onHit(rays[i], *hits[i], pix[i]);
+  });
+}
+
+RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, const std::vector<int>& proxyToModel,
+                         const Camera& cam, const SmoeRenderParams& p) {
+  p.Validate();
+  using Clock = std::chrono::steady_clock;
+  const int W = cam.width, H = cam.height, T = p.tileSize;
+  RenderedImage img;
+  img.width = W, img.height = H;
+  img.rgb.assign(static_cast<size_t>(W) * H * 3, 0);
+  // Pass 1: ray casting. Per pixel: model object (-1 miss / no kernels), u = (x, -dir).
+  std::vector<int> obj(static_cast<size_t>(W) * H, -1);
+  std::vector<float> u(static_cast<size_t>(W) * H * 6, 0.f);
+  std::vector<char> hit(static_cast<size_t>(W) * H, 0);
+  const auto t0 = Clock::now();
+  CastCamera(proxy, cam, T, [&](const Ray& ray, const Hit& h, int px) {
+    hit[px] = 1;
+    const int po = h.objectId;
+    obj[px] = po >= 0 && po < static_cast<int>(proxyToModel.size()) ? proxyToModel[po] : -1;
+    float* up = &u[static_cast<size_t>(px) * 6];
+    for (int j = 0; j < 3; ++j) {
+      up[j] = h.position[j];
+      up[3 + j] = static_cast<float>(-ray.direction[j]);
     }
   });
   const auto t1 = Clock::now();

@@ -129,6 +129,34 @@ TEST(FitRenderCli, BadInputGivesOneLineErrors) {
   EXPECT_NE(out.find("--proxy"), std::string::npos) << out;
 }
 
+TEST(FitRenderCli, BaselinesRenderFromTheTrainingViews) {
+  const Pipeline& p = TinyPipeline();
+  ASSERT_EQ(p.status, 0) << p.log;
+  std::string log;
+  for (const std::string m : {"ulr", "nearest"}) {
+    const std::string out = p.dir + "/" + m;
+    ASSERT_EQ(test::Run(test::SmoeBinary() + " render --method " + m + " --proxy " + p.dir + "/proxy.glb --dataset " + p.dir +
+                            "/ds --split test --out " + out,
+                        &log),
+              0)
+        << log;
+    const auto t = nlohmann::json::parse(ReadFile(out + "/timing.json"));
+    EXPECT_EQ(t["method"], m);
+    EXPECT_EQ(t["views"].size(), 3u);
+    EXPECT_EQ(t["training_views"], 24);
+    EXPECT_EQ(t["training_bytes_raw"], 24 * 48 * 48 * 3);
+    EXPECT_GT(t["training_bytes_png"].get<int64_t>(), 0);
+  }
+  // A model as INPUT makes no sense for a baseline; no proxy is an error too.
+  EXPECT_NE(test::Run(test::SmoeBinary() + " render " + p.dir + "/m.smoe --method ulr --proxy " + p.dir + "/proxy.glb --dataset " +
+                          p.dir + "/ds --out " + p.dir + "/u2",
+                      &log),
+            0);
+  EXPECT_NE(log.find("takes no INPUT"), std::string::npos) << log;
+  EXPECT_NE(test::Run(test::SmoeBinary() + " render --method nearest --dataset " + p.dir + "/ds --out " + p.dir + "/u3", &log), 0);
+  EXPECT_NE(log.find("--proxy"), std::string::npos) << log;
+}
+
 TEST(FitRenderCli, InfoDescribesAModel) {
   const Pipeline& p = TinyPipeline();
   ASSERT_EQ(p.status, 0) << p.log;

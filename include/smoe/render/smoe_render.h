@@ -9,6 +9,7 @@
 /// Two passes per view, timed apart: ray casting of all tiles, then shading; the frame time is
 /// their sum (model loading, BVH building and image writing are reported separately).
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -39,6 +40,12 @@ struct RenderedImage {
   RegressionStats stats;
   double KernelsPerPixel() const { return hitPixels > 0 ? double(stats.kernelEvals) / double(hitPixels) : 0.0; }
 };
+
+/// Casts every pixel-centre ray of a camera against the proxy, in tiles (coherent ray streams,
+/// TBB over tiles), and calls onHit(ray, hit, pixel index) for the rays that hit; thread safe
+/// callers only (onHit runs concurrently for different pixels).
+void CastCamera(const RayCaster& proxy, const Camera& camera, int tileSize,
+                const std::function<void(const Ray&, const Hit&, int)>& onHit);
 
 /// Renders one camera. proxyToModel comes from MatchObjects. Deterministic (pixels independent).
 RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, const std::vector<int>& proxyToModel,

@@ -1,0 +1,53 @@
+#pragma once
+/// Image-based baselines rendered from the same training views, proxy and cameras as SMoE
+/// (issue 6, item 2), so differences come from the representation alone:
+///   ulr      unstructured lumigraph rendering (Buehler, Bosse, McMillan, Gortler, Cohen 2001,
+///            "Unstructured Lumigraph Rendering", sec. 3): per pixel the proxy hit point x is
+///            projected into the training cameras; each camera i that sees x (inside its image and
+///            not occluded by the proxy: its ray to x hits nothing closer) gets the penalty
+///              p_i = angle(x - eye, x - c_i) + resolutionWeight * max(0, |x - c_i| - |x - eye|) / |x - eye|,
+///            the k best with p_i < p_thresh = the (k+1)-th smallest penalty get the smooth weights
+///              w_i = (1 - p_i / p_thresh) / p_i, normalised to sum 1 (a camera with p_i = 0 takes all),
+///            and their bilinearly sampled colours are blended. Cameras whose projection of x lies
+///            within fovMargin pixels of the border are treated as not seeing x (the paper's
+///            field-of-view penalty in its hard form).
+///   nearest  the colour of the single best visible camera (k = 1, no blending).
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "smoe/core/camera.h"
+#include "smoe/io/dataset.h"
+#include "smoe/render/smoe_render.h"
+#include "smoe/scene/raycast.h"
+
+namespace smoe {
+
+struct UlrParams {
+  int k = 4;
+  bool nearest = false;
+  double resolutionWeight = 0.1;
+  double fovMargin = 0.5;             ///< Pixels.
+  Vec3f background = Vec3f::Zero();
+  int tileSize = 8;
+  void Validate() const;
+};
+
+struct TrainingView {
+  Camera camera;
+  std::vector<float> rgb;             ///< Display sRGB, width * height * 3.
+};
+
+/// The training views of a data set split, decoded once.
+std::vector<TrainingView> LoadTrainingViews(const Dataset& ds, const std::string& split);
+
+/// Blending weights of the training cameras for a point x seen from eye (indices into views and
+/// weights summing to 1; empty when no camera sees x).
+std::vector<std::pair<int, double>> UlrWeights(const std::vector<TrainingView>& views, const RayCaster& proxy,
+                                               const Vec3d& x, const Vec3d& eye, const UlrParams& p);
+
+/// Renders one camera (RenderedImage::stats.kernelEvals counts visibility rays).
+RenderedImage RenderUlr(const std::vector<TrainingView>& views, const RayCaster& proxy, const Camera& camera,
+                        const UlrParams& p);
+
+}  // namespace smoe

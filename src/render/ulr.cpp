@@ -1,0 +1,179 @@
+// Unstructured lumigraph and nearest-view baselines (definitions and citation in ulr.h).
+#include "smoe/render/ulr.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "smoe/core/error.h"
+#include "smoe/core/parallel.h"
+#include "smoe/io/image.h"
+
+namespace smoe {
+
+void UlrParams::Validate() const {
+  if (k < 1 || k > 64) throw Error("ULR k = {} must be in [1, 64]", k);
+  if (!(resolutionWeight >= 0) || !std::isfinite(resolutionWeight))
+    throw Error("ULR resolution weight {} must be >= 0", resolutionWeight);
+  if (!(fovMargin >= 0)) throw Error("ULR field-of-view margin {} must be >= 0", fovMargin);
+  if (tileSize < 1 || tileSize > 64) throw Error("tile size {} must be in [1, 64]", tileSize);
+}
+
+std::vector<TrainingView> LoadTrainingViews(const Dataset& ds, const std::string& split) {
+  const std::vector<int> frames = ds.Split(split);
+  if (frames.empty()) throw Error("{}: the {} split has no training views", ds.root, split);
+  std::vector<TrainingView> views(frames.size());
+  std::vector<std::string> errors(frames.size());
+  ParallelFor(static_cast<int64_t>(frames.size()), 1, [&](int64_t a, int64_t b) {
+    for (int64_t i = a; i < b; ++i) {
+      try {
+        FrameImages img = LoadFrame(ds, frames[i], false, false, false);
+        views[i].camera = ds.frames[frames[i]].camera;
+        views[i].rgb = std::move(img.rgb);
+      } catch (const Error& e) {
+        errors[i] = e.what();
+      }
+    }
+  });
+  for (const auto& e : errors)
+    if (!e.empty()) throw Error(e);
+  return views;
+}
+
+namespace {
+
+Vec3f Bilinear(const TrainingView& v, const Vec2d& px) {
+  const int w = v.camera.width, h = v.camera.height;
+  const double fx = std::clamp(px[0] - 0.5, 0.0, double(w - 1)), fy = std::clamp(px[1] - 0.5, 0.0, double(h - 1));
+  const int x0 = static_cast<int>(fx), y0 = static_cast<int>(fy);
+  const int x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
+  const float tx = static_cast<float>(fx - x0), ty = static_cast<float>(fy - y0);
+  auto at = [&](int x, int y) { return Vec3f(&v.rgb[(static_cast<size_t>(y) * w + x) * 3]); };
+  return (1 - ty) * ((1 - tx) * at(x0, y0) + tx * at(x1, y0)) + ty * ((1 - tx) * at(x0, y1) + tx * at(x1, y1));
+}
+
+struct Candidate {
+  double penalty;
+  int view;
+  Vec2d px;
+};
+
+// Cameras that see x, best first; stops after `need` visible ones.
+void VisibleCandidates(const std::vector<TrainingView>& views, const RayCaster& proxy, const Vec3d& x, const Vec3d& eye,
+                       const UlrParams& p, size_t need, std::vector<Candidate>& out, int64_t* rays) {
+  thread_local std::vector<Candidate> all;
+  all.clear();
+  const Vec3d toEye = (x - eye);
+  const double dEye = toEye.norm();
+  for (int i = 0; i < static_cast<int>(views.size()); ++i) {
+    const Camera& c = views[i].camera;
+    const auto px = Project(c, x);
+    if (!px) continue;
+    const double m = p.fovMargin;
+    if ((*px)[0] < m || (*px)[1] < m || (*px)[0] > c.width - m || (*px)[1] > c.height - m) continue;
+    const Vec3d toCam = x - c.Center();
+    const double dCam = toCam.norm();
+    const double cosA = std::clamp(toEye.dot(toCam) / std::max(dEye * dCam, 1e-300), -1.0, 1.0);
+    const double pen = std::acos(cosA) + p.resolutionWeight * std::max(0.0, dCam - dEye) / std::max(dEye, 1e-12);
+    all.push_back({pen, i, *px});
+  }
+  std::sort(all.begin(), all.end(), [](const Candidate& a, const Candidate& b) {
+    return a.penalty < b.penalty || (a.penalty == b.penalty && a.view < b.view);
+  });
+  out.clear();
+  for (const Candidate& cd : all) {
+    const Vec3d c = views[cd.view].camera.Center();
+    const Vec3d d = x - c;
+    const double dist = d.norm();
+    if (!(dist > 0)) continue;
+    if (rays) ++*rays;
+    const auto hit = proxy.Intersect(Ray{c, d / dist}, 0.f, static_cast<float>(dist * (1 - 1e-4)));
+    if (hit) continue;  // something on the proxy is in front of x
+    out.push_back(cd);
+    if (out.size() >= need) break;
+  }
+}
+
+std::vector<std::pair<int, double>> Weights(const std::vector<Candidate>& vis, const UlrParams& p) {
+  std::vector<std::pair<int, double>> w;
+  if (vis.empty()) return w;
+  const int k = p.nearest ? 1 : p.k;
+  if (p.nearest || vis.front().penalty <= 0.0 || vis.size() == 1) {
+    w.push_back({vis.front().view, 1.0});
+    return w;
+  }
+  // p_thresh: the (k+1)-th smallest penalty, or (when fewer cameras see x) the largest one
+  // slightly enlarged so the last camera keeps a small weight.
+  const size_t n = std::min<size_t>(vis.size(), static_cast<size_t>(k));
+  const double thresh = vis.size() > n ? vis[n].penalty : vis.back().penalty * 1.0001 + 1e-12;
+  double sum = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const double pi = vis[i].penalty;
+    const double wi = std::max(0.0, 1.0 - pi / thresh) / pi;
+    if (wi > 0) w.push_back({vis[i].view, wi}), sum += wi;
+  }
+  if (!(sum > 0)) return {{vis.front().view, 1.0}};
+  for (auto& [_, wi] : w) wi /= sum;
+  return w;
+}
+
+}  // namespace
+
+std::vector<std::pair<int, double>> UlrWeights(const std::vector<TrainingView>& views, const RayCaster& proxy,
+                                               const Vec3d& x, const Vec3d& eye, const UlrParams& p) {
+  std::vector<Candidate> vis;
+  VisibleCandidates(views, proxy, x, eye, p, static_cast<size_t>(p.nearest ? 1 : p.k + 1), vis, nullptr);
+  return Weights(vis, p);
+}
+
+RenderedImage RenderUlr(const std::vector<TrainingView>& views, const RayCaster& proxy, const Camera& cam,
+                        const UlrParams& p) {
+  p.Validate();
+  using Clock = std::chrono::steady_clock;
+  RenderedImage img;
+  const int W = cam.width, H = cam.height;
+  img.width = W, img.height = H;
+  img.rgb.assign(static_cast<size_t>(W) * H * 3, 0);
+  std::vector<Vec3f> hitPos(static_cast<size_t>(W) * H);
+  std::vector<char> hit(static_cast<size_t>(W) * H, 0);
+  std::vector<Vec3d> origin(static_cast<size_t>(W) * H);
+  const auto t0 = Clock::now();
+  CastCamera(proxy, cam, p.tileSize, [&](const Ray& ray, const Hit& h, int px) {
+    hit[px] = 1, hitPos[px] = h.position, origin[px] = ray.origin;
+  });
+  const auto t1 = Clock::now();
+  const int tilesX = (W + p.tileSize - 1) / p.tileSize, tilesY = (H + p.tileSize - 1) / p.tileSize;
+  std::vector<int64_t> tileRays(static_cast<size_t>(tilesX) * tilesY, 0), tileHits(tileRays.size(), 0);
+  const uint8_t bg[3] = {ToByte(p.background[0]), ToByte(p.background[1]), ToByte(p.background[2])};
+  ParallelForTiles(W, H, p.tileSize, [&](int x0, int y0, int x1, int y1) {
+    const size_t tile = static_cast<size_t>(y0 / p.tileSize) * tilesX + x0 / p.tileSize;
+    std::vector<Candidate> vis;
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) {
+        const int px = y * W + x;
+        uint8_t* out = &img.rgb[static_cast<size_t>(px) * 3];
+        Vec3f c = p.background;
+        if (hit[px]) {
+          ++tileHits[tile];
+          VisibleCandidates(views, proxy, hitPos[px].cast<double>(), origin[px], p,
+                            static_cast<size_t>(p.nearest ? 1 : p.k + 1), vis, &tileRays[tile]);
+          const auto w = Weights(vis, p);
+          if (!w.empty()) {
+            c.setZero();
+            for (const auto& [v, wi] : w) {
+              const auto it = std::find_if(vis.begin(), vis.end(), [v = v](const Candidate& cd) { return cd.view == v; });
+              c += static_cast<float>(wi) * Bilinear(views[v], it->px);
+            }
+          }
+        }
+        for (int ch = 0; ch < 3; ++ch) out[ch] = hit[px] ? ToByte(c[ch]) : bg[ch];
+      }
+  });
+  const auto t2 = Clock::now();
+  img.raycastMs = std::chrono::duration<double, std::milli>(t1 - t0).count();
+  img.shadeMs = std::chrono::duration<double, std::milli>(t2 - t1).count();
+  for (size_t t = 0; t < tileRays.size(); ++t) img.stats.kernelEvals += tileRays[t], img.hitPixels += tileHits[t];
+  return img;
+}
+
+}  // namespace smoe
