@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The pipeline on the default built-in scene, as far as it is built:
 # scene -> rig -> capture -> proxy -> preprocess -> fit -> SMoE renders of the held-out views
-# -> eval (PSNR, SSIM, contact sheet), and point-viewer renders of the samples.
+# -> eval (PSNR, SSIM, contact sheet), the ULR baseline, and point-viewer renders of the samples.
 # Usage: scripts/demo.sh SMOE_BINARY OUT_DIR
 set -euo pipefail
 SMOE=${1:-build/smoe}
@@ -21,6 +21,9 @@ echo "== demo on built-in scene '$SCENE' -> $OUT"
 "$SMOE" info "$OUT/model.smoe" | head -n 4
 "$SMOE" render "$OUT/model.smoe" --proxy "$OUT/proxy.glb" --dataset "$OUT/dataset" --split test --out "$OUT/renders"
 "$SMOE" eval "$OUT/renders" --dataset "$OUT/dataset" --split test --out "$OUT/eval"
+"$SMOE" render --method ulr --proxy "$OUT/proxy.glb" --dataset "$OUT/dataset" --split test --out "$OUT/ulr"
+"$SMOE" eval "$OUT/ulr" --dataset "$OUT/dataset" --split test --out "$OUT/ulr-eval" | tail -n 1
 echo "== demo done: data set in $OUT/dataset, samples in $OUT/samples, model $OUT/model.smoe,"
 echo "   SMoE renders of the held-out views in $OUT/renders, PSNR/SSIM and the contact sheet in $OUT/eval,"
-echo "   point-viewer renders in $OUT/points (the ULR/nearest baselines and the HTML report are not built yet)"
+echo "   the ULR baseline in $OUT/ulr ($OUT/ulr-eval), point-viewer renders in $OUT/points"
+echo "   (smoe demo with the comparison table and the HTML report is not built yet)"
