@@ -57,15 +57,6 @@ struct Local {
 
 }  // namespace
 
-double RefineMse(const std::vector<Kernel>& kernels, const std::vector<float>& y, double truncation) {
-  if (kernels.empty() || y.empty()) return 0;
-  std::vector<Kernel> k = kernels;
-  RefineParams p;
-  p.epochs = 0;
-  p.truncation = truncation;
-  return RefineObject(k, y, p).finalMse;
-}
-
 RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>& y, const RefineParams& p) {
   RefineResult res;
   const int K = static_cast<int>(kernels.size());

@@ -75,7 +75,6 @@ struct Scratch {
   uint32_t stampValue = 0;
   std::vector<float> sub;            // SoA of the points that need the exact path
   std::vector<int> subIdx;
-  std::vector<float> subRgb;
   std::vector<KernelEval> gather;
   Acc accLamb;                       // second pass (direction-marginalised colours)
   std::vector<float> logW, logWx, sorted;

@@ -94,13 +94,14 @@ void VisibleCandidates(const std::vector<TrainingView>& views, const RayCaster& 
   }
 }
 
-std::vector<std::pair<int, double>> Weights(const std::vector<Candidate>& vis, const UlrParams& p) {
-  std::vector<std::pair<int, double>> w;
-  if (vis.empty()) return w;
+// Blending weights as (index into vis, weight), written into w (reused, no allocation per pixel).
+void Weights(const std::vector<Candidate>& vis, const UlrParams& p, std::vector<std::pair<int, double>>& w) {
+  w.clear();
+  if (vis.empty()) return;
   const int k = p.nearest ? 1 : p.k;
   if (p.nearest || vis.front().penalty <= 0.0 || vis.size() == 1) {
-    w.push_back({vis.front().view, 1.0});
-    return w;
+    w.push_back({0, 1.0});
+    return;
   }
   // p_thresh: the (k+1)-th smallest penalty, or (when fewer cameras see x) the largest one
   // slightly enlarged so the last camera keeps a small weight.
@@ -110,11 +111,13 @@ std::vector<std::pair<int, double>> Weights(const std::vector<Candidate>& vis, c
   for (size_t i = 0; i < n; ++i) {
     const double pi = vis[i].penalty;
     const double wi = std::max(0.0, 1.0 - pi / thresh) / pi;
-    if (wi > 0) w.push_back({vis[i].view, wi}), sum += wi;
+    if (wi > 0) w.push_back({static_cast<int>(i), wi}), sum += wi;
   }
-  if (!(sum > 0)) return {{vis.front().view, 1.0}};
+  if (!(sum > 0)) {
+    w.assign(1, {0, 1.0});
+    return;
+  }
   for (auto& [_, wi] : w) wi /= sum;
-  return w;
 }
 
 }  // namespace
@@ -123,7 +126,10 @@ std::vector<std::pair<int, double>> UlrWeights(const std::vector<TrainingView>& 
                                                const Vec3d& x, const Vec3d& eye, const UlrParams& p) {
   std::vector<Candidate> vis;
   VisibleCandidates(views, proxy, x, eye, p, static_cast<size_t>(p.nearest ? 1 : p.k + 1), vis, nullptr);
-  return Weights(vis, p);
+  std::vector<std::pair<int, double>> w;
+  Weights(vis, p, w);
+  for (auto& [i, _] : w) i = vis[i].view;
+  return w;
 }
 
 RenderedImage RenderUlr(const std::vector<TrainingView>& views, const RayCaster& proxy, const Camera& cam,
@@ -147,7 +153,8 @@ RenderedImage RenderUlr(const std::vector<TrainingView>& views, const RayCaster&
   const uint8_t bg[3] = {ToByte(p.background[0]), ToByte(p.background[1]), ToByte(p.background[2])};
   ParallelForTiles(W, H, p.tileSize, [&](int x0, int y0, int x1, int y1) {
     const size_t tile = static_cast<size_t>(y0 / p.tileSize) * tilesX + x0 / p.tileSize;
-    std::vector<Candidate> vis;
+    thread_local std::vector<Candidate> vis;
+    thread_local std::vector<std::pair<int, double>> w;
     for (int y = y0; y < y1; ++y)
       for (int x = x0; x < x1; ++x) {
         const int px = y * W + x;
@@ -157,13 +164,10 @@ RenderedImage RenderUlr(const std::vector<TrainingView>& views, const RayCaster&
           ++tileHits[tile];
           VisibleCandidates(views, proxy, hitPos[px].cast<double>(), origin[px], p,
                             static_cast<size_t>(p.nearest ? 1 : p.k + 1), vis, &tileRays[tile]);
-          const auto w = Weights(vis, p);
+          Weights(vis, p, w);
           if (!w.empty()) {
             c.setZero();
-            for (const auto& [v, wi] : w) {
-              const auto it = std::find_if(vis.begin(), vis.end(), [v = v](const Candidate& cd) { return cd.view == v; });
-              c += static_cast<float>(wi) * Bilinear(views[v], it->px);
-            }
+            for (const auto& [i, wi] : w) c += static_cast<float>(wi) * Bilinear(views[vis[i].view], vis[i].px);
           }
         }
         for (int ch = 0; ch < 3; ++ch) out[ch] = hit[px] ? ToByte(c[ch]) : bg[ch];

@@ -23,7 +23,5 @@ struct RefineResult {
 /// Refines kernels in place on samples y (9 floats each: x, d, c), in the kernels' coordinates.
 /// Deterministic for any thread count.
 RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>& y, const RefineParams& p);
-/// The colour MSE of the regression used by the refinement (truncated like it).
-double RefineMse(const std::vector<Kernel>& kernels, const std::vector<float>& y, double truncation = 3.0);
 
 }  // namespace smoe
