@@ -27,7 +27,7 @@ check-sanitize: deps
 	  ctest --test-dir $(SAN_BUILD) --output-on-failure -j $(JOBS)
 
 demo: build
-	@bash scripts/demo.sh $(BUILD)/smoe demo
+	@$(BUILD)/smoe demo --out demo
 
 bench: build
 	@bash bench/run.sh $(BUILD)

@@ -1,27 +1,58 @@
-// smoe eval RENDERS --dataset DATASET [--split test] [--out EVAL]: the evaluation protocol.
+// smoe eval RENDERS... --dataset DATASET [--split test] [--out EVAL]: the evaluation protocol.
+// With several RENDERS folders (one per method or kernel budget) it also writes the comparison
+// table and the rate-distortion plot into EVAL.
+#include <filesystem>
+#include <set>
+
 #include <fmt/format.h>
 
 #include "commands.h"
+#include "smoe/core/error.h"
 #include "smoe/eval/eval.h"
 
 namespace smoe::cli {
 
 void AddEvalCommand(CLI::App& app) {
-  auto* cmd = app.add_subcommand("eval", "PSNR (all pixels and foreground) and SSIM of renders against held-out views");
+  auto* cmd = app.add_subcommand("eval", "PSNR (all pixels and foreground) and SSIM of renders against held-out views; "
+                                         "several RENDERS give a comparison table and a rate-distortion plot");
   struct Opts {
-    std::string renders, dataset;
+    std::vector<std::string> renders;
+    std::string dataset;
     EvalParams p;
   };
   static Opts o;
-  cmd->add_option("RENDERS", o.renders, "folder of <view>.png renders (smoe render --out)")->required();
+  cmd->add_option("RENDERS", o.renders, "folder(s) of <view>.png renders (smoe render --out)")->required();
   cmd->add_option("--dataset", o.dataset, "the data set with the ground-truth views")->required();
   cmd->add_option("--split", o.p.split, "train | val | test | all")->capture_default_str();
-  cmd->add_option("--out", o.p.out, "output folder EVAL (default RENDERS.eval; never inside RENDERS)");
+  cmd->add_option("--out", o.p.out,
+                  "output folder EVAL (one RENDERS: default RENDERS.eval; several: required, each evaluated into "
+                  "EVAL/<name>, plus comparison.md, comparison.json and rd.svg)");
   cmd->callback([] {
-    const EvalResult r = Evaluate(o.renders, o.dataset, o.p);
-    fmt::print("{}", EvalMarkdown(r));
-    fmt::print("eval: {} views, PSNR {:.2f} dB{}, SSIM {:.4f} -> {}/eval.json, eval.md, contact-sheet.png\n", r.views.size(),
-               r.psnr, r.hasFg ? fmt::format(" (foreground {:.2f} dB)", r.psnrFg) : "", r.ssim, r.out);
+    namespace fs = std::filesystem;
+    if (o.renders.size() == 1) {
+      const EvalResult r = Evaluate(o.renders[0], o.dataset, o.p);
+      fmt::print("{}", EvalMarkdown(r));
+      fmt::print("eval: {} views, PSNR {:.2f} dB{}, SSIM {:.4f} -> {}/eval.json, eval.md, contact-sheet.png\n", r.views.size(),
+                 r.psnr, r.hasFg ? fmt::format(" (foreground {:.2f} dB)", r.psnrFg) : "", r.ssim, r.out);
+      return;
+    }
+    if (o.p.out.empty()) throw Error("eval of {} RENDERS folders needs --out EVAL for the comparison", o.renders.size());
+    std::set<std::string> names;
+    std::vector<EvalResult> results;
+    for (const auto& r : o.renders) {
+      std::string norm = fs::path(r).lexically_normal().string();
+      while (norm.size() > 1 && norm.back() == '/') norm.pop_back();
+      const std::string name = fs::path(norm).filename().string();
+      if (!names.insert(name).second)
+        throw Error("two RENDERS folders are named '{}' ({}): the comparison labels rows by folder name", name, r);
+      EvalParams p = o.p;
+      p.out = (fs::path(o.p.out) / name).string();
+      results.push_back(Evaluate(r, o.dataset, p));
+      fmt::print("eval: {}: PSNR {:.2f} dB, SSIM {:.4f}\n", name, results.back().psnr, results.back().ssim);
+    }
+    WriteComparison(results, o.p.out);
+    fmt::print("{}", ComparisonMarkdown(results));
+    fmt::print("eval: {} methods compared -> {}/comparison.md, comparison.json, rd.svg\n", results.size(), o.p.out);
   });
 }
 

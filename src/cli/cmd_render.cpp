@@ -31,13 +31,23 @@ namespace {
 
 struct Opts {
   std::string input, dataset, split = "test", out, method = "smoe", res, eye, lookAt, up = "0,1,0", flatten,
-              background, proxy, cull = "bvh", training;
+              background, proxy, cull = "bvh", training, geometry = "proxy";
   double fov = 50, angle = 4, flattenValue = 0;
   int threads = 0, splat = 1;
   bool showBlocks = false, noLambertian = false, raycastOnly = false, video = false;
   int tile = 8, ulrK = 4;
 };
 static Opts o;
+
+// The representation's size for timing.json (smoe eval reports it as rate, PIPELINE.md:
+// bits per pixel = 8 x bytes / training pixels). The proxy is counted apart: every proxy-based
+// method needs it.
+nlohmann::json SizeJson(const std::string& what, int64_t bytes, int64_t trainingPixels) {
+  nlohmann::json j = {{"what", what}, {"bytes", bytes}, {"training_pixels", trainingPixels},
+                      {"bits_per_pixel", trainingPixels > 0 ? 8.0 * double(bytes) / double(trainingPixels) : 0.0}};
+  if (!o.proxy.empty() && fs::exists(o.proxy)) j["proxy_bytes"] = int64_t(fs::file_size(o.proxy));
+  return j;
+}
 
 double MsSince(std::chrono::steady_clock::time_point t) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
@@ -69,6 +79,8 @@ void RenderSmoeViews(const Model& model, const std::vector<std::pair<std::string
   nlohmann::json timing = {{"views", nlohmann::json::array()}, {"threads", MaxThreads()},
                            {"method", o.raycastOnly ? "raycast" : "smoe"}, {"cull", CullModeName(rp.regression.cull)},
                            {"load_ms", loadMs}, {"build_ms", buildMs}};
+  timing["size"] = SizeJson("MODEL.smoe", int64_t(fs::file_size(o.input)), model.trainingPixels);
+  timing["size"]["kernels"] = model.KernelCount();
   double writeMs = 0, sumRay = 0, sumShade = 0, sumKpp = 0;
   RegressionStats total;
   Progress progress("render", int64_t(views.size()));
@@ -120,19 +132,34 @@ void RenderBaselineViews(const std::vector<std::pair<std::string, Camera>>& view
                          std::chrono::steady_clock::time_point t0) {
   const std::string trainingPath = o.training.empty() ? o.dataset : o.training;
   const Dataset tr = ReadDataset(trainingPath);
-  const std::vector<TrainingView> train = LoadTrainingViews(tr, "train");
+  const bool oracle = o.geometry == "depth";
+  const std::vector<TrainingView> train = LoadTrainingViews(tr, "train", oracle);
+  // The depth oracle reads each rendered view's own depth map (same order as views).
+  std::vector<FrameImages> viewDepth;
+  bool viewPlanar = true;
+  if (oracle) {
+    const Dataset ds = ReadDataset(o.dataset);
+    viewPlanar = ds.depthType == DepthType::Planar;
+    for (int f : ds.Split(o.split)) {
+      if (ds.frames[size_t(f)].depthPath.empty())
+        throw Error("{}: view '{}' has no depth map: --geometry depth needs the rendered views' depth", o.dataset,
+                    ds.frames[size_t(f)].name);
+      viewDepth.push_back(LoadFrame(ds, f, true, false, false));
+    }
+  }
   int64_t pngBytes = 0, rawBytes = 0;
   for (int f : tr.Split("train")) {
     const Frame& fr = tr.frames[size_t(f)];
     if (fs::exists(fr.imagePath)) pngBytes += int64_t(fs::file_size(fr.imagePath));
     rawBytes += int64_t(fr.camera.width) * fr.camera.height * 3;
   }
-  const Scene proxy = LoadGltf(o.proxy);
+  const Scene proxy = o.proxy.empty() ? Scene{} : LoadGltf(o.proxy);
   const double loadMs = MsSince(t0);
   const auto b0 = std::chrono::steady_clock::now();
   const RayCaster caster(proxy);
   const double buildMs = MsSince(b0);
   UlrParams up;
+  up.depthGeometry = oracle;
   up.nearest = o.method == "nearest";
   up.k = o.ulrK;
   up.background = background;
@@ -142,11 +169,16 @@ void RenderBaselineViews(const std::vector<std::pair<std::string, Camera>>& view
   nlohmann::json timing = {{"views", nlohmann::json::array()}, {"threads", MaxThreads()}, {"method", o.method},
                            {"cull", "none"}, {"load_ms", loadMs}, {"build_ms", buildMs},
                            {"training_views", train.size()}, {"training_bytes_png", pngBytes},
-                           {"training_bytes_raw", rawBytes}};
+                           {"training_bytes_raw", rawBytes}, {"geometry", oracle ? "depth-oracle" : "proxy"}};
+  timing["size"] = SizeJson("training images (PNG)", pngBytes, rawBytes / 3);
+  timing["size"]["raw_bytes"] = rawBytes;
   double writeMs = 0, sumRay = 0, sumShade = 0;
   Progress progress("render", int64_t(views.size()));
-  for (const auto& [name, cam] : views) {
-    const RenderedImage img = RenderUlr(train, caster, cam, up);
+  for (size_t v = 0; v < views.size(); ++v) {
+    const auto& [name, cam] = views[v];
+    DepthGeometry dg;
+    if (oracle) dg.depthMeters = &viewDepth[v].depthMeters, dg.planar = viewPlanar;
+    const RenderedImage img = RenderUlr(train, caster, cam, up, dg);
     const auto w0 = std::chrono::steady_clock::now();
     WritePng8((fs::path(o.out) / (name + ".png")).string(), img.width, img.height, 3, img.rgb);
     writeMs += MsSince(w0);
@@ -164,8 +196,9 @@ void RenderBaselineViews(const std::vector<std::pair<std::string, Camera>>& view
   timing["height"] = views.front().second.height;
   timing["write_ms"] = writeMs;
   WriteFileAtomically((fs::path(o.out) / "timing.json").string(), timing.dump(2) + "\n");
-  fmt::print("render: {} views ({}x{}, {}, {} training views: {} bytes as PNG, {} raw): {:.1f} ms per frame -> {}\n",
-             views.size(), views.front().second.width, views.front().second.height, o.method, train.size(), pngBytes,
+  fmt::print("render: {} views ({}x{}, {}{}, {} training views: {} bytes as PNG, {} raw): {:.1f} ms per frame -> {}\n",
+             views.size(), views.front().second.width, views.front().second.height, o.method,
+             oracle ? " with the depth ORACLE (the views' own depth maps, no proxy)" : "", train.size(), pngBytes,
              rawBytes, (sumRay + sumShade) / n, o.out);
 }
 
@@ -200,6 +233,10 @@ void AddRenderCommand(CLI::App& app) {
   cmd->add_flag("--raycast-only", o.raycastOnly, "smoe: ray cast the proxy but shade nothing (the speed floor)");
   cmd->add_option("--training", o.training, "ulr/nearest: the data set whose train split gives the images (default --dataset)");
   cmd->add_option("--ulr-k", o.ulrK, "ulr: cameras blended per pixel")->capture_default_str();
+  cmd->add_option("--geometry", o.geometry,
+                  "ulr/nearest: proxy (default) | depth: an ORACLE that takes geometry and visibility from the data set's "
+                  "depth maps of the rendered and the training views (shows what the proxy costs)")
+      ->check(CLI::IsMember({"proxy", "depth"}))->capture_default_str();
   cmd->add_flag("--video", o.video, "also encode RENDERS.mp4 beside RENDERS with ffmpeg, when it is installed");
   cmd->callback([] {
     const bool baseline = o.method == "ulr" || o.method == "nearest";
@@ -207,7 +244,11 @@ void AddRenderCommand(CLI::App& app) {
       throw Error("render --method {} needs {} as INPUT", o.method, o.method == "points" ? "a SAMPLES folder" : "a MODEL.smoe");
     if (!o.input.empty() && baseline)
       throw Error("render --method {} takes no INPUT: it renders from the training views (--training DATASET)", o.method);
-    if ((o.method == "smoe" || baseline) && o.proxy.empty()) throw Error("render --method {} needs --proxy PROXY.glb", o.method);
+    if (o.geometry == "depth" && !baseline) throw Error("--geometry depth is for --method ulr or nearest");
+    if (o.geometry == "depth" && (o.dataset.empty() || !o.res.empty()))
+      throw Error("--geometry depth needs --dataset views at their own resolution (their depth maps), not --eye or --res");
+    if ((o.method == "smoe" || (baseline && o.geometry == "proxy")) && o.proxy.empty())
+      throw Error("render --method {} needs --proxy PROXY.glb", o.method);
     if (baseline && o.training.empty() && o.dataset.empty())
       throw Error("render --method {} needs --training DATASET (or --dataset, whose train split is used)", o.method);
     if (o.threads < 0) throw Error("--threads {} must be >= 0", o.threads);
@@ -275,6 +316,10 @@ void AddRenderCommand(CLI::App& app) {
     MakeDirectories(o.out);
     nlohmann::json timing = {{"views", nlohmann::json::array()}, {"threads", MaxThreads()}, {"method", "points"},
                              {"cull", "frustum"}, {"load_ms", loadMs}, {"build_ms", 0.0}};
+    int64_t blockBytes = 0;
+    for (const auto& e : fs::directory_iterator(o.input))
+      if (e.is_regular_file() && e.path().extension() == ".bin") blockBytes += int64_t(e.file_size());
+    timing["size"] = SizeJson("SAMPLES blocks", blockBytes, index.stats.trainingPixels);
     double writeMs = 0, sumMs = 0;
     Progress progress("render", int64_t(views.size()));
     for (const auto& [name, cam] : views) {

@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   smoe::cli::AddRenderCommand(app);
   smoe::cli::AddEvalCommand(app);
   smoe::cli::AddInfoCommand(app);
+  smoe::cli::AddDemoCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

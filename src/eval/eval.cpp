@@ -40,6 +40,36 @@ std::string Fmt(double v) { return std::isfinite(v) ? fmt::format("{:.2f}", v) :
 
 }  // namespace
 
+RenderInfo ReadRenderInfo(const std::string& renders) {
+  RenderInfo info;
+  const fs::path path = fs::path(renders) / "timing.json";
+  if (!fs::exists(path)) return info;
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(ReadFile(path.string()));
+    info.method = j.value("method", std::string());
+    // The ULR / nearest depth oracle stays visibly labelled in every table.
+    if (j.value("geometry", std::string()) == "depth-oracle") info.method += " (depth oracle)";
+    info.cull = j.value("cull", std::string());
+    info.width = j.value("width", 0), info.height = j.value("height", 0), info.threads = j.value("threads", 0);
+    if (j.contains("mean")) info.frameMs = j["mean"].value("total_ms", 0.0);
+    if (j.contains("size")) {
+      const auto& z = j["size"];
+      info.what = z.value("what", std::string());
+      info.bytes = z.value("bytes", int64_t(0));
+      info.rawBytes = z.value("raw_bytes", int64_t(0));
+      info.proxyBytes = z.value("proxy_bytes", int64_t(0));
+      info.trainingPixels = z.value("training_pixels", int64_t(0));
+      info.kernels = z.value("kernels", int64_t(0));
+      info.bitsPerPixel = info.trainingPixels > 0 ? 8.0 * double(info.bytes) / double(info.trainingPixels) : 0.0;
+    }
+  } catch (const nlohmann::json::exception& e) {
+    throw Error("{}: not a valid timing.json: {}", path.string(), e.what());
+  }
+  info.present = true;
+  return info;
+}
+
 void EvalParams::Validate() const {
   if (split != "train" && split != "val" && split != "test" && split != "all")
     throw Error("--split '{}' must be train, val, test or all", split);
@@ -54,6 +84,13 @@ std::string EvalMarkdown(const EvalResult& r) {
                  : fmt::format("| {} | {} | {:.4f} |\n", v.name, Fmt(v.psnr), v.ssim);
   s += r.hasFg ? fmt::format("| **mean** | **{}** | **{}** | **{:.4f}** |\n", Fmt(r.psnr), Fmt(r.psnrFg), r.ssim)
                : fmt::format("| **mean** | **{}** | **{:.4f}** |\n", Fmt(r.psnr), r.ssim);
+  const RenderInfo& ri = r.render;
+  if (ri.present && ri.bytes > 0)
+    s += fmt::format("\nMethod {}: {} {} bytes, {:.3f} bits per training pixel ({} training pixels){}; {:.1f} ms per "
+                     "frame at {}x{}, {} threads.\n",
+                     ri.method, ri.what, ri.bytes, ri.bitsPerPixel, ri.trainingPixels,
+                     ri.proxyBytes > 0 ? fmt::format(", plus the proxy's {} bytes", ri.proxyBytes) : "", ri.frameMs,
+                     ri.width, ri.height, ri.threads);
   return s;
 }
 
@@ -85,6 +122,7 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
   MakeDirectories(out);
   EvalResult r;
   r.split = p.split, r.dataset = datasetPath, r.renders = renders, r.out = out;
+  r.render = ReadRenderInfo(renders);
   r.views.resize(frames.size());
   std::vector<std::vector<uint8_t>> gts(frames.size()), rds(frames.size()), heats(frames.size());
   std::vector<std::string> errors(frames.size());
@@ -165,6 +203,14 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
   j["split"] = r.split, j["dataset"] = r.dataset, j["renders"] = r.renders;
   j["mean"] = {{"psnr", r.psnr}, {"ssim", r.ssim}};
   if (r.hasFg) j["mean"]["psnr_fg"] = r.psnrFg;
+  if (r.render.present) {
+    const RenderInfo& ri = r.render;
+    j["method"] = ri.method;
+    j["frame_ms"] = ri.frameMs;
+    if (ri.bytes > 0)
+      j["size"] = {{"what", ri.what}, {"bytes", ri.bytes}, {"training_pixels", ri.trainingPixels},
+                   {"bits_per_pixel", ri.bitsPerPixel}, {"proxy_bytes", ri.proxyBytes}};
+  }
   j["views"] = nlohmann::json::array();
   for (const auto& v : r.views) {
     nlohmann::json jv = {{"name", v.name}, {"psnr", v.psnr}, {"ssim", v.ssim}};

@@ -17,9 +17,10 @@ void UlrParams::Validate() const {
     throw Error("ULR resolution weight {} must be >= 0", resolutionWeight);
   if (!(fovMargin >= 0)) throw Error("ULR field-of-view margin {} must be >= 0", fovMargin);
   if (tileSize < 1 || tileSize > 64) throw Error("tile size {} must be in [1, 64]", tileSize);
+  if (!(depthTolerance > 0 && depthTolerance < 1)) throw Error("ULR depth tolerance {} must be in (0, 1)", depthTolerance);
 }
 
-std::vector<TrainingView> LoadTrainingViews(const Dataset& ds, const std::string& split) {
+std::vector<TrainingView> LoadTrainingViews(const Dataset& ds, const std::string& split, bool depth) {
   const std::vector<int> frames = ds.Split(split);
   if (frames.empty()) throw Error("{}: the {} split has no training views", ds.root, split);
   std::vector<TrainingView> views(frames.size());
@@ -27,9 +28,15 @@ std::vector<TrainingView> LoadTrainingViews(const Dataset& ds, const std::string
   ParallelFor(static_cast<int64_t>(frames.size()), 1, [&](int64_t a, int64_t b) {
     for (int64_t i = a; i < b; ++i) {
       try {
-        FrameImages img = LoadFrame(ds, frames[i], false, false, false);
-        views[i].camera = ds.frames[frames[i]].camera;
+        const Frame& fr = ds.frames[frames[i]];
+        if (depth && fr.depthPath.empty())
+          throw Error("{}: frame '{}' has no depth map: the depth oracle needs depth for every training view", ds.root,
+                      fr.name);
+        FrameImages img = LoadFrame(ds, frames[i], depth, false, false);
+        views[i].camera = fr.camera;
         views[i].rgb = std::move(img.rgb);
+        views[i].depthMeters = std::move(img.depthMeters);
+        views[i].planarDepth = ds.depthType == DepthType::Planar;
       } catch (const Error& e) {
         errors[i] = e.what();
       }
@@ -50,6 +57,20 @@ Vec3f Bilinear(const TrainingView& v, const Vec2d& px) {
   const float tx = static_cast<float>(fx - x0), ty = static_cast<float>(fy - y0);
   auto at = [&](int x, int y) { return Vec3f(&v.rgb[(static_cast<size_t>(y) * w + x) * 3]); };
   return (1 - ty) * ((1 - tx) * at(x0, y0) + tx * at(x1, y0)) + ty * ((1 - tx) * at(x0, y1) + tx * at(x1, y1));
+}
+
+bool ValidDepth(float d) { return std::isfinite(d) && d > 0 && d < 1e9f; }
+
+// The oracle's visibility: the depth x would have in camera v agrees with v's depth map at x's
+// pixel (a shadow-map test; the relative tolerance absorbs pixel footprint and quantisation).
+bool VisibleByDepth(const TrainingView& v, const Vec3d& x, const Vec2d& px, double tol) {
+  const int ix = std::min(v.camera.width - 1, std::max(0, static_cast<int>(px[0])));
+  const int iy = std::min(v.camera.height - 1, std::max(0, static_cast<int>(px[1])));
+  const float stored = v.depthMeters[static_cast<size_t>(iy) * v.camera.width + ix];
+  if (!ValidDepth(stored)) return false;
+  const Vec3d local = v.camera.worldFromCamera.topLeftCorner<3, 3>().transpose() * (x - v.camera.Center());
+  const double predicted = v.planarDepth ? -local.z() : local.norm();
+  return std::abs(predicted - stored) <= tol * stored;
 }
 
 struct Candidate {
@@ -87,8 +108,12 @@ void VisibleCandidates(const std::vector<TrainingView>& views, const RayCaster& 
     const double dist = d.norm();
     if (!(dist > 0)) continue;
     if (rays) ++*rays;
-    const auto hit = proxy.Intersect(Ray{c, d / dist}, 0.f, static_cast<float>(dist * (1 - 1e-4)));
-    if (hit) continue;  // something on the proxy is in front of x
+    if (p.depthGeometry) {
+      if (!VisibleByDepth(views[cd.view], x, cd.px, p.depthTolerance)) continue;
+    } else {
+      const auto hit = proxy.Intersect(Ray{c, d / dist}, 0.f, static_cast<float>(dist * (1 - 1e-4)));
+      if (hit) continue;  // something on the proxy is in front of x
+    }
     out.push_back(cd);
     if (out.size() >= need) break;
   }
@@ -133,8 +158,15 @@ std::vector<std::pair<int, double>> UlrWeights(const std::vector<TrainingView>& 
 }
 
 RenderedImage RenderUlr(const std::vector<TrainingView>& views, const RayCaster& proxy, const Camera& cam,
-                        const UlrParams& p) {
+                        const UlrParams& p, const DepthGeometry& oracle) {
   p.Validate();
+  if (p.depthGeometry) {
+    if (!oracle.depthMeters || oracle.depthMeters->size() != static_cast<size_t>(cam.width) * cam.height)
+      throw Error("ULR depth oracle: the view's depth map is missing or not {}x{}", cam.width, cam.height);
+    for (const auto& v : views)
+      if (v.depthMeters.size() != static_cast<size_t>(v.camera.width) * v.camera.height)
+        throw Error("ULR depth oracle: a training view has no depth map");
+  }
   using Clock = std::chrono::steady_clock;
   RenderedImage img;
   const int W = cam.width, H = cam.height;
@@ -144,9 +176,24 @@ RenderedImage RenderUlr(const std::vector<TrainingView>& views, const RayCaster&
   std::vector<char> hit(static_cast<size_t>(W) * H, 0);
   std::vector<Vec3d> origin(static_cast<size_t>(W) * H);
   const auto t0 = Clock::now();
-  CastCamera(proxy, cam, p.tileSize, [&](const Ray& ray, const Hit& h, int px) {
-    hit[px] = 1, hitPos[px] = h.position, origin[px] = ray.origin;
-  });
+  if (p.depthGeometry) {
+    ParallelFor(H, 1, [&](int64_t y0, int64_t y1) {
+      for (int64_t y = y0; y < y1; ++y)
+        for (int x = 0; x < W; ++x) {
+          const int px = static_cast<int>(y) * W + x;
+          const float d = (*oracle.depthMeters)[px];
+          const Vec2d pix(x + 0.5, y + 0.5);
+          const auto ray = ValidDepth(d) ? GenerateRay(cam, pix) : std::nullopt;
+          if (!ray) continue;
+          hit[px] = 1, origin[px] = ray->origin;
+          hitPos[px] = (ray->origin + DepthToDistance(cam, pix, d, oracle.planar) * ray->direction).cast<float>();
+        }
+    });
+  } else {
+    CastCamera(proxy, cam, p.tileSize, [&](const Ray& ray, const Hit& h, int px) {
+      hit[px] = 1, hitPos[px] = h.position, origin[px] = ray.origin;
+    });
+  }
   const auto t1 = Clock::now();
   const int tilesX = (W + p.tileSize - 1) / p.tileSize, tilesY = (H + p.tileSize - 1) / p.tileSize;
   std::vector<int64_t> tileRays(static_cast<size_t>(tilesX) * tilesY, 0), tileHits(tileRays.size(), 0);

@@ -87,5 +87,23 @@ TEST(EvalCli, ErrorsNameTheFile) {
   EXPECT_NE(out.find("inside RENDERS"), std::string::npos) << out;
 }
 
+TEST(EvalCli, SeveralRendersNeedOutAndDistinctNames) {
+  const Set& s = TinySet();
+  ASSERT_EQ(s.status, 0) << s.log;
+  const std::string a = CopyRenders(s, "cmp-a"), b = CopyRenders(s, "cmp-b");
+  std::string out;
+  EXPECT_NE(test::Run(test::SmoeBinary() + " eval " + a + " " + b + " --dataset " + s.dir + "/ds", &out), 0);
+  EXPECT_NE(out.find("needs --out"), std::string::npos) << out;
+  EXPECT_NE(test::Run(test::SmoeBinary() + " eval " + a + " " + a + "/ --dataset " + s.dir + "/ds --out " + s.dir + "/cmp", &out), 0);
+  EXPECT_NE(out.find("two RENDERS folders are named 'cmp-a'"), std::string::npos) << out;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " eval " + a + " " + b + " --dataset " + s.dir + "/ds --out " + s.dir + "/cmp", &out), 0)
+      << out;
+  const auto j = nlohmann::json::parse(ReadFile(s.dir + "/cmp/comparison.json"));
+  ASSERT_EQ(j["rows"].size(), 2u);
+  EXPECT_DOUBLE_EQ(j["rows"][0]["psnr"].get<double>(), 100.0);
+  EXPECT_TRUE(fs::exists(s.dir + "/cmp/cmp-b/eval.json"));
+  EXPECT_TRUE(fs::exists(s.dir + "/cmp/rd.svg"));
+}
+
 }  // namespace
 }  // namespace smoe

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "smoe/capture/capture.h"
+#include "smoe/core/error.h"
 #include "smoe/core/rng.h"
 #include "smoe/io/image.h"
 #include "smoe/scene/builtin.h"
@@ -83,8 +84,8 @@ TEST(Ulr, WeightsSumToOneAndAreAtMostK) {
   EXPECT_GT(tested, 20);
 }
 
-TEST(Ulr, OccludedCameraGetsNoWeight) {
-  // A floor and a box above it; camera A sees the floor point x only through the box.
+// A floor and a box above it.
+Scene FloorAndBox() {
   Scene s;
   Object floor, box;
   floor.path = "floor";
@@ -93,6 +94,12 @@ TEST(Ulr, OccludedCameraGetsNoWeight) {
   box.mesh = MakeBox(Vec3f(0.4f, 0.4f, 0.4f));
   TransformMesh(box.mesh, TranslationMatrix(Vec3d(0, 1, 0)));
   s.objects = {floor, box};
+  return s;
+}
+
+TEST(Ulr, OccludedCameraGetsNoWeight) {
+  // A floor and a box above it; camera A sees the floor point x only through the box.
+  const Scene s = FloorAndBox();
   const RayCaster rc(s);
   const Vec3d x(0, 0, 0);
   const Camera a = LookAtCamera(Vec3d(0, 3, 0.01), x, Vec3d(0, 0, -1), 0.6, 32, 32);    // straight above: blocked
@@ -103,6 +110,64 @@ TEST(Ulr, OccludedCameraGetsNoWeight) {
   ASSERT_EQ(w.size(), 1u);
   EXPECT_EQ(w[0].first, 1);
   EXPECT_DOUBLE_EQ(w[0].second, 1.0);
+}
+
+std::vector<TrainingView> CaptureWithDepth(const Scene& s, const RayCaster& rc, const std::vector<Camera>& cams,
+                                           std::vector<std::vector<float>>* depths = nullptr) {
+  std::vector<TrainingView> v;
+  CaptureParams cp;
+  cp.spp = 1;
+  for (size_t i = 0; i < cams.size(); ++i) {
+    CaptureImage img = RenderView(s, rc, cams[i], cp, i);
+    if (depths) depths->push_back(img.depth);
+    TrainingView t{cams[i], img.rgb, img.depth, true};
+    v.push_back(std::move(t));
+  }
+  return v;
+}
+
+TEST(Ulr, DepthOracleAtATrainingCameraReproducesItsImageWithoutTheProxy) {
+  const Scene scene = MakeBuiltinScene("tiny");
+  const RayCaster rc(scene);
+  const Scene none;
+  const RayCaster empty(none);  // the oracle never looks at the proxy
+  const std::vector<Camera> cams = {Around(scene, 0.0, 48, 40), Around(scene, 0.5, 48, 40), Around(scene, -0.6, 48, 40)};
+  std::vector<std::vector<float>> depths;
+  const auto train = CaptureWithDepth(scene, rc, cams, &depths);
+  UlrParams p;
+  p.depthGeometry = true;
+  DepthGeometry dg;
+  dg.depthMeters = &depths[1];
+  const RenderedImage img = RenderUlr(train, empty, cams[1], p, dg);
+  int hits = 0, close = 0;
+  for (int i = 0; i < 48 * 40; ++i) {
+    if (!(depths[1][i] > 0)) continue;
+    ++hits;
+    bool ok = true;
+    for (int c = 0; c < 3; ++c) ok = ok && std::abs(int(img.rgb[3 * i + c]) - int(ToByte(train[1].rgb[3 * i + c]))) <= 1;
+    close += ok;
+  }
+  EXPECT_GT(hits, 300);
+  EXPECT_GE(close, 0.99 * hits);
+  EXPECT_EQ(img.hitPixels, hits) << "every pixel with depth is shaded, the others are background";
+  // Without the view's depth map the oracle refuses.
+  EXPECT_THROW(RenderUlr(train, empty, cams[1], p, DepthGeometry{}), Error);
+}
+
+TEST(Ulr, DepthOracleGivesAnOccludedCameraNoWeight) {
+  const Scene s = FloorAndBox();
+  const RayCaster rc(s);
+  const Scene none;
+  const RayCaster empty(none);
+  const Vec3d x(0, 0, 0);
+  const Camera a = LookAtCamera(Vec3d(0, 3, 0.01), x, Vec3d(0, 0, -1), 0.6, 32, 32);
+  const Camera b = LookAtCamera(Vec3d(2, 2, 0), x, Vec3d(0, 1, 0), 0.6, 32, 32);
+  const auto train = CaptureWithDepth(s, rc, {a, b});
+  UlrParams p;
+  p.depthGeometry = true;
+  const auto w = UlrWeights(train, empty, x, Vec3d(0, 3, 0.5), p);
+  ASSERT_EQ(w.size(), 1u);
+  EXPECT_EQ(w[0].first, 1);
 }
 
 }  // namespace

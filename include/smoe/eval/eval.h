@@ -2,6 +2,7 @@
 /// smoe eval: the fixed evaluation protocol of PIPELINE.md over a RENDERS folder and the
 /// held-out views of a data set. Writes into EVAL (never inside RENDERS): eval.json, eval.md,
 /// <view>-error.png heat maps and contact-sheet.png (a row per view: ground truth | render | error).
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -20,8 +21,30 @@ struct ViewMetrics {
   bool hasFg = false;
 };
 
+/// What RENDERS/timing.json says about the method that made the renders (smoe render writes it):
+/// the representation's size and the frame time. Absent fields stay at their defaults.
+struct RenderInfo {
+  bool present = false;          ///< RENDERS/timing.json was found and read.
+  std::string method;            ///< smoe | ulr | nearest | points | raycast.
+  std::string what;              ///< What the bytes count, e.g. "MODEL.smoe" or "training images (PNG)".
+  std::string cull;
+  int64_t kernels = 0;           ///< smoe: kernels in the model.
+  int64_t bytes = 0;             ///< The representation's bytes (PIPELINE.md: the model file's bytes).
+  int64_t rawBytes = 0;          ///< ulr / nearest: the training images as raw 8-bit RGB.
+  int64_t proxyBytes = 0;        ///< The proxy file every proxy-based method also needs.
+  int64_t trainingPixels = 0;
+  double bitsPerPixel = 0;       ///< 8 bytes / trainingPixels.
+  double frameMs = 0;            ///< Mean total_ms of timing.json.
+  int width = 0, height = 0, threads = 0;
+};
+
+/// Reads RENDERS/timing.json (present = false when there is none); throws smoe::Error naming the
+/// file when it exists but is not valid JSON.
+RenderInfo ReadRenderInfo(const std::string& renders);
+
 struct EvalResult {
   std::vector<ViewMetrics> views;
+  RenderInfo render;
   double psnr = 0, psnrFg = 0, ssim = 0;  ///< Means of the per-view values.
   bool hasFg = false;                     ///< The data set gives a foreground (IDs, depth or alpha).
   std::string split, dataset, renders, out;
@@ -33,5 +56,35 @@ EvalResult Evaluate(const std::string& renders, const std::string& dataset, cons
 
 /// The eval.md table (also printed by the command).
 std::string EvalMarkdown(const EvalResult& r);
+
+/// Several evaluations side by side (smoe eval R1 R2 ... --out EVAL): one row per RENDERS with
+/// method, size, bits per training pixel, PSNR, foreground PSNR, SSIM and frame time. The label of a
+/// row is the RENDERS folder's name.
+std::string ComparisonMarkdown(const std::vector<EvalResult>& results);
+
+/// The cells of that table (first row: the header), shared by the Markdown and the HTML report.
+std::vector<std::vector<std::string>> ComparisonCells(const std::vector<EvalResult>& results);
+
+/// A result's row label: the name of its RENDERS folder.
+std::string RendersLabel(const EvalResult& r);
+
+/// The rate-distortion plot as a self-contained SVG: PSNR against bits per training pixel, the
+/// smoe rows joined into a curve in order of rate, every other method a labelled point. Rows
+/// without a size (no timing.json) are left out. Deterministic output for the same input.
+std::string RdPlotSvg(const std::vector<EvalResult>& results, const std::string& title);
+
+/// Writes comparison.md, comparison.json and rd.svg into outDir (atomically).
+void WriteComparison(const std::vector<EvalResult>& results, const std::string& outDir);
+
+/// One-page HTML report that opens in any browser without a server (smoe demo): the comparison
+/// table, the contact sheet of every evaluated method, the rate-distortion plot (when rdSvg names
+/// a file) and the commands that made it all. Image links are relative to the report's folder.
+struct ReportParams {
+  std::string title;
+  std::string rdSvg;                       ///< Path of rd.svg, or empty.
+  std::vector<std::string> commands;       ///< The command lines that made the results, in order.
+  std::vector<std::pair<std::string, std::string>> facts;  ///< Extra "name: value" lines (scene, sizes, times).
+};
+void WriteHtmlReport(const std::string& path, const std::vector<EvalResult>& results, const ReportParams& params);
 
 }  // namespace smoe

@@ -12,6 +12,11 @@
 ///            within fovMargin pixels of the border are treated as not seeing x (the paper's
 ///            field-of-view penalty in its hard form).
 ///   nearest  the colour of the single best visible camera (k = 1, no blending).
+/// Depth oracle (--geometry depth, a clearly labelled oracle): the rendered view's own depth map
+/// gives x instead of the proxy, and visibility in training camera i is a shadow-map test against
+/// camera i's depth map (x is visible when the depth x would have in camera i agrees with the stored
+/// depth at x's pixel within depthTolerance, relative). It needs depth for every view and shows how
+/// much the approximate proxy costs the baseline.
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -30,24 +35,37 @@ struct UlrParams {
   double fovMargin = 0.5;             ///< Pixels.
   Vec3f background = Vec3f::Zero();
   int tileSize = 8;
+  bool depthGeometry = false;         ///< The depth oracle: geometry and visibility from depth maps.
+  double depthTolerance = 0.01;       ///< Relative depth agreement of the oracle's visibility test.
   void Validate() const;
 };
 
 struct TrainingView {
   Camera camera;
   std::vector<float> rgb;             ///< Display sRGB, width * height * 3.
+  std::vector<float> depthMeters;     ///< Depth oracle only: metres, 0 = none (width * height).
+  bool planarDepth = true;            ///< The depth convention (planar -z, else distance along the ray).
 };
 
-/// The training views of a data set split, decoded once.
-std::vector<TrainingView> LoadTrainingViews(const Dataset& ds, const std::string& split);
+/// The training views of a data set split, decoded once (with their depth maps when depth is set;
+/// throws smoe::Error naming the frame when one has none).
+std::vector<TrainingView> LoadTrainingViews(const Dataset& ds, const std::string& split, bool depth = false);
+
+/// The rendered view's own depth map for the depth oracle (metres in the data set's convention).
+struct DepthGeometry {
+  const std::vector<float>* depthMeters = nullptr;
+  bool planar = true;
+};
 
 /// Blending weights of the training cameras for a point x seen from eye (indices into views and
 /// weights summing to 1; empty when no camera sees x).
 std::vector<std::pair<int, double>> UlrWeights(const std::vector<TrainingView>& views, const RayCaster& proxy,
                                                const Vec3d& x, const Vec3d& eye, const UlrParams& p);
 
-/// Renders one camera (RenderedImage::stats.kernelEvals counts visibility rays).
+/// Renders one camera (RenderedImage::stats.kernelEvals counts visibility tests). With
+/// p.depthGeometry, oracle must give the camera's depth map (camera.width x camera.height) and the
+/// training views must carry theirs; the proxy is not used.
 RenderedImage RenderUlr(const std::vector<TrainingView>& views, const RayCaster& proxy, const Camera& camera,
-                        const UlrParams& p);
+                        const UlrParams& p, const DepthGeometry& oracle = {});
 
 }  // namespace smoe

@@ -1,0 +1,205 @@
+// Several evaluations side by side: the comparison table and the rate-distortion plot (SVG).
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "smoe/core/error.h"
+#include "smoe/core/fs.h"
+#include "smoe/eval/eval.h"
+
+namespace smoe {
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string Num(double v, int digits) { return std::isfinite(v) ? fmt::format("{:.{}f}", v, digits) : "-"; }
+
+std::string Escape(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    if (c == '<') o += "&lt;";
+    else if (c == '>') o += "&gt;";
+    else if (c == '&') o += "&amp;";
+    else if (c == '"') o += "&quot;";
+    else o += c;
+  }
+  return o;
+}
+
+// Tick positions for [lo, hi] with a step of 1, 2 or 5 times a power of ten (about 5 ticks).
+std::vector<double> LinearTicks(double lo, double hi) {
+  const double raw = (hi - lo) / 5;
+  const double p = std::pow(10.0, std::floor(std::log10(raw)));
+  double step = p;
+  for (double m : {1.0, 2.0, 5.0, 10.0})
+    if (m * p >= raw) { step = m * p; break; }
+  std::vector<double> t;
+  for (double v = std::ceil(lo / step) * step; v <= hi + 1e-9 * step; v += step) t.push_back(v);
+  return t;
+}
+
+}  // namespace
+
+std::string RendersLabel(const EvalResult& r) {
+  std::string s = fs::path(r.renders).lexically_normal().string();
+  while (s.size() > 1 && s.back() == '/') s.pop_back();
+  return fs::path(s).filename().string();
+}
+
+std::vector<std::vector<std::string>> ComparisonCells(const std::vector<EvalResult>& results) {
+  std::vector<std::vector<std::string>> rows = {{"renders", "method", "size of", "bytes", "bits per training pixel", "PSNR (dB)",
+                                                 "PSNR fg (dB)", "SSIM", "ms per frame"}};
+  for (const auto& r : results) {
+    const RenderInfo& ri = r.render;
+    const bool sized = ri.present && ri.bytes > 0;
+    std::string method = ri.present ? ri.method : "?";
+    if (ri.kernels > 0) method += fmt::format(" ({} kernels)", ri.kernels);
+    rows.push_back({RendersLabel(r), method, sized ? ri.what : "-", sized ? std::to_string(ri.bytes) : "-",
+                    sized ? Num(ri.bitsPerPixel, 3) : "-", Num(r.psnr, 2), r.hasFg ? Num(r.psnrFg, 2) : "-", Num(r.ssim, 4),
+                    ri.present ? fmt::format("{:.1f} ({}x{}, {} threads)", ri.frameMs, ri.width, ri.height, ri.threads) : "-"});
+  }
+  return rows;
+}
+
+std::string ComparisonMarkdown(const std::vector<EvalResult>& results) {
+  const auto rows = ComparisonCells(results);
+  std::string s;
+  for (size_t i = 0; i < rows.size(); ++i) {
+    for (const auto& c : rows[i]) s += "| " + c + " ";
+    s += "|\n";
+    if (i == 0) {
+      for (size_t c = 0; c < rows[0].size(); ++c) s += "|---";
+      s += "|\n";
+    }
+  }
+  return s;
+}
+
+std::string RdPlotSvg(const std::vector<EvalResult>& results, const std::string& title) {
+  struct Pt {
+    double x, y;
+    std::string label;
+  };
+  std::vector<Pt> curve, others;
+  for (const auto& r : results) {
+    if (!r.render.present || r.render.bytes <= 0 || !(r.render.bitsPerPixel > 0) || !std::isfinite(r.psnr)) continue;
+    Pt p{r.render.bitsPerPixel, r.psnr, RendersLabel(r)};
+    if (r.render.method == "smoe") {
+      p.label = r.render.kernels > 0 ? fmt::format("{}", r.render.kernels) : p.label;
+      curve.push_back(p);
+    } else {
+      p.label = r.render.method;
+      others.push_back(p);
+    }
+  }
+  std::sort(curve.begin(), curve.end(), [](const Pt& a, const Pt& b) { return a.x < b.x || (a.x == b.x && a.y < b.y); });
+  constexpr int W = 640, H = 420, L = 64, R = 24, T = 40, B = 56;
+  std::string s = fmt::format(
+      "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{}\" viewBox=\"0 0 {} {}\" "
+      "font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"{}\" height=\"{}\" fill=\"white\"/>\n"
+      "<text x=\"{}\" y=\"22\" text-anchor=\"middle\" font-size=\"14\">{}</text>\n",
+      W, H, W, H, W, H, W / 2, Escape(title));
+  std::vector<Pt> all = curve;
+  all.insert(all.end(), others.begin(), others.end());
+  if (all.empty()) {
+    s += fmt::format("<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">no renders with a size (timing.json)</text>\n</svg>\n",
+                     W / 2, H / 2);
+    return s;
+  }
+  double x0 = all[0].x, x1 = all[0].x, y0 = all[0].y, y1 = all[0].y;
+  for (const auto& p : all) x0 = std::min(x0, p.x), x1 = std::max(x1, p.x), y0 = std::min(y0, p.y), y1 = std::max(y1, p.y);
+  // Rates span decades (a few hundred kernels to raw images): log axis when they do.
+  const bool logX = x1 / x0 > 8;
+  double lx0, lx1;
+  if (logX) {
+    lx0 = std::floor(std::log10(x0) * 2) / 2, lx1 = std::ceil(std::log10(x1) * 2) / 2;
+  } else {
+    const double pad = std::max(0.05 * (x1 - x0), 0.05 * x1);
+    lx0 = std::max(0.0, x0 - pad), lx1 = x1 + pad;
+  }
+  if (lx1 <= lx0) lx1 = lx0 + 1;
+  const double ypad = std::max(0.5, 0.08 * (y1 - y0));
+  double ly0 = std::floor(y0 - ypad), ly1 = std::ceil(y1 + ypad);
+  auto X = [&](double v) { return L + (W - L - R) * ((logX ? std::log10(v) : v) - lx0) / (lx1 - lx0); };
+  auto Y = [&](double v) { return H - B - (H - T - B) * (v - ly0) / (ly1 - ly0); };
+  // Axes, grid and ticks.
+  s += fmt::format("<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#444\"/>\n", L, T, W - L - R, H - T - B);
+  for (double v : LinearTicks(ly0, ly1)) {
+    const double y = Y(v);
+    s += fmt::format("<line x1=\"{}\" y1=\"{:.1f}\" x2=\"{}\" y2=\"{:.1f}\" stroke=\"#ddd\"/>\n", L, y, W - R, y);
+    s += fmt::format("<text x=\"{}\" y=\"{:.1f}\" text-anchor=\"end\">{:g}</text>\n", L - 6, y + 4, v);
+  }
+  std::vector<double> xt;
+  if (logX) {
+    for (int e = int(std::floor(lx0)); e <= int(std::ceil(lx1)); ++e)
+      for (double m : {1.0, 2.0, 5.0}) {
+        const double v = m * std::pow(10.0, e);
+        if (std::log10(v) >= lx0 - 1e-9 && std::log10(v) <= lx1 + 1e-9) xt.push_back(v);
+      }
+  } else {
+    xt = LinearTicks(lx0, lx1);
+  }
+  for (double v : xt) {
+    const double x = X(v);
+    s += fmt::format("<line x1=\"{:.1f}\" y1=\"{}\" x2=\"{:.1f}\" y2=\"{}\" stroke=\"#ddd\"/>\n", x, T, x, H - B);
+    s += fmt::format("<text x=\"{:.1f}\" y=\"{}\" text-anchor=\"middle\">{:g}</text>\n", x, H - B + 16, v);
+  }
+  s += fmt::format("<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">bits per training pixel{}</text>\n", (L + W - R) / 2,
+                   H - 14, logX ? " (log scale)" : "");
+  s += fmt::format("<text transform=\"translate(18 {}) rotate(-90)\" text-anchor=\"middle\">PSNR (dB), held-out views</text>\n",
+                   (T + H - B) / 2);
+  // The SMoE curve, labelled with kernel counts; the baselines as squares.
+  if (!curve.empty()) {
+    s += "<polyline fill=\"none\" stroke=\"#1f77b4\" stroke-width=\"2\" points=\"";
+    for (const auto& p : curve) s += fmt::format("{:.1f},{:.1f} ", X(p.x), Y(p.y));
+    s += "\"/>\n";
+    for (const auto& p : curve)
+      s += fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"4\" fill=\"#1f77b4\"/><text x=\"{:.1f}\" y=\"{:.1f}\" "
+                       "fill=\"#1f77b4\">{}</text>\n",
+                       X(p.x), Y(p.y), X(p.x) + 6, Y(p.y) + 14, Escape(p.label));
+  }
+  // Baselines at almost the same place (ulr and nearest share the training images' rate) get
+  // their labels on alternating sides so they stay readable.
+  std::vector<std::pair<double, double>> placed;
+  for (const auto& p : others) {
+    bool crowded = false;
+    for (const auto& [qx, qy] : placed) crowded = crowded || (std::abs(qx - X(p.x)) < 40 && std::abs(qy - Y(p.y)) < 14);
+    placed.push_back({X(p.x), Y(p.y)});
+    s += fmt::format("<rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"8\" height=\"8\" fill=\"#d62728\"/><text x=\"{:.1f}\" "
+                     "y=\"{:.1f}\" fill=\"#d62728\" text-anchor=\"{}\">{}</text>\n",
+                     X(p.x) - 4, Y(p.y) - 4, crowded ? X(p.x) - 7 : X(p.x) + 7, Y(p.y) + 4, crowded ? "end" : "start",
+                     Escape(p.label));
+  }
+  s += fmt::format("<text x=\"{}\" y=\"{}\" fill=\"#1f77b4\">SMoE (labels: kernels)</text>\n", L + 10, T + 18);
+  if (!others.empty()) s += fmt::format("<text x=\"{}\" y=\"{}\" fill=\"#d62728\">baselines</text>\n", L + 10, T + 34);
+  s += "</svg>\n";
+  return s;
+}
+
+void WriteComparison(const std::vector<EvalResult>& results, const std::string& outDir) {
+  if (results.empty()) throw Error("nothing to compare");
+  MakeDirectories(outDir);
+  nlohmann::json j = nlohmann::json::array();
+  for (const auto& r : results) {
+    const RenderInfo& ri = r.render;
+    nlohmann::json row = {{"label", RendersLabel(r)}, {"renders", r.renders}, {"eval", r.out},
+                          {"psnr", r.psnr}, {"ssim", r.ssim}, {"method", ri.method}};
+    if (r.hasFg && std::isfinite(r.psnrFg)) row["psnr_fg"] = r.psnrFg;
+    if (ri.present) row["frame_ms"] = ri.frameMs, row["width"] = ri.width, row["height"] = ri.height, row["threads"] = ri.threads;
+    if (ri.kernels > 0) row["kernels"] = ri.kernels;
+    if (ri.bytes > 0)
+      row["size"] = {{"what", ri.what}, {"bytes", ri.bytes}, {"training_pixels", ri.trainingPixels},
+                     {"bits_per_pixel", ri.bitsPerPixel}, {"proxy_bytes", ri.proxyBytes}};
+    j.push_back(row);
+  }
+  const std::string title = fmt::format("Rate-distortion, {} split of {}", results[0].split,
+                                        fs::path(results[0].dataset).lexically_normal().filename().string());
+  WriteFileAtomically((fs::path(outDir) / "comparison.json").string(), nlohmann::json{{"rows", j}}.dump(2) + "\n");
+  WriteFileAtomically((fs::path(outDir) / "comparison.md").string(), ComparisonMarkdown(results));
+  WriteFileAtomically((fs::path(outDir) / "rd.svg").string(), RdPlotSvg(results, title));
+}
+
+}  // namespace smoe
