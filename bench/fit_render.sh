@@ -4,14 +4,9 @@
 #   BENCH_FIT_LARGE=0 skips the 100-view convergence run (the issue's time target) and the
 #   render tables that use its 16k-kernel model.
 set -euo pipefail
-BUILD=${1:-build}
-WORK=${2:-$(mktemp -d)}
-SMOE="$BUILD/smoe"
-THREADS=$(nproc)
-DATE=$(date -u +%Y-%m-%d)
-mkdir -p "$WORK"
-log() { echo "fit_render: $*" >&2; }
-json() { python3 -c "import json,sys; d=json.load(open('$1')); print($2)"; }
+NAME=fit_render
+# shellcheck source=bench/common.sh
+source "$(dirname "$0")/common.sh" "$@"
 
 # Small set: the demo's (40 views, 128x128) for the per-iteration timings.
 if [ ! -f "$WORK/small/samples/index.json" ]; then

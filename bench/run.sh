@@ -4,6 +4,9 @@
 # Environment:
 #   BENCH_LARGE=1 (default) also runs preprocessing benchmark (b), 676 views of 512x512 (about
 #                 4 minutes on the 2-core machine, 2 GB of temporary disk); BENCH_LARGE=0 skips it.
+#   BENCH_FIT_LARGE=0, BENCH_RD=0, BENCH_PROXY=0 skip the fit convergence / render tables
+#                 (bench/fit_render.sh), the rate-distortion table (bench/rd.sh, ~6 min) and the
+#                 proxy sweep (bench/proxy.sh, ~4 min).
 #   TMPDIR        where the temporary data sets and SAMPLES go (removed at exit).
 # Needs GNU time (/usr/bin/time, Debian package `time`, in scripts/install-deps.sh) for the peak
 # resident memory of preprocessing.
@@ -172,6 +175,10 @@ for b in json.load(sys.stdin)['benchmarks']:
   echo
   # Fit and render (issues 4 and 5): bench/fit_render.sh prints its own sections.
   bash bench/fit_render.sh "$BUILD" "$TMP/fit_render"
+  # Evaluation (issue 6): rate-distortion with the baselines, and the proxy sweep.
+  [ "${BENCH_RD:-1}" = 1 ] && bash bench/rd.sh "$BUILD" "$TMP/rd"
+  [ "${BENCH_PROXY:-1}" = 1 ] && bash bench/proxy.sh "$BUILD" "$TMP/proxy"
+  true
 } > "$TMP/out.md"
 mv "$TMP/out.md" "$OUT"
 echo "wrote $OUT"

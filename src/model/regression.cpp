@@ -82,6 +82,11 @@ struct Scratch {
   std::vector<char> exact;
   std::vector<float> subL;
   std::vector<int> subLIdx;
+  struct Candidate {
+    int k;
+    float b, bx;
+  };
+  std::vector<Candidate> candidates;  // pass B: kernels reached, with their bounds
 };
 
 Scratch& ThreadScratch() {
@@ -331,6 +336,55 @@ int64_t FinishAll(Scratch& s, const KernelEval* ks, const std::vector<std::pair<
 
 }  // namespace
 
+// LeafLogWeightBounds (regression.h): one lane per kernel so the loops vectorise. Two lower bounds of each Mahalanobis distance are
+// combined (the larger is used):
+//   isotropic: the box's distance to the kernel's mean over the largest marginal eigenvalue
+//     (kernel_bvh.h's argument for single kernels);
+//   interval: through the kernel's whitening z = L^-1 (u - mu) (lower-triangular, so its first
+//     three rows are the position marginal's whitening), |z_r| over the box is at least
+//     |z_r(c)| - sum_j |L^-1_rj| h_j (interval arithmetic), and the sum of the squares of those
+//     lower bounds bounds |z|^2 from below. It follows each kernel's anisotropy and
+//     position-direction correlation, so it is much tighter for the flat, elongated kernels
+//     surfaces produce.
+// Float rounding is covered by shrinking each |z_r| bound by 1e-5 of the magnitudes summed.
+__attribute__((target_clones("avx512f", "avx2", "default")))
+void LeafLogWeightBounds(const PreparedObject::Bounds& bs, int first, const float* __restrict c, const float* __restrict h,
+                float* __restrict b, float* __restrict bx) {
+  constexpr int L = KernelBvh::kLeafSize;
+  float ev[6][L], m6[L], m3[L], kx[L], kd[L];
+  for (int j = 0; j < 6; ++j)
+    for (int l = 0; l < L; ++l) ev[j][l] = c[j] - bs.mu[j][first + l];
+  for (int l = 0; l < L; ++l) {
+    float ox = 0.f, od = 0.f;
+    for (int j = 0; j < 3; ++j) {
+      const float gx = std::max(std::abs(ev[j][l]) - h[j], 0.f), gd = std::max(std::abs(ev[3 + j][l]) - h[3 + j], 0.f);
+      ox += gx * gx, od += gd * gd;
+    }
+    kx[l] = ox * bs.invVarX[first + l], kd[l] = od * bs.invVarD[first + l];
+    m6[l] = 0.f;
+  }
+  for (int r = 0, t0 = 0; r < 6; t0 += ++r) {
+    float cen[L] = {}, rad[L] = {}, mag[L] = {};
+    for (int j = 0; j <= r; ++j) {
+      const float* __restrict P = bs.P[t0 + j].data() + first;
+      for (int l = 0; l < L; ++l) {
+        const float pe = P[l] * ev[j][l];
+        cen[l] += pe, rad[l] += std::abs(P[l]) * h[j], mag[l] += std::abs(pe);
+      }
+    }
+    for (int l = 0; l < L; ++l) {
+      const float g = std::max(0.f, std::abs(cen[l]) - rad[l] * (1.f + 1e-5f) - 1e-5f * mag[l]);
+      m6[l] += g * g;
+    }
+    if (r == 2)
+      for (int l = 0; l < L; ++l) m3[l] = m6[l];
+  }
+  for (int l = 0; l < L; ++l) {
+    b[l] = bs.logPeak[first + l] - 0.5f * std::max(std::max(kx[l], kd[l]), m6[l] * (1.f - 1e-5f));
+    bx[l] = bs.logPeakX[first + l] - 0.5f * std::max(kx[l], m3[l] * (1.f - 1e-5f));
+  }
+}
+
 CullMode ParseCullMode(const std::string& s) {
   if (s == "bvh") return CullMode::kBvh;
   if (s == "object") return CullMode::kObject;
@@ -423,14 +477,18 @@ PreparedObject PrepareObject(const std::vector<Kernel>& kernels, const Regressio
   PreparedObject obj;
   obj.bvh = KernelBvh::Build(ext, &obj.order);
   obj.kernels.resize(K);
-  obj.bounds.resize(K);
+  PreparedObject::Bounds& bs = obj.bounds;
+  const size_t padded = static_cast<size_t>(K) + KernelBvh::kLeafSize;
+  for (auto& v : bs.mu) v.assign(padded, 0.f);
+  for (auto& v : bs.P) v.assign(padded, 0.f);
+  for (auto* v : {&bs.invVarX, &bs.invVarD, &bs.logPeak, &bs.logPeakX}) v->assign(padded, 0.f);
   for (int i = 0; i < K; ++i) {
     obj.kernels[i] = evals[obj.order[i]];
     const KernelExtent& e = ext[obj.order[i]];
-    PreparedObject::Bound& b = obj.bounds[i];
-    for (int j = 0; j < 3; ++j) b.mean[j] = e.mean[j], b.dir[j] = e.dir[j];
-    b.invVarX = 1.f / e.varX, b.invVarD = 1.f / e.varD;
-    b.logPeak = e.logPeak, b.logPeakX = e.logPeakX;
+    for (int j = 0; j < 6; ++j) bs.mu[j][i] = obj.kernels[i].mu[j];
+    for (int t = 0; t < 21; ++t) bs.P[t][i] = obj.kernels[i].P[t];
+    bs.invVarX[i] = 1.f / e.varX, bs.invVarD[i] = 1.f / e.varD;
+    bs.logPeak[i] = e.logPeak, bs.logPeakX[i] = e.logPeakX;
   }
   return obj;
 }
@@ -488,6 +546,15 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
       Q.Extend(Vec3f(pts.u[i], pts.u[pts.stride + i], pts.u[2 * pts.stride + i]));
       R.Extend(Vec3f(pts.u[3 * pts.stride + i], pts.u[4 * pts.stride + i], pts.u[5 * pts.stride + i]));
     }
+    // The group's 6-D box as centre and half extents (h rounded up), for the interval bound.
+    struct {
+      float c[6], h[6];
+    } box;
+    for (int j = 0; j < 3; ++j) {
+      box.c[j] = 0.5f * (Q.min[j] + Q.max[j]), box.h[j] = 0.5f * (Q.max[j] - Q.min[j]);
+      box.c[3 + j] = 0.5f * (R.min[j] + R.max[j]), box.h[3 + j] = 0.5f * (R.max[j] - R.min[j]);
+    }
+    for (int j = 0; j < 6; ++j) box.h[j] = box.h[j] * (1.f + 1e-6f) + 1e-7f * std::abs(box.c[j]);
     const KernelBvh& bvh = obj.bvh;
     if (s.stamp.size() < bvh.nodes.size()) s.stamp.assign(bvh.nodes.size(), 0), s.stampValue = 0;
     if (++s.stampValue == 0) std::fill(s.stamp.begin(), s.stamp.end(), 0), s.stampValue = 1;
@@ -528,20 +595,18 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
     const double logLeaves = std::log(static_cast<double>(bvh.leafCount));
     const double neg = -std::numeric_limits<double>::infinity();
     // Everything skipped must sum to at most tol * W_floor. Half of that is shared equally by at
-    // most leafCount skipped nodes, the other half by at most K skipped single kernels, so the
-    // test of each item is independent of the traversal order.
-    const double logK = std::log(static_cast<double>(K));
+    // most leafCount skipped nodes, the other half by the single kernels the traversal reaches
+    // (below), so the test of each item is independent of the traversal order.
     const double total = logTol + floorOf(logW) - std::log(2.0);
     const double totalX = lamb ? logTol + floorOf(logWx) - std::log(2.0) : 0.0;
     // Bounds are compared in float; the margin covers its rounding (|bound| < 1e3, so the float
     // error is below 1e-4 nats).
     const float nodeBudget = static_cast<float>(total - logLeaves - 1e-3);
     const float nodeBudgetX = static_cast<float>(totalX - logLeaves - 1e-3);
-    const float kernelBudget = static_cast<float>(total - logK - 1e-3);
-    const float kernelBudgetX = static_cast<float>(totalX - logK - 1e-3);
-    // Pass B: skip nodes, then single kernels of the remaining leaves, whose bound fits.
-    // Skipped weight relative to the totals (every skipped bound is below them, so each term is
-    // at most 1 and one exp per item suffices); converted back to logs below.
+    // Pass B: skip nodes whose bound fits, collect the kernels of the other leaves not evaluated
+    // in pass A, then skip those whose own bound fits. Skipped weight is kept relative to the
+    // totals (every skipped bound is below them, so each term is at most 1 and one exp per item
+    // suffices); converted back to logs below.
     double skipRel = 0, skipRelX = 0;
     const float totalF = static_cast<float>(total), totalXF = static_cast<float>(totalX);
     const size_t firstB = s.ranges.size();
@@ -561,35 +626,34 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
       }
       if (nd.count > 0) {
         if (s.stamp[ni] == s.stampValue) continue;  // evaluated in pass A
-        for (int k = nd.first; k < nd.first + nd.count; ++k) {
-          const PreparedObject::Bound& e = obj.bounds[k];
-          float gx = 0.f, gd = 0.f;
-          for (int j = 0; j < 3; ++j) {
-            const float ox = std::max(std::max(Q.min[j] - e.mean[j], e.mean[j] - Q.max[j]), 0.f);
-            const float od = std::max(std::max(R.min[j] - e.dir[j], e.dir[j] - R.max[j]), 0.f);
-            gx += ox * ox, gd += od * od;
-          }
-          const float kx = gx * e.invVarX, kd = gd * e.invVarD;
-          const float b = e.logPeak - 0.5f * std::max(kx, kd);
-          const float bx = e.logPeakX - 0.5f * kx;
-          if (b <= kernelBudget && (!lamb || bx <= kernelBudgetX)) {
-            skipRel += FastExp(b - totalF);
-            if (lamb) skipRelX += FastExp(bx - totalXF);
-          } else if (s.ranges.size() > firstB && s.ranges.back().first + s.ranges.back().second == k) {
-            ++s.ranges.back().second;
-          } else {
-            s.ranges.push_back({k, 1});
-          }
-        }
+        float lb[KernelBvh::kLeafSize], lbx[KernelBvh::kLeafSize];
+        LeafLogWeightBounds(obj.bounds, nd.first, box.c, box.h, lb, lbx);
+        for (int k = nd.first; k < nd.first + nd.count; ++k) s.candidates.push_back({k, lb[k - nd.first], lbx[k - nd.first]});
       } else {
         stack[sp++] = nd.right, stack[sp++] = ni + 1;
       }
     }
+    // The kernels' half of the budget is shared by the M candidates the traversal reached (not
+    // by all K kernels), so each may skip with a bound up to 1 / M of it.
+    const double logM = std::log(static_cast<double>(std::max<size_t>(1, s.candidates.size())));
+    const float kernelBudget = static_cast<float>(total - logM - 1e-3);
+    const float kernelBudgetX = static_cast<float>(totalX - logM - 1e-3);
+    for (const Scratch::Candidate& cd : s.candidates) {
+      if (cd.b <= kernelBudget && (!lamb || cd.bx <= kernelBudgetX)) {
+        skipRel += FastExp(cd.b - totalF);
+        if (lamb) skipRelX += FastExp(cd.bx - totalXF);
+      } else if (s.ranges.size() > firstB && s.ranges.back().first + s.ranges.back().second == cd.k) {
+        ++s.ranges.back().second;
+      } else {
+        s.ranges.push_back({cd.k, 1});
+      }
+    }
+    s.candidates.clear();
     if (s.ranges.size() > firstB) {
       s.more.assign(s.ranges.begin() + firstB, s.ranges.end());
       local.kernelEvals += Stream(s, obj.kernels.data(), s.more, pts.u, n, pts.stride, 0.f, mode, acc);
     }
-    // FastExp (relative error ~1e-7) and float bounds (~1e-4 nats): 1e-3 headroom keeps the sums upper bounds.
+    // Float bounds (~1e-4 nats, |bound| < 1e3): 1e-3 headroom keeps the sums upper bounds.
     const double skipped = skipRel > 0 ? total + std::log(skipRel * (1 + 1e-3)) : neg;
     const double skippedX = skipRelX > 0 ? totalX + std::log(skipRelX * (1 + 1e-3)) : neg;
     // Points whose included weight is too small for the skipped bound take the exact path.

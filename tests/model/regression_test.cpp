@@ -6,6 +6,7 @@
 
 #include "smoe/core/error.h"
 #include "smoe/core/rng.h"
+#include "smoe/model/kernel_bvh.h"
 
 namespace smoe {
 namespace {
@@ -129,6 +130,47 @@ TEST(Regression, BvhMatchesObjectWithinTolerance) {
     EXPECT_LE(worst, (lamb ? 2 : 1) * pb.colorTolerance + 1e-5) << "lambertian " << lamb;
     EXPECT_LT(st.kernelEvals, st.points * 600) << "the bvh evaluated every kernel: no culling happened";
   }
+}
+
+// The per-kernel culling bounds are upper bounds of the log gate weight at every point of the
+// box, and the interval bound is tighter than the isotropic one for anisotropic kernels.
+TEST(Regression, LeafBoundsNeverUnderestimateTheLogWeight) {
+  const std::vector<Kernel> ks = RandomKernels(64, 23, 2.0);
+  const PreparedObject obj = PrepareObject(ks, RegressionParams());
+  Rng rng(29);
+  int checked = 0, informative = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    const Vec6f centre = RandomPoint(rng, 2.0);
+    float c[6], h[6];
+    for (int j = 0; j < 6; ++j) c[j] = centre[j], h[j] = static_cast<float>((j < 3 ? 0.1 : 0.3) * rng.UniformDouble());
+    const int first = KernelBvh::kLeafSize * static_cast<int>(rng.UniformInt(64 / KernelBvh::kLeafSize));
+    float b[KernelBvh::kLeafSize], bx[KernelBvh::kLeafSize];
+    LeafLogWeightBounds(obj.bounds, first, c, h, b, bx);
+    for (int l = 0; l < KernelBvh::kLeafSize; ++l) {
+      const KernelEval& k = obj.kernels[first + l];
+      informative += b[l] < k.logNorm - 1.f;
+      for (int s = 0; s < 20; ++s) {
+        // Corners and random points of the box.
+        double e[6], z[6];
+        for (int j = 0; j < 6; ++j) {
+          const double t = s < 4 ? (((s >> (j % 2)) & 1) ? 1.0 : -1.0) : 2 * rng.UniformDouble() - 1;
+          e[j] = double(c[j]) + t * h[j] - k.mu[j];
+        }
+        double zx = 0, zz = 0;
+        for (int r = 0, t = 0; r < 6; ++r) {
+          z[r] = 0;
+          for (int j = 0; j <= r; ++j) z[r] += double(k.P[t++]) * e[j];
+          zz += z[r] * z[r];
+          if (r < 3) zx += z[r] * z[r];
+        }
+        EXPECT_LE(double(k.logNorm) - 0.5 * zz, double(b[l]) + 1e-4) << "trial " << trial << " lane " << l;
+        EXPECT_LE(double(k.logNormX) - 0.5 * zx, double(bx[l]) + 1e-4) << "trial " << trial << " lane " << l;
+        ++checked;
+      }
+    }
+  }
+  EXPECT_EQ(checked, 300 * KernelBvh::kLeafSize * 20);
+  EXPECT_GT(informative, 300) << "the bounds should exclude far kernels, not just return the peaks";
 }
 
 TEST(Regression, KernelOfOneObjectNeverColoursAnother) {

@@ -14,6 +14,13 @@
 namespace smoe {
 namespace {
 
+TrainingView Tv(const Camera& c, std::vector<float> rgb) {
+  TrainingView t;
+  t.camera = c;
+  t.rgb = std::move(rgb);
+  return t;
+}
+
 Camera Around(const Scene& s, double angle, int w, int h) {
   const Bounds3f b = s.Bounds();
   const Vec3d c = b.Center().cast<double>();
@@ -27,7 +34,7 @@ std::vector<TrainingView> Capture(const Scene& s, const RayCaster& rc, const std
   cp.spp = 1;
   for (size_t i = 0; i < cams.size(); ++i) {
     const CaptureImage img = RenderView(s, rc, cams[i], cp, i);
-    v.push_back({cams[i], img.rgb});
+    v.push_back(Tv(cams[i], img.rgb));
   }
   return v;
 }
@@ -61,7 +68,7 @@ TEST(Ulr, WeightsSumToOneAndAreAtMostK) {
   std::vector<Camera> cams;
   for (int i = 0; i < 8; ++i) cams.push_back(Around(scene, 0.4 * i, 16, 16));
   std::vector<TrainingView> train;
-  for (const Camera& c : cams) train.push_back({c, std::vector<float>(16 * 16 * 3, 0.5f)});
+  for (const Camera& c : cams) train.push_back(Tv(c, std::vector<float>(16 * 16 * 3, 0.5f)));
   const Camera view = Around(scene, 0.9, 32, 32);
   UlrParams p;
   p.k = 3;
@@ -104,7 +111,7 @@ TEST(Ulr, OccludedCameraGetsNoWeight) {
   const Vec3d x(0, 0, 0);
   const Camera a = LookAtCamera(Vec3d(0, 3, 0.01), x, Vec3d(0, 0, -1), 0.6, 32, 32);    // straight above: blocked
   const Camera b = LookAtCamera(Vec3d(2, 2, 0), x, Vec3d(0, 1, 0), 0.6, 32, 32);        // from the side: clear
-  std::vector<TrainingView> train = {{a, std::vector<float>(32 * 32 * 3, 1.f)}, {b, std::vector<float>(32 * 32 * 3, 0.f)}};
+  std::vector<TrainingView> train = {Tv(a, std::vector<float>(32 * 32 * 3, 1.f)), Tv(b, std::vector<float>(32 * 32 * 3, 0.f))};
   UlrParams p;
   const auto w = UlrWeights(train, rc, x, Vec3d(0, 3, 0.5), p);  // the viewer is near camera A
   ASSERT_EQ(w.size(), 1u);
@@ -120,7 +127,8 @@ std::vector<TrainingView> CaptureWithDepth(const Scene& s, const RayCaster& rc, 
   for (size_t i = 0; i < cams.size(); ++i) {
     CaptureImage img = RenderView(s, rc, cams[i], cp, i);
     if (depths) depths->push_back(img.depth);
-    TrainingView t{cams[i], img.rgb, img.depth, true};
+    TrainingView t = Tv(cams[i], img.rgb);
+    t.depthMeters = img.depth;
     v.push_back(std::move(t));
   }
   return v;

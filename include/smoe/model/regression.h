@@ -23,10 +23,12 @@
 ///            BVH traversal skips a node only when an upper bound on the summed gate weight of
 ///            all its kernels (KernelBvh's bound, both position and direction) is below
 ///            colorTolerance * W_min / (2 leafCount), where W_min is the smallest total weight
-///            found in the first pass over the group's points, and in the leaves it reaches it
-///            skips single kernels whose own bound is below colorTolerance * W_min / (2 K);
-///            everything else is evaluated. At most leafCount nodes and K kernels are skipped,
-///            so the skipped weight S is at most colorTolerance * W_min. Skipping kernels of total weight S changes the colour by at most
+///            found in the first pass over the group's points; the kernels of the leaves it
+///            reaches (M of them, not evaluated in the first pass) are skipped when their own
+///            bound (LeafLogWeightBounds: an interval bound through each kernel's whitening) is
+///            below colorTolerance * W_min / (2 M); everything else is evaluated. At most
+///            leafCount nodes and M kernels are skipped, so the skipped weight S is at most
+///            colorTolerance * W_min. Skipping kernels of total weight S changes the colour by at most
 ///              |c_all - c_incl| = |sum_S w (m - c_incl)| / (W_incl + S) <= S / W_incl
 ///            per channel (|m - c_incl| <= 1 with clamped experts), so with S <= tolerance *
 ///            W_incl every channel moves by at most colorTolerance (default half an 8-bit
@@ -62,7 +64,7 @@ std::string CullModeName(CullMode m);
 
 struct RegressionParams {
   CullMode cull = CullMode::kBvh;
-  double extentRadius = 3.0;          ///< First-pass truncated extent, in standard deviations.
+  double extentRadius = 2.0;          ///< First-pass truncated extent, in standard deviations.
   double colorTolerance = 0.5 / 255;  ///< Largest colour change culling may cause (kBvh).
   bool lambertianFallback = true;     ///< Direction-marginalised colour for unseen directions.
   double lambertianStart = 3.0;       ///< Direction Mahalanobis radius where blending starts...
@@ -88,13 +90,14 @@ static_assert(sizeof(KernelEval) == 64 * sizeof(float), "KernelEval is 64 floats
 
 struct PreparedObject {
   std::vector<KernelEval> kernels;  ///< In BVH order.
-  /// In BVH order: what the culling bound needs of each kernel.
-  struct Bound {
-    float mean[3], dir[3];
-    float invVarX, invVarD;   ///< 1 / largest eigenvalue of Sigma_xx, Sigma_dd.
-    float logPeak, logPeakX;
-  };
-  std::vector<Bound> bounds;
+  /// In BVH order: per-kernel culling data in structure-of-arrays form (component c of kernel k at
+  /// c[k]; every array padded by one leaf so a leaf's lanes can always be read as a full vector).
+  struct Bounds {
+    std::vector<float> mu[6];     ///< Position and direction means.
+    std::vector<float> P[21];     ///< L^-1 packed by rows, as KernelEval::P.
+    std::vector<float> invVarX, invVarD;  ///< 1 / largest eigenvalue of Sigma_xx, Sigma_dd.
+    std::vector<float> logPeak, logPeakX;
+  } bounds;
   std::vector<int> order;           ///< kernels[i] is the object's kernel order[i].
   KernelBvh bvh;
   double logShare = 0.0;            ///< log(object samples / all samples) (kNone).
@@ -126,6 +129,14 @@ struct PointsSoA {
   int n = 0;
   int stride = 0;
 };
+
+/// Upper bounds on the log gate weight log pi_k + log N(u; mu_k, Sigma_k) (b) and on its
+/// position marginal (bx) of the kernels [first, first + KernelBvh::kLeafSize) of an object's
+/// bounds, for every u in the box with centre c and half extents h (6 values each). Lanes past
+/// the object's last kernel are padding (their values are meaningless). Used by the bvh cull's
+/// per-kernel test; the derivation is at the definition.
+void LeafLogWeightBounds(const PreparedObject::Bounds& bounds, int first, const float* c, const float* h, float* b,
+                         float* bx);
 
 /// Evaluates the regression of one object at a group of points (best when they are close
 /// together, e.g. the pixels of a tile that hit the object); writes rgb[3 i + c] in [0, 1].
