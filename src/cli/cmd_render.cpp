@@ -35,7 +35,7 @@ struct Opts {
   double fov = 50, angle = 4, flattenValue = 0;
   int threads = 0, splat = 1;
   bool showBlocks = false, noLambertian = false, raycastOnly = false, video = false;
-  int tile = 8, ulrK = 4;
+  int tile = 0, ulrK = 4;  // tile 0: the method's default
 };
 static Opts o;
 
@@ -61,7 +61,7 @@ void RenderSmoeViews(const Model& model, const std::vector<std::pair<std::string
   SmoeRenderParams rp;
   rp.regression.cull = ParseCullMode(o.cull);
   rp.regression.lambertianFallback = !o.noLambertian;
-  rp.tileSize = o.tile;
+  if (o.tile > 0) rp.tileSize = o.tile;
   rp.background = background;
   rp.raycastOnly = o.raycastOnly;
   rp.Validate();
@@ -163,7 +163,7 @@ void RenderBaselineViews(const std::vector<std::pair<std::string, Camera>>& view
   up.nearest = o.method == "nearest";
   up.k = o.ulrK;
   up.background = background;
-  up.tileSize = o.tile;
+  if (o.tile > 0) up.tileSize = o.tile;
   up.Validate();
   MakeDirectories(o.out);
   nlohmann::json timing = {{"views", nlohmann::json::array()}, {"threads", MaxThreads()}, {"method", o.method},
@@ -229,7 +229,7 @@ void AddRenderCommand(CLI::App& app) {
   cmd->add_option("--cull", o.cull, "smoe: bvh (safe culling) | object (every kernel of the hit object) | none (global SMoE)")
       ->check(CLI::IsMember({"bvh", "object", "none"}))->capture_default_str();
   cmd->add_flag("--no-lambertian", o.noLambertian, "smoe: no direction-marginalised fallback for unseen directions");
-  cmd->add_option("--tile", o.tile, "smoe: tile size in pixels")->capture_default_str();
+  cmd->add_option("--tile", o.tile, "smoe/ulr: tile size in pixels (default: smoe 16, ulr 8)");
   cmd->add_flag("--raycast-only", o.raycastOnly, "smoe: ray cast the proxy but shade nothing (the speed floor)");
   cmd->add_option("--training", o.training, "ulr/nearest: the data set whose train split gives the images (default --dataset)");
   cmd->add_option("--ulr-k", o.ulrK, "ulr: cameras blended per pixel")->capture_default_str();
@@ -252,6 +252,7 @@ void AddRenderCommand(CLI::App& app) {
     if (baseline && o.training.empty() && o.dataset.empty())
       throw Error("render --method {} needs --training DATASET (or --dataset, whose train split is used)", o.method);
     if (o.threads < 0) throw Error("--threads {} must be >= 0", o.threads);
+    if (o.tile < 0 || o.tile > 64) throw Error("--tile {} must be in [1, 64] (0 = the method's default)", o.tile);
     const bool single = !o.eye.empty() || !o.lookAt.empty();
     if (single == !o.dataset.empty())
       throw Error("give either --dataset DATASET (with --split) or a single camera (--eye and --look-at)");

@@ -21,7 +21,11 @@ namespace smoe {
 
 struct SmoeRenderParams {
   RegressionParams regression;
-  int tileSize = 8;
+  /// Pixels per tile side: a tile's hit points of one object are culled as one group. Larger
+  /// tiles share the BVH traversal among more pixels but loosen the bounds (more kernels per
+  /// pixel); 16 was fastest on the 16k-kernel still-life model at 512x512 and 1920x1080
+  /// (BENCHMARKS.md; 8: 1.07x and 1.5x the frame time, 32: 1.5x and 1.15x).
+  int tileSize = 16;
   Vec3f background = Vec3f::Zero();  ///< Display sRGB; also the colour of proxy objects without kernels.
   bool raycastOnly = false;          ///< Shade nothing (hit pixels white): the ray-cast floor for benchmarks.
   void Validate() const;
