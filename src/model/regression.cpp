@@ -180,6 +180,53 @@ void LambertianRow(const KernelEval& k, int n, const float* __restrict rowx, con
   }
 }
 
+// kBlock points [i0, i0 + kBlock) against kernels [0, m) of a chunk: the same sums as ExpertRow
+// (and LambertianRow<false> when lamb) in the same kernel order, but with the block's
+// accumulators and coordinates in local arrays the compiler keeps in vector registers, so each
+// kernel costs one load of its log-weight row instead of a pass over every accumulator.
+constexpr int kBlock = 16;
+__attribute__((target_clones("avx512f", "avx2", "default")))
+void AccumulateBlock(const KernelEval* ks, int m, int i0, int n, const float* __restrict lw, const float* __restrict lwx,
+                     bool lamb, const float* __restrict u0, const float* __restrict u1, const float* __restrict u2,
+                     const float* __restrict u3, const float* __restrict u4, const float* __restrict u5,
+                     const float* __restrict maxLw, const float* __restrict maxLx, float* __restrict sumW,
+                     float* __restrict ar, float* __restrict ag, float* __restrict ab, float* __restrict swc,
+                     float* __restrict sumWx) {
+  constexpr int B = kBlock;
+  float x0[B], x1[B], x2[B], x3[B], x4[B], x5[B], mw[B], mx[B];
+  float sw[B], r[B], g[B], b[B], sc[B], swx[B];
+  for (int l = 0; l < B; ++l) {
+    x0[l] = u0[i0 + l], x1[l] = u1[i0 + l], x2[l] = u2[i0 + l];
+    x3[l] = u3[i0 + l], x4[l] = u4[i0 + l], x5[l] = u5[i0 + l];
+    mw[l] = maxLw[i0 + l], mx[l] = lamb ? maxLx[i0 + l] : 0.f;
+    sw[l] = sumW[i0 + l], r[l] = ar[i0 + l], g[l] = ag[i0 + l], b[l] = ab[i0 + l], sc[l] = swc[i0 + l];
+    swx[l] = lamb ? sumWx[i0 + l] : 0.f;
+  }
+  for (int j = 0; j < m; ++j) {
+    const KernelEval& k = ks[j];
+    const float* __restrict row = lw + static_cast<size_t>(j) * n + i0;
+    const float W0 = k.W[0], W1 = k.W[1], W2 = k.W[2], W3 = k.W[3], W4 = k.W[4], W5 = k.W[5];
+    const float W6 = k.W[6], W7 = k.W[7], W8 = k.W[8], W9 = k.W[9], W10 = k.W[10], W11 = k.W[11];
+    const float W12 = k.W[12], W13 = k.W[13], W14 = k.W[14], W15 = k.W[15], W16 = k.W[16], W17 = k.W[17];
+    const float b0 = k.b[0], b1 = k.b[1], b2 = k.b[2], ec = k.expNegC;
+    for (int l = 0; l < B; ++l) {
+      const float w = FastExp(row[l] - mw[l]);
+      const float mr = Clamp01(b0 + W0 * x0[l] + W1 * x1[l] + W2 * x2[l] + W3 * x3[l] + W4 * x4[l] + W5 * x5[l]);
+      const float mg = Clamp01(b1 + W6 * x0[l] + W7 * x1[l] + W8 * x2[l] + W9 * x3[l] + W10 * x4[l] + W11 * x5[l]);
+      const float mb = Clamp01(b2 + W12 * x0[l] + W13 * x1[l] + W14 * x2[l] + W15 * x3[l] + W16 * x4[l] + W17 * x5[l]);
+      sw[l] += w, r[l] += w * mr, g[l] += w * mg, b[l] += w * mb, sc[l] += w * ec;
+    }
+    if (lamb) {
+      const float* __restrict rowx = lwx + static_cast<size_t>(j) * n + i0;
+      for (int l = 0; l < B; ++l) swx[l] += FastExp(rowx[l] - mx[l]);
+    }
+  }
+  for (int l = 0; l < B; ++l) {
+    sumW[i0 + l] = sw[l], ar[i0 + l] = r[l], ag[i0 + l] = g[l], ab[i0 + l] = b[l], swc[i0 + l] = sc[l];
+    if (lamb) sumWx[i0 + l] = swx[l];
+  }
+}
+
 // Adds rows of log weights into the accumulators (rescaling where a new maximum appears).
 // Raw __restrict pointers tell the compiler that rows and accumulators never alias, so the
 // loops over points vectorise.
@@ -229,13 +276,25 @@ void Accumulate(const KernelEval* ks, int m, const float* __restrict u, int n, i
   const float* __restrict u3 = u + 3 * stride;
   const float* __restrict u4 = u + 4 * stride;
   const float* __restrict u5 = u + 5 * stride;
+  // Full blocks of kBlock points take every kernel of the chunk with the accumulators held in
+  // registers (AccumulateBlock); the remaining points and the direction-marginalised colours
+  // (mode 2, the rare second pass) go kernel by kernel.
+  const int full = mode == 2 ? 0 : n / kBlock * kBlock;
+  for (int i0 = 0; i0 < full; i0 += kBlock)
+    AccumulateBlock(ks, m, i0, n, lw, lwx, mode == 1, u0, u1, u2, u3, u4, u5, maxLw, maxLx, sumW, ar, ag, ab, swc, sumWx);
+  if (full == n) return;
+  const int rest = n - full;
   for (int j = 0; j < m; ++j) {
     const KernelEval& k = ks[j];
-    ExpertRow(k, n, lw + static_cast<size_t>(j) * n, maxLw, u0, u1, u2, u3, u4, u5, sumW, ar, ag, ab, swc);
+    const size_t row = static_cast<size_t>(j) * n + full;
+    ExpertRow(k, rest, lw + row, maxLw + full, u0 + full, u1 + full, u2 + full, u3 + full, u4 + full, u5 + full,
+              sumW + full, ar + full, ag + full, ab + full, swc + full);
     if (mode == 1)
-      LambertianRow<false>(k, n, lwx + static_cast<size_t>(j) * n, maxLx, u0, u1, u2, sumWx, rx, gx, bx);
+      LambertianRow<false>(k, rest, lwx + row, maxLx + full, u0 + full, u1 + full, u2 + full, sumWx + full, rx + full,
+                           gx + full, bx + full);
     else if (mode == 2)
-      LambertianRow<true>(k, n, lwx + static_cast<size_t>(j) * n, maxLx, u0, u1, u2, sumWx, rx, gx, bx);
+      LambertianRow<true>(k, rest, lwx + row, maxLx + full, u0 + full, u1 + full, u2 + full, sumWx + full, rx + full,
+                          gx + full, bx + full);
   }
 }
 
