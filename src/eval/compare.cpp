@@ -122,7 +122,8 @@ std::string RdPlotSvg(const std::vector<EvalResult>& results, const std::string&
   }
   if (lx1 <= lx0) lx1 = lx0 + 1;
   const double ypad = std::max(0.5, 0.08 * (y1 - y0));
-  double ly0 = std::floor(y0 - ypad), ly1 = std::ceil(y1 + ypad);
+  // More room above: stacked baseline labels grow upwards.
+  double ly0 = std::floor(y0 - ypad), ly1 = std::ceil(y1 + std::max(1.0, 0.12 * (y1 - y0)));
   auto X = [&](double v) { return L + (W - L - R) * ((logX ? std::log10(v) : v) - lx0) / (lx1 - lx0); };
   auto Y = [&](double v) { return H - B - (H - T - B) * (v - ly0) / (ly1 - ly0); };
   // Axes, grid and ticks.
@@ -161,17 +162,17 @@ std::string RdPlotSvg(const std::vector<EvalResult>& results, const std::string&
                        "fill=\"#1f77b4\">{}</text>\n",
                        X(p.x), Y(p.y), X(p.x) + 6, Y(p.y) + 14, Escape(p.label));
   }
-  // Baselines at almost the same place (ulr and nearest share the training images' rate) get
-  // their labels on alternating sides so they stay readable.
+  // Baseline labels go to the left of their squares (SMoE's labels sit below right of its
+  // points); baselines at almost the same place (ulr, nearest and the oracle share the training
+  // images' rate) stack their labels upwards, one line each, so all stay readable.
   std::vector<std::pair<double, double>> placed;
   for (const auto& p : others) {
-    bool crowded = false;
-    for (const auto& [qx, qy] : placed) crowded = crowded || (std::abs(qx - X(p.x)) < 40 && std::abs(qy - Y(p.y)) < 14);
+    int crowd = 0;
+    for (const auto& [qx, qy] : placed) crowd += std::abs(qx - X(p.x)) < 60 && std::abs(qy - Y(p.y)) < 30;
     placed.push_back({X(p.x), Y(p.y)});
     s += fmt::format("<rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"8\" height=\"8\" fill=\"#d62728\"/><text x=\"{:.1f}\" "
-                     "y=\"{:.1f}\" fill=\"#d62728\" text-anchor=\"{}\">{}</text>\n",
-                     X(p.x) - 4, Y(p.y) - 4, crowded ? X(p.x) - 7 : X(p.x) + 7, Y(p.y) + 4, crowded ? "end" : "start",
-                     Escape(p.label));
+                     "y=\"{:.1f}\" fill=\"#d62728\" text-anchor=\"end\">{}</text>\n",
+                     X(p.x) - 4, Y(p.y) - 4, X(p.x) - 8, Y(p.y) + 4 - 14 * crowd, Escape(p.label));
   }
   s += fmt::format("<text x=\"{}\" y=\"{}\" fill=\"#1f77b4\">SMoE (labels: kernels)</text>\n", L + 10, T + 18);
   if (!others.empty()) s += fmt::format("<text x=\"{}\" y=\"{}\" fill=\"#d62728\">baselines</text>\n", L + 10, T + 34);

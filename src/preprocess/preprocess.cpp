@@ -201,14 +201,12 @@ struct Buckets {
     return int64_t(object) * grid * grid * grid + cell;
   }
   std::string Path(int64_t key) const { return fmt::format("{}/bucket-{}.bin", folder, key); }
-  void Add(int object, const Sample& s) {
-    const int64_t key = Key(object, s.position);
+  // Appends `count` encoded samples of one bucket (a run of a view's samples sorted by key).
+  void AddRun(int64_t key, const uint8_t* bytes, int64_t count) {
     auto& buf = pending[key];
-    const size_t at = buf.size();
-    buf.resize(at + kSampleBytes);
-    EncodeSample(s, buf.data() + at);
-    pendingBytes += kSampleBytes;
-    ++counts[key];
+    buf.insert(buf.end(), bytes, bytes + count * kSampleBytes);
+    pendingBytes += count * kSampleBytes;
+    counts[key] += count;
   }
   void Flush() {
     for (auto& [key, buf] : pending) {
@@ -223,6 +221,27 @@ struct Buckets {
     pendingBytes = 0;
   }
 };
+
+// Out of core: a view's samples in their stored form, grouped by bucket (stable, so every
+// bucket receives its samples in view and pixel order, as when they were appended one by one),
+// computed in the worker that reprojected the view; the samples themselves are dropped.
+void EncodeForBuckets(const Buckets& buckets, ViewSamples& v) {
+  const size_t n = v.samples.size();
+  std::vector<int64_t> keys(n);
+  std::vector<uint32_t> order(n);
+  for (size_t s = 0; s < n; ++s) keys[s] = buckets.Key(v.objectIds[s], v.samples[s].position), order[s] = uint32_t(s);
+  std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return keys[a] < keys[b]; });
+  v.encoded.resize(n * kSampleBytes);
+  v.runKeys.clear();
+  v.runStarts.clear();
+  for (size_t i = 0; i < n; ++i) {
+    const uint32_t s = order[i];
+    EncodeSample(v.samples[s], v.encoded.data() + i * kSampleBytes);
+    if (i == 0 || keys[s] != keys[order[i - 1]]) v.runKeys.push_back(keys[s]), v.runStarts.push_back(int64_t(i));
+  }
+  v.runStarts.push_back(int64_t(n));
+  v.samples = std::vector<Sample>();
+}
 
 std::vector<Sample> ReadBucket(const std::string& path, int64_t count) {
   std::vector<uint8_t> bytes(size_t(count) * kSampleBytes);
@@ -432,7 +451,9 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
     std::vector<ViewSamples> views(n);
     ParallelFor(int64_t(n), 1, [&](int64_t b, int64_t e) {
       for (int64_t i = b; i < e; ++i) {
-        views[size_t(i)] = ReprojectView(ds, frames[first + size_t(i)], caster, params, planar, objectMap);
+        ViewSamples& v = views[size_t(i)];
+        v = ReprojectView(ds, frames[first + size_t(i)], caster, params, planar, objectMap);
+        if (!inMemory) EncodeForBuckets(buckets, v);
         progress.Add();
       }
     });
@@ -444,14 +465,14 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
       stats.skippedInvalidDepth += v.skippedInvalidDepth;
       stats.skippedOutsideFov += v.skippedOutsideFov;
       for (const Vec3f& c : v.missColors) miss.Add(c);
-      for (size_t s = 0; s < v.samples.size(); ++s) {
+      for (size_t s = 0; s < v.objectIds.size(); ++s) {
         const int o = v.objectIds[s];
         ++stats.samplesPerObject[size_t(o)];
-        if (inMemory)
-          perObject[size_t(o)].push_back(v.samples[s]);
-        else
-          buckets.Add(o, v.samples[s]);
+        if (inMemory) perObject[size_t(o)].push_back(v.samples[s]);
       }
+      for (size_t r = 0; r + 1 < v.runStarts.size(); ++r)
+        buckets.AddRun(v.runKeys[r], v.encoded.data() + size_t(v.runStarts[r]) * kSampleBytes,
+                       v.runStarts[r + 1] - v.runStarts[r]);
       v = ViewSamples();
       if (!inMemory && buckets.pendingBytes > budget / 4) buckets.Flush();
     }

@@ -66,16 +66,20 @@ float GetF32(const uint8_t* p) {
 
 double SignNotZero(double x) { return x >= 0 ? 1.0 : -1.0; }
 
-// Square [-1,1]^2 -> unit vector (Cigolle et al. 2014, listing 2).
-Vec3d OctDecode(double u, double v) {
+// Square [-1,1]^2 -> direction on the octahedron |x| + |y| + |z| = 1 (Cigolle et al. 2014,
+// listing 2, before normalisation).
+Vec3d OctDecodeUnnormalised(double u, double v) {
   Vec3d d(u, v, 1.0 - std::abs(u) - std::abs(v));
   if (d.z() < 0) {
     const double x = d.x(), y = d.y();
     d.x() = (1.0 - std::abs(y)) * SignNotZero(x);
     d.y() = (1.0 - std::abs(x)) * SignNotZero(y);
   }
-  return d.normalized();
+  return d;
 }
+
+// Square [-1,1]^2 -> unit vector.
+Vec3d OctDecode(double u, double v) { return OctDecodeUnnormalised(u, v).normalized(); }
 
 double SnormToDouble(int16_t q) { return std::max(-1.0, double(q) / 32767.0); }
 
@@ -92,14 +96,35 @@ void OctEncode(const Vec3f& dirIn, int16_t& qu, int16_t& qv) {
     v = (1.0 - std::abs(d.x())) * SignNotZero(d.y());
   }
   const Vec3d target = d.normalized();
+  // Fast path: a direction within 1.4e-6 rad (cos^2 >= 1 - 2e-12) of its nearest lattice point
+  // takes that point; adjacent lattice directions are at least ~1.7e-5 rad apart, so no other
+  // candidate can be closer. Directions decoded from SAMPLES (re-encoded when samples move
+  // between bucket and block files) always take it.
+  {
+    const double ru = std::nearbyint(std::clamp(u, -1.0, 1.0) * 32767.0);
+    const double rv = std::nearbyint(std::clamp(v, -1.0, 1.0) * 32767.0);
+    const Vec3d d0 = OctDecodeUnnormalised(ru / 32767.0, rv / 32767.0);
+    const double dot = d0.dot(target);
+    if (dot > 0 && dot * dot >= (1.0 - 2e-12) * d0.squaredNorm()) {
+      qu = int16_t(ru), qv = int16_t(rv);
+      return;
+    }
+  }
   const double fu = std::floor(std::clamp(u, -1.0, 1.0) * 32767.0);
   const double fv = std::floor(std::clamp(v, -1.0, 1.0) * 32767.0);
-  double best = -2;
+  // The candidate with the largest cosine dot(d, target) / |d|. Neighbouring lattice points lie
+  // within a degree of the target, so every dot is positive and cosines compare as
+  // dot_a^2 |d_b|^2 > dot_b^2 |d_a|^2: no square root or division per candidate.
+  double bestDot = 0, bestNorm2 = 1;
+  bool have = false;
   for (int i = 0; i < 4; ++i) {
     const int16_t cu = int16_t(std::clamp(fu + (i & 1), -32767.0, 32767.0));
     const int16_t cv = int16_t(std::clamp(fv + (i >> 1), -32767.0, 32767.0));
-    const double c = OctDecode(SnormToDouble(cu), SnormToDouble(cv)).dot(target);
-    if (c > best) { best = c; qu = cu; qv = cv; }
+    const Vec3d d = OctDecodeUnnormalised(SnormToDouble(cu), SnormToDouble(cv));
+    const double dot = d.dot(target), n2 = d.squaredNorm();
+    const bool better = !have || (dot > 0 && (bestDot <= 0 || dot * dot * bestNorm2 > bestDot * bestDot * n2)) ||
+                        (dot <= 0 && bestDot <= 0 && dot * std::sqrt(bestNorm2) > bestDot * std::sqrt(n2));
+    if (better) have = true, bestDot = dot, bestNorm2 = n2, qu = cu, qv = cv;
   }
 }
 

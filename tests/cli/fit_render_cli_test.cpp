@@ -157,6 +157,37 @@ TEST(FitRenderCli, BaselinesRenderFromTheTrainingViews) {
   EXPECT_NE(log.find("--proxy"), std::string::npos) << log;
 }
 
+TEST(FitRenderCli, DepthOracleIsLabelledAndNeedsDepth) {
+  const Pipeline& p = TinyPipeline();
+  ASSERT_EQ(p.status, 0) << p.log;
+  std::string log;
+  const std::string out = p.dir + "/ulr-oracle";
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " render --method ulr --geometry depth --dataset " + p.dir + "/ds --split test --out " +
+                          out,
+                      &log),
+            0)
+      << log;
+  EXPECT_NE(log.find("ORACLE"), std::string::npos) << log;
+  const auto t = nlohmann::json::parse(ReadFile(out + "/timing.json"));
+  EXPECT_EQ(t["geometry"], "depth-oracle");
+  EXPECT_EQ(t["size"]["what"], "training images (PNG)");
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " eval " + out + " --dataset " + p.dir + "/ds", &log), 0) << log;
+  const auto e = nlohmann::json::parse(ReadFile(out + ".eval/eval.json"));
+  EXPECT_EQ(e["method"], "ulr (depth oracle)") << "every table names the oracle";
+  EXPECT_GT(e["mean"]["psnr"].get<double>(), 15.0);
+  // Not for SMoE, not with --res (the depth maps have the views' own size).
+  EXPECT_NE(test::Run(test::SmoeBinary() + " render " + p.dir + "/m.smoe --geometry depth --proxy " + p.dir + "/proxy.glb --dataset " +
+                          p.dir + "/ds --out " + p.dir + "/o2",
+                      &log),
+            0);
+  EXPECT_NE(log.find("--geometry depth is for --method ulr or nearest"), std::string::npos) << log;
+  EXPECT_NE(test::Run(test::SmoeBinary() + " render --method ulr --geometry depth --res 16x16 --dataset " + p.dir + "/ds --out " +
+                          p.dir + "/o3",
+                      &log),
+            0);
+  EXPECT_NE(log.find("not --eye or --res"), std::string::npos) << log;
+}
+
 TEST(FitRenderCli, InfoDescribesAModel) {
   const Pipeline& p = TinyPipeline();
   ASSERT_EQ(p.status, 0) << p.log;

@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 
@@ -143,6 +145,42 @@ TEST(SampleEncoding, RoundTripWithinTheDerivedBounds) {
   }
   // The quantisation is actually exercised (not a lossless accident).
   EXPECT_GT(maxErr, 1e-6);
+}
+
+// Samples move between bucket and block files as decoded and re-encoded values: re-encoding a
+// decoded sample must give the same bytes, and the precise encoder must keep the closest of the
+// four lattice neighbours (checked against a brute-force search).
+TEST(SampleEncoding, ReEncodingIsExactAndEncodingPicksTheClosestNeighbour) {
+  Rng rng(41);
+  for (int i = 0; i < 20000; ++i) {
+    Vec3f d(float(rng.Normal()), float(rng.Normal()), float(rng.Normal()));
+    if (i % 10 == 0) d[i % 3] = 0;  // octahedron edges
+    d.normalize();
+    Sample s;
+    s.position = Vec3f(1, 2, 3);
+    s.direction = d;
+    s.color = Vec3f(0.5f, 0.25f, 1.f);
+    uint8_t a[kSampleBytes], b[kSampleBytes];
+    EncodeSample(s, a);
+    EncodeSample(DecodeSample(a), b);
+    ASSERT_EQ(std::memcmp(a, b, kSampleBytes), 0) << "direction " << d.transpose();
+    // Brute force over the 5x5 lattice neighbourhood of the stored code, in double (the
+    // octahedral decoding of Cigolle et al. 2014, listing 2).
+    const int16_t qu = int16_t(uint16_t(a[12] | (a[13] << 8))), qv = int16_t(uint16_t(a[14] | (a[15] << 8)));
+    const auto cosine = [&](int cu, int cv) {
+      const double u = std::max(-1.0, cu / 32767.0), v = std::max(-1.0, cv / 32767.0);
+      Eigen::Vector3d o(u, v, 1 - std::abs(u) - std::abs(v));
+      if (o.z() < 0) o = Eigen::Vector3d((1 - std::abs(v)) * (u >= 0 ? 1 : -1), (1 - std::abs(u)) * (v >= 0 ? 1 : -1), o.z());
+      return o.normalized().dot(d.cast<double>().normalized());
+    };
+    const double stored = cosine(qu, qv);
+    for (int du = -2; du <= 2; ++du)
+      for (int dv = -2; dv <= 2; ++dv) {
+        const int cu = std::clamp(qu + du, -32767, 32767), cv = std::clamp(qv + dv, -32767, 32767);
+        ASSERT_LE(cosine(cu, cv), stored + 1e-15) << "lattice neighbour (" << du << ", " << dv << ") is closer for "
+                                                  << d.transpose();
+      }
+  }
 }
 
 TEST(SampleEncoding, DegenerateInputsAreStoredSafely) {

@@ -35,6 +35,10 @@ struct ViewSamples {
   std::vector<int32_t> objectIds;
   int64_t pixels = 0, skippedMiss = 0, skippedMasked = 0, skippedInvalidDepth = 0, skippedOutsideFov = 0;
   std::vector<Vec3f> missColors;  ///< Colours of pixels whose rays miss the proxy (background estimate).
+  /// Out of core only (filled by the driver, not by ReprojectView): the samples in their stored
+  /// form grouped into runs of one bucket each, run r = [runStarts[r], runStarts[r + 1]).
+  std::vector<uint8_t> encoded;
+  std::vector<int64_t> runKeys, runStarts;
 };
 
 /// Reprojects one frame's pixels (PIPELINE.md: cast each pixel's ray against the proxy, or
