@@ -25,6 +25,7 @@
 
 #include "smoe/core/error.h"
 #include "smoe/core/fs.h"
+#include "smoe/core/memory.h"
 #include "smoe/core/parallel.h"
 #include "smoe/core/progress.h"
 
@@ -65,10 +66,12 @@ Sample Quantised(const Vec3f& position, const Vec3f& direction, const Vec3f& col
 struct MissHistogram {
   std::vector<uint32_t> bins = std::vector<uint32_t>(3 * 65536, 0);
   int64_t count = 0;
-  void Add(const Vec3f& c) {
-    for (int k = 0; k < 3; ++k)
-      ++bins[size_t(k) * 65536 + size_t(std::lround(std::clamp(c[k], 0.f, 1.f) * 65535.f))];
-    ++count;
+  static uint16_t Code(float c) { return uint16_t(std::lround(std::clamp(c, 0.f, 1.f) * 65535.f)); }
+  // Codes of (r, g, b) triples, as the reprojection workers quantise them.
+  void AddCodes(const std::vector<uint16_t>& codes) {
+    for (size_t i = 0; i + 2 < codes.size(); i += 3)
+      ++bins[codes[i]], ++bins[65536 + size_t(codes[i + 1])], ++bins[2 * 65536 + size_t(codes[i + 2])];
+    count += int64_t(codes.size() / 3);
   }
   void Merge(const MissHistogram& o) {
     for (size_t i = 0; i < bins.size(); ++i) bins[i] += o.bins[i];
@@ -409,10 +412,20 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   }
   const int64_t bytesPerSample = int64_t(sizeof(Sample)) * 2 + 16;
   const int64_t bytesPerViewPixel = 3 * 4 + 4 + 1 + 2 + int64_t(sizeof(Sample)) + 4 + 12;
-  const int64_t baseBytes = int64_t(48) << 20;  // code, proxy, Embree BVH, allocator slack
-  const int64_t budget = std::max<int64_t>(params.memoryBytes - baseBytes - int64_t(caster.scene().TriangleCount()) * 200,
-                                           params.memoryBytes / 4);
-  const int batch = int(std::clamp<int64_t>(budget / 4 / std::max<int64_t>(1, maxPixels * bytesPerViewPixel), 1,
+  // What the process holds before any work (code and the shared libraries it maps, about
+  // 130 MiB with OpenImageIO's dependencies; the proxy and Embree's BVH are built by now) counts
+  // towards peak RSS, so the working set gets the rest of --memory, less 32 MiB of allocator slack.
+  const int64_t startRss = ResidentBytes();
+  const int64_t baseBytes = std::max<int64_t>(int64_t(48) << 20, startRss + (int64_t(32) << 20));
+  if (baseBytes + params.memoryBytes / 4 > params.memoryBytes)
+    fmt::print(stderr,
+               "preprocess: warning: --memory {} MiB leaves little beside the {} MiB the process holds before any work; "
+               "the working set is held to {} MiB and peak RSS may exceed the bound\n",
+               params.memoryBytes >> 20, startRss >> 20, std::max(params.memoryBytes - baseBytes, params.memoryBytes / 4) >> 20);
+  const int64_t budget = std::max<int64_t>(params.memoryBytes - baseBytes, params.memoryBytes / 4);
+  // Reprojection holds the views in flight (up to half the budget) and the pending bucket bytes
+  // (flushed past a quarter); partitioning, which comes after, holds a bucket (half).
+  const int batch = int(std::clamp<int64_t>(budget / 2 / std::max<int64_t>(1, maxPixels * bytesPerViewPixel), 1,
                                             std::max(1, 2 * MaxThreads())));
   const int64_t planCapacity = std::max<int64_t>(params.partition.blockSamples, budget / 2 / bytesPerSample);
   const int64_t bucketCapacity = params.maxBucketSamples > 0 ? params.maxBucketSamples : planCapacity;
@@ -449,22 +462,29 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   for (size_t first = 0; first < frames.size(); first += size_t(batch)) {
     const size_t n = std::min(frames.size() - first, size_t(batch));
     std::vector<ViewSamples> views(n);
+    std::vector<std::vector<uint16_t>> missCodes(n);
     ParallelFor(int64_t(n), 1, [&](int64_t b, int64_t e) {
       for (int64_t i = b; i < e; ++i) {
         ViewSamples& v = views[size_t(i)];
         v = ReprojectView(ds, frames[first + size_t(i)], caster, params, planar, objectMap);
         if (!inMemory) EncodeForBuckets(buckets, v);
+        // Background estimate: quantise the missed pixels' colours here, in parallel; the
+        // histogram's integer counts do not depend on the order they are added in.
+        missCodes[size_t(i)].resize(3 * v.missColors.size());
+        for (size_t c = 0; c < v.missColors.size(); ++c)
+          for (int k = 0; k < 3; ++k) missCodes[size_t(i)][3 * c + size_t(k)] = MissHistogram::Code(v.missColors[c][k]);
+        v.missColors = std::vector<Vec3f>();
         progress.Add();
       }
     });
     // Append in view order so every run sees the samples in the same order.
+    for (const auto& codes : missCodes) miss.AddCodes(codes);
     for (ViewSamples& v : views) {
       stats.trainingPixels += v.pixels;
       stats.skippedMiss += v.skippedMiss;
       stats.skippedMasked += v.skippedMasked;
       stats.skippedInvalidDepth += v.skippedInvalidDepth;
       stats.skippedOutsideFov += v.skippedOutsideFov;
-      for (const Vec3f& c : v.missColors) miss.Add(c);
       for (size_t s = 0; s < v.objectIds.size(); ++s) {
         const int o = v.objectIds[s];
         ++stats.samplesPerObject[size_t(o)];
