@@ -395,8 +395,8 @@ int64_t FinishAll(Scratch& s, const KernelEval* ks, const std::vector<std::pair<
 
 }  // namespace
 
-// LeafLogWeightBounds (regression.h): one lane per kernel so the loops vectorise. Two lower bounds of each Mahalanobis distance are
-// combined (the larger is used):
+// LeafLogWeightBounds (regression.h): one lane per kernel so the loops vectorise. Two lower
+// bounds of each Mahalanobis distance are combined (the larger is used):
 //   isotropic: the box's distance to the kernel's mean over the largest marginal eigenvalue
 //     (kernel_bvh.h's argument for single kernels);
 //   interval: through the kernel's whitening z = L^-1 (u - mu) (lower-triangular, so its first
@@ -407,8 +407,8 @@ int64_t FinishAll(Scratch& s, const KernelEval* ks, const std::vector<std::pair<
 //     surfaces produce.
 // Float rounding is covered by shrinking each |z_r| bound by 1e-5 of the magnitudes summed.
 __attribute__((target_clones("avx512f", "avx2", "default")))
-void LeafLogWeightBounds(const PreparedObject::Bounds& bs, int first, const float* __restrict c, const float* __restrict h,
-                float* __restrict b, float* __restrict bx) {
+void LeafLogWeightBounds(const PreparedObject::Bounds& bs, int first, const float* __restrict c,
+                         const float* __restrict h, float* __restrict b, float* __restrict bx) {
   constexpr int L = KernelBvh::kLeafSize;
   float ev[6][L], m6[L], m3[L], kx[L], kd[L];
   for (int j = 0; j < 6; ++j)
