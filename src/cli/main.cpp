@@ -4,8 +4,10 @@
 
 #include "commands.h"
 #include "smoe/core/error.h"
+#include "smoe/core/memory.h"
 
 int main(int argc, char** argv) {
+  smoe::ReuseFreedMemory();
   CLI::App app{"smoe: surface light fields modelled with a Steered Mixture-of-Experts"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "smoe 0.1.0");

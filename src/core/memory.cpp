@@ -1,10 +1,13 @@
 // ResidentBytes (memory.h): the second field of /proc/self/statm is the resident page count
-// (proc(5)).
+// (proc(5)). ReuseFreedMemory: glibc's mallopt(3) M_MMAP_THRESHOLD and M_TRIM_THRESHOLD.
 #include "smoe/core/memory.h"
 
 #include <fstream>
 
 #include <unistd.h>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 
 namespace smoe {
 
@@ -14,6 +17,24 @@ int64_t ResidentBytes() {
   if (!(in >> size >> resident)) return 0;
   const long page = sysconf(_SC_PAGESIZE);
   return page > 0 ? resident * int64_t(page) : 0;
+}
+
+bool ReuseFreedMemory() {
+#if defined(__GLIBC__)
+  // By default glibc serves blocks above a dynamic threshold (128 KiB at first) with their own
+  // mmap and unmaps them on free, and trims the heap's top past 128 KiB: a stage that decodes an
+  // image and fills sample arrays per view then page-faults every byte of them again for every
+  // view (measured: 400 k minor faults and a third of preprocess's CPU time for 169 views of
+  // 512x512). 32 MiB is the largest mmap threshold mallopt accepts on 64-bit systems
+  // (DEFAULT_MMAP_THRESHOLD_MAX); blocks below it come from the heap and, with the trim threshold
+  // raised, stay there for the next view. Peak resident memory is unchanged: freed memory is
+  // reused, not added to.
+  const bool mmapOk = mallopt(M_MMAP_THRESHOLD, 32 << 20) == 1;
+  const bool trimOk = mallopt(M_TRIM_THRESHOLD, 256 << 20) == 1;
+  return mmapOk && trimOk;
+#else
+  return false;
+#endif
 }
 
 }  // namespace smoe

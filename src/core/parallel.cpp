@@ -4,6 +4,7 @@
 #include <tbb/blocked_range2d.h>
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_pipeline.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
@@ -19,6 +20,31 @@ void ParallelFor(int64_t n, int64_t chunk, const std::function<void(int64_t, int
   tbb::parallel_for(tbb::blocked_range<int64_t>(0, nChunks, 1), [&](const tbb::blocked_range<int64_t>& r) {
     for (int64_t c = r.begin(); c != r.end(); ++c) body(c * chunk, std::min(n, (c + 1) * chunk));
   });
+}
+
+void ParallelOrdered(int64_t n, int inFlight, const std::function<void(int64_t)>& work,
+                     const std::function<void(int64_t)>& consume) {
+  if (n <= 0) return;
+  inFlight = std::max(1, inFlight);
+  int64_t next = 0;
+  // A token lives from the input filter until the consume filter has run, so at most inFlight
+  // items are between work and consume at any time (TBB's max_number_of_live_tokens).
+  tbb::parallel_pipeline(
+      size_t(inFlight),
+      tbb::make_filter<void, int64_t>(tbb::filter_mode::serial_in_order,
+                                      [&](tbb::flow_control& fc) -> int64_t {
+                                        if (next >= n) {
+                                          fc.stop();
+                                          return 0;
+                                        }
+                                        return next++;
+                                      }) &
+          tbb::make_filter<int64_t, int64_t>(tbb::filter_mode::parallel,
+                                             [&](int64_t i) {
+                                               work(i);
+                                               return i;
+                                             }) &
+          tbb::make_filter<int64_t, void>(tbb::filter_mode::serial_in_order, [&](int64_t i) { consume(i); }));
 }
 
 void ParallelForTiles(int width, int height, int tileSize, const std::function<void(int, int, int, int)>& body) {

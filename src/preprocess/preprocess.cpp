@@ -16,6 +16,7 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -50,15 +51,24 @@ constexpr float kFarDepth = 1e9f;
 bool ValidDepth(float d) { return std::isfinite(d) && d > 0 && d < kFarDepth; }
 
 // Samples are quantised exactly as SAMPLES stores them, so that in-memory and out-of-core runs
-// (which round-trip through bucket files) agree bit for bit.
-Sample Quantised(const Vec3f& position, const Vec3f& direction, const Vec3f& color) {
+// (which round-trip through bucket files) agree bit for bit. The stored form is made once per
+// sample, here; later stages copy those bytes (buckets) or decode them (partition).
+void AppendQuantised(ViewSamples& out, bool decode, const Vec3f& position, const Vec3f& direction, const Vec3f& color) {
   Sample s;
   s.position = position;
   s.direction = direction;
   s.color = color.cwiseMax(0.f).cwiseMin(1.f);
-  uint8_t bytes[kSampleBytes];
-  EncodeSample(s, bytes);
-  return DecodeSample(bytes);
+  const size_t at = out.encoded.size();
+  out.encoded.resize(at + kSampleBytes);
+  EncodeSample(s, out.encoded.data() + at);
+  if (decode) out.samples.push_back(DecodeSample(out.encoded.data() + at));
+}
+
+// Position of an encoded sample (the first 12 bytes, float32 little-endian, samples.cpp).
+Vec3f EncodedPosition(const uint8_t* p) {
+  float xyz[3];
+  std::memcpy(xyz, p, sizeof xyz);
+  return Vec3f(xyz[0], xyz[1], xyz[2]);
 }
 
 // Background estimate: exact median of the 16-bit quantised miss colours per channel, kept as
@@ -227,23 +237,24 @@ struct Buckets {
 
 // Out of core: a view's samples in their stored form, grouped by bucket (stable, so every
 // bucket receives its samples in view and pixel order, as when they were appended one by one),
-// computed in the worker that reprojected the view; the samples themselves are dropped.
-void EncodeForBuckets(const Buckets& buckets, ViewSamples& v) {
-  const size_t n = v.samples.size();
+// computed in the worker that reprojected the view.
+void GroupForBuckets(const Buckets& buckets, ViewSamples& v) {
+  const size_t n = v.objectIds.size();
   std::vector<int64_t> keys(n);
   std::vector<uint32_t> order(n);
-  for (size_t s = 0; s < n; ++s) keys[s] = buckets.Key(v.objectIds[s], v.samples[s].position), order[s] = uint32_t(s);
+  for (size_t s = 0; s < n; ++s)
+    keys[s] = buckets.Key(v.objectIds[s], EncodedPosition(v.encoded.data() + s * kSampleBytes)), order[s] = uint32_t(s);
   std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return keys[a] < keys[b]; });
-  v.encoded.resize(n * kSampleBytes);
+  std::vector<uint8_t> grouped(n * kSampleBytes);
   v.runKeys.clear();
   v.runStarts.clear();
   for (size_t i = 0; i < n; ++i) {
     const uint32_t s = order[i];
-    EncodeSample(v.samples[s], v.encoded.data() + i * kSampleBytes);
+    std::memcpy(grouped.data() + i * kSampleBytes, v.encoded.data() + size_t(s) * kSampleBytes, kSampleBytes);
     if (i == 0 || keys[s] != keys[order[i - 1]]) v.runKeys.push_back(keys[s]), v.runStarts.push_back(int64_t(i));
   }
   v.runStarts.push_back(int64_t(n));
-  v.samples = std::vector<Sample>();
+  v.encoded = std::move(grouped);
 }
 
 std::vector<Sample> ReadBucket(const std::string& path, int64_t count) {
@@ -253,14 +264,16 @@ std::vector<Sample> ReadBucket(const std::string& path, int64_t count) {
   if (!in || in.gcount() != std::streamsize(bytes.size()))
     throw Error("bucket file '{}' is shorter than the {} samples written to it", path, count);
   std::vector<Sample> samples(static_cast<size_t>(count));
-  for (int64_t i = 0; i < count; ++i) samples[size_t(i)] = DecodeSample(bytes.data() + size_t(i) * kSampleBytes);
+  ParallelFor(count, int64_t(1) << 16, [&](int64_t b, int64_t e) {
+    for (int64_t i = b; i < e; ++i) samples[size_t(i)] = DecodeSample(bytes.data() + size_t(i) * kSampleBytes);
+  });
   return samples;
 }
 
 
-// Reads a bucket file in chunks of the stored form (bounded memory).
+// Reads a bucket file in chunks of the stored form (bounded memory), one record at a time.
 template <typename F>
-void StreamBucket(const std::string& path, int64_t count, const F& onSample) {
+void StreamBucket(const std::string& path, int64_t count, const F& onRecord) {
   std::ifstream in(path, std::ios::binary);
   std::vector<uint8_t> bytes;
   const int64_t chunk = 1 << 16;
@@ -269,12 +282,13 @@ void StreamBucket(const std::string& path, int64_t count, const F& onSample) {
     bytes.resize(size_t(n) * kSampleBytes);
     in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(bytes.size()));
     if (!in) throw Error("bucket file '{}' is shorter than the {} samples written to it", path, count);
-    for (int64_t i = 0; i < n; ++i) onSample(DecodeSample(bytes.data() + size_t(i) * kSampleBytes));
+    for (int64_t i = 0; i < n; ++i) onRecord(bytes.data() + size_t(i) * kSampleBytes);
   }
 }
 
 // Partitions the samples of one bucket file, splitting it into octants (at the midpoint of its
 // samples' bounds, written to child files in file order) while it holds more than `capacity`.
+// Splitting moves the stored records as they are: only their positions are read.
 void PartitionBucketFile(const std::string& path, int64_t count, int64_t capacity, int depth,
                          const std::function<void(std::vector<Sample>&&)>& emit) {
   std::error_code ec;
@@ -285,7 +299,7 @@ void PartitionBucketFile(const std::string& path, int64_t count, int64_t capacit
     return;
   }
   Bounds3f b;
-  StreamBucket(path, count, [&](const Sample& s) { b.Extend(s.position); });
+  StreamBucket(path, count, [&](const uint8_t* r) { b.Extend(EncodedPosition(r)); });
   const Vec3f mid = b.Center();
   std::array<std::ofstream, 8> children;
   std::array<int64_t, 8> childCount{};
@@ -298,12 +312,11 @@ void PartitionBucketFile(const std::string& path, int64_t count, int64_t capacit
     if (!children[size_t(c)]) throw Error("cannot write bucket file '{}' (disk full?)", childPath(c));
     buffers[size_t(c)].clear();
   };
-  StreamBucket(path, count, [&](const Sample& s) {
-    const int c = (s.position.x() > mid.x() ? 1 : 0) | (s.position.y() > mid.y() ? 2 : 0) | (s.position.z() > mid.z() ? 4 : 0);
+  StreamBucket(path, count, [&](const uint8_t* r) {
+    const Vec3f p = EncodedPosition(r);
+    const int c = (p.x() > mid.x() ? 1 : 0) | (p.y() > mid.y() ? 2 : 0) | (p.z() > mid.z() ? 4 : 0);
     auto& buf = buffers[size_t(c)];
-    const size_t at = buf.size();
-    buf.resize(at + kSampleBytes);
-    EncodeSample(s, buf.data() + at);
+    buf.insert(buf.end(), r, r + kSampleBytes);
     ++childCount[size_t(c)];
     if (buf.size() >= (size_t(1) << 20)) flush(c);
   });
@@ -323,7 +336,7 @@ void PartitionBucketFile(const std::string& path, int64_t count, int64_t capacit
 }  // namespace
 
 ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, const PreprocessParams& params,
-                          bool planarDepth, const std::vector<int>& objectMap) {
+                          bool planarDepth, const std::vector<int>& objectMap, bool decode) {
   const Frame& f = ds.frames[frame];
   const Camera& cam = f.camera;
   const bool useDepth = params.depth == DepthSource::Dataset;
@@ -335,7 +348,8 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
 
   ViewSamples out;
   out.pixels = int64_t(cam.width) * cam.height;
-  out.samples.reserve(size_t(out.pixels));
+  if (decode) out.samples.reserve(size_t(out.pixels));
+  out.encoded.reserve(size_t(out.pixels) * kSampleBytes);
   out.objectIds.reserve(size_t(out.pixels));
   std::vector<Ray> rays;
   std::vector<int> rayPixel;
@@ -361,7 +375,7 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
       const Vec3f dirToCamera = (-rays[r].direction).cast<float>();
       if (!useDepth) {
         if (!hits[r]) { ++out.skippedMiss; out.missColors.push_back(color); continue; }
-        out.samples.push_back(Quantised(hits[r]->position, dirToCamera, color));
+        AppendQuantised(out, decode, hits[r]->position, dirToCamera, color);
         out.objectIds.push_back(hits[r]->objectId);
         continue;
       }
@@ -377,7 +391,7 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
         if (near) object = *near;
       }
       if (object < 0) { ++out.skippedMiss; out.missColors.push_back(color); continue; }
-      out.samples.push_back(Quantised(position, dirToCamera, color));
+      AppendQuantised(out, decode, position, dirToCamera, color);
       out.objectIds.push_back(object);
     }
   }
@@ -411,7 +425,6 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
     totalPixels += px;
   }
   const int64_t bytesPerSample = int64_t(sizeof(Sample)) * 2 + 16;
-  const int64_t bytesPerViewPixel = 3 * 4 + 4 + 1 + 2 + int64_t(sizeof(Sample)) + 4 + 12;
   // What the process holds before any work (code and the shared libraries it maps, about
   // 130 MiB with OpenImageIO's dependencies; the proxy and Embree's BVH are built by now) counts
   // towards peak RSS, so the working set gets the rest of --memory, less 32 MiB of allocator slack.
@@ -423,13 +436,19 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
                "the working set is held to {} MiB and peak RSS may exceed the bound\n",
                params.memoryBytes >> 20, startRss >> 20, std::max(params.memoryBytes - baseBytes, params.memoryBytes / 4) >> 20);
   const int64_t budget = std::max<int64_t>(params.memoryBytes - baseBytes, params.memoryBytes / 4);
-  // Reprojection holds the views in flight (up to half the budget) and the pending bucket bytes
-  // (flushed past a quarter); partitioning, which comes after, holds a bucket (half).
-  const int batch = int(std::clamp<int64_t>(budget / 2 / std::max<int64_t>(1, maxPixels * bytesPerViewPixel), 1,
-                                            std::max(1, 2 * MaxThreads())));
+  // Reprojection holds the views in flight (up to 5/8 of the budget) and the pending bucket
+  // bytes (flushed past a quarter); partitioning, which comes after, holds a bucket (half).
   const int64_t planCapacity = std::max<int64_t>(params.partition.blockSamples, budget / 2 / bytesPerSample);
   const int64_t bucketCapacity = params.maxBucketSamples > 0 ? params.maxBucketSamples : planCapacity;
   const bool inMemory = !params.forceOutOfCore && totalPixels <= bucketCapacity;
+  // A view in flight holds its decoded image (float RGB, plus OpenImageIO's 8-bit read buffer),
+  // the depth and ID maps when they are read, per pixel at most one stored sample (and its grouped
+  // copy, keys and order out of core; its decoded form in memory), object ID, and miss colour.
+  const bool useDepth = params.depth == DepthSource::Dataset;
+  const int64_t bytesPerViewPixel = 12 + 3 + 1 + (useDepth ? 4 + 2 : 0) + 4 + 12 + 6 +
+                                    (inMemory ? int64_t(sizeof(Sample)) + kSampleBytes : 2 * kSampleBytes + 8 + 4);
+  const int batch = int(std::clamp<int64_t>(budget / 8 * 5 / std::max<int64_t>(1, maxPixels * bytesPerViewPixel), 1,
+                                            std::max(1, 2 * MaxThreads())));
 
   MakeDirectories(outFolder);
   // A stale index would make an interrupted run look complete: remove it first.
@@ -438,7 +457,9 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
 
   Buckets buckets;
   buckets.folder = (fs::path(outFolder) / ".buckets").string();
-  std::vector<std::vector<Sample>> perObject(inMemory ? size_t(nObjects) : 0);
+  // In memory: each view's samples split per object (in the worker), kept as pieces in view order
+  // and joined per object once its size is known (no growing of one huge array per object).
+  std::vector<std::vector<std::vector<Sample>>> perObjectPieces(inMemory ? size_t(nObjects) : 0);
   if (!inMemory) {
     fs::remove_all(buckets.folder, ec);
     MakeDirectories(buckets.folder);
@@ -459,44 +480,55 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   stats.samplesPerObject.assign(size_t(nObjects), 0);
   MissHistogram miss;
   Progress progress("preprocess: reproject", int64_t(frames.size()));
-  for (size_t first = 0; first < frames.size(); first += size_t(batch)) {
-    const size_t n = std::min(frames.size() - first, size_t(batch));
-    std::vector<ViewSamples> views(n);
-    std::vector<std::vector<uint16_t>> missCodes(n);
-    ParallelFor(int64_t(n), 1, [&](int64_t b, int64_t e) {
-      for (int64_t i = b; i < e; ++i) {
-        ViewSamples& v = views[size_t(i)];
-        v = ReprojectView(ds, frames[first + size_t(i)], caster, params, planar, objectMap);
-        if (!inMemory) EncodeForBuckets(buckets, v);
+  // Views are reprojected in parallel, at most `batch` in flight, and appended in view order on
+  // one thread while later views are being reprojected, so every run sees the samples in the
+  // same order.
+  std::vector<ViewSamples> views(static_cast<size_t>(batch));
+  std::vector<std::vector<uint16_t>> missCodes(static_cast<size_t>(batch));
+  std::vector<std::vector<std::vector<Sample>>> viewPieces(static_cast<size_t>(batch));
+  ParallelOrdered(
+      int64_t(frames.size()), batch,
+      [&](int64_t i) {
+        ViewSamples& v = views[size_t(i % batch)];
+        v = ReprojectView(ds, frames[size_t(i)], caster, params, planar, objectMap, /*decode=*/inMemory);
+        if (!inMemory) GroupForBuckets(buckets, v);
+        if (inMemory) {
+          std::vector<std::vector<Sample>>& pieces = viewPieces[size_t(i % batch)];
+          pieces.assign(size_t(nObjects), {});
+          std::vector<int64_t> count(size_t(nObjects), 0);
+          for (int32_t o : v.objectIds) ++count[size_t(o)];
+          for (int o = 0; o < nObjects; ++o) pieces[size_t(o)].reserve(size_t(count[size_t(o)]));
+          for (size_t k = 0; k < v.samples.size(); ++k) pieces[size_t(v.objectIds[k])].push_back(v.samples[k]);
+          v.samples = std::vector<Sample>();
+        }
         // Background estimate: quantise the missed pixels' colours here, in parallel; the
         // histogram's integer counts do not depend on the order they are added in.
-        missCodes[size_t(i)].resize(3 * v.missColors.size());
+        std::vector<uint16_t>& codes = missCodes[size_t(i % batch)];
+        codes.resize(3 * v.missColors.size());
         for (size_t c = 0; c < v.missColors.size(); ++c)
-          for (int k = 0; k < 3; ++k) missCodes[size_t(i)][3 * c + size_t(k)] = MissHistogram::Code(v.missColors[c][k]);
+          for (int k = 0; k < 3; ++k) codes[3 * c + size_t(k)] = MissHistogram::Code(v.missColors[c][k]);
         v.missColors = std::vector<Vec3f>();
         progress.Add();
-      }
-    });
-    // Append in view order so every run sees the samples in the same order.
-    for (const auto& codes : missCodes) miss.AddCodes(codes);
-    for (ViewSamples& v : views) {
-      stats.trainingPixels += v.pixels;
-      stats.skippedMiss += v.skippedMiss;
-      stats.skippedMasked += v.skippedMasked;
-      stats.skippedInvalidDepth += v.skippedInvalidDepth;
-      stats.skippedOutsideFov += v.skippedOutsideFov;
-      for (size_t s = 0; s < v.objectIds.size(); ++s) {
-        const int o = v.objectIds[s];
-        ++stats.samplesPerObject[size_t(o)];
-        if (inMemory) perObject[size_t(o)].push_back(v.samples[s]);
-      }
-      for (size_t r = 0; r + 1 < v.runStarts.size(); ++r)
-        buckets.AddRun(v.runKeys[r], v.encoded.data() + size_t(v.runStarts[r]) * kSampleBytes,
-                       v.runStarts[r + 1] - v.runStarts[r]);
-      v = ViewSamples();
-      if (!inMemory && buckets.pendingBytes > budget / 4) buckets.Flush();
-    }
-  }
+      },
+      [&](int64_t i) {
+        ViewSamples& v = views[size_t(i % batch)];
+        miss.AddCodes(missCodes[size_t(i % batch)]);
+        stats.trainingPixels += v.pixels;
+        stats.skippedMiss += v.skippedMiss;
+        stats.skippedMasked += v.skippedMasked;
+        stats.skippedInvalidDepth += v.skippedInvalidDepth;
+        stats.skippedOutsideFov += v.skippedOutsideFov;
+        for (int32_t o : v.objectIds) ++stats.samplesPerObject[size_t(o)];
+        if (inMemory)
+          for (int o = 0; o < nObjects; ++o)
+            if (!viewPieces[size_t(i % batch)][size_t(o)].empty())
+              perObjectPieces[size_t(o)].push_back(std::move(viewPieces[size_t(i % batch)][size_t(o)]));
+        for (size_t r = 0; r + 1 < v.runStarts.size(); ++r)
+          buckets.AddRun(v.runKeys[r], v.encoded.data() + size_t(v.runStarts[r]) * kSampleBytes,
+                         v.runStarts[r + 1] - v.runStarts[r]);
+        v = ViewSamples();
+        if (!inMemory && buckets.pendingBytes > budget / 4) buckets.Flush();
+      });
   progress.Done();
   if (!inMemory) buckets.Flush();
 
@@ -525,12 +557,23 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   Progress partitionProgress("preprocess: partition", std::accumulate(stats.samplesPerObject.begin(), stats.samplesPerObject.end(), int64_t(0)));
   auto emit = [&](std::vector<Sample>&& samples, int object) {
     const int64_t n = int64_t(samples.size());
-    for (Block& b : PartitionObject(std::move(samples), object, params.partition)) writer.AddBlock(b);
+    const std::vector<Block> blocks = PartitionObject(std::move(samples), object, params.partition);
+    writer.AddBlocks(blocks.data(), int64_t(blocks.size()));
     partitionProgress.Add(n);
   };
   if (inMemory) {
-    for (int o = 0; o < nObjects; ++o)
-      if (!perObject[size_t(o)].empty()) emit(std::move(perObject[size_t(o)]), o);
+    for (int o = 0; o < nObjects; ++o) {
+      std::vector<std::vector<Sample>>& pieces = perObjectPieces[size_t(o)];
+      if (pieces.empty()) continue;
+      std::vector<Sample> samples;
+      samples.reserve(size_t(stats.samplesPerObject[size_t(o)]));
+      for (std::vector<Sample>& piece : pieces) {
+        samples.insert(samples.end(), piece.begin(), piece.end());
+        piece = std::vector<Sample>();
+      }
+      pieces.clear();
+      emit(std::move(samples), o);
+    }
   } else {
     // Buckets in key order (object-major). Samples are not spread evenly over the grid, so a
     // bucket can still exceed the capacity: it is then split into octants on disk, recursively.

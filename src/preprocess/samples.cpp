@@ -38,6 +38,7 @@
 
 #include "smoe/core/error.h"
 #include "smoe/core/fs.h"
+#include "smoe/core/parallel.h"
 
 namespace smoe {
 namespace fs = std::filesystem;
@@ -283,7 +284,6 @@ struct SamplesWriter::State {
   std::vector<std::string> tmpFiles;     // temporary path of every block file, in file order
   std::vector<int64_t> fileBytes;        // bytes written into each
   std::ofstream out;                     // the last file, while open
-  std::vector<uint8_t> buffer;
   bool finished = false;
 
   std::string CurrentName() const { return BlockFileName(int(tmpFiles.size()) - 1); }
@@ -334,38 +334,73 @@ const std::vector<BlockInfo>& SamplesWriter::Blocks() const {
   return state_ ? state_->blocks : kNone;
 }
 
-int SamplesWriter::AddBlock(const Block& block) {
-  if (!state_ || state_->finished) throw Error("SamplesWriter::AddBlock: writer is not open");
-  State& st = *state_;
-  const int index = int(st.blocks.size());
-  if (block.samples.empty()) throw Error("{}: block {} has no samples", st.folder, index);
-  if (block.objectId < 0) throw Error("{}: block {} has object ID {}", st.folder, index, block.objectId);
-  if (st.blocks.size() >= size_t(std::numeric_limits<int>::max())) throw Error("{}: too many blocks", st.folder);
-  const int64_t n = int64_t(block.samples.size());
-  const int64_t bytes = n * kSampleBytes;
+namespace {
 
+// A block in its stored form with its index entry (file and offset not yet known), or the reason
+// it cannot be stored. Pure: blocks are encoded in parallel and appended in order.
+struct EncodedBlock {
   BlockInfo info;
-  info.objectId = block.objectId;
-  info.count = n;
-  st.buffer.resize(size_t(bytes));
+  std::vector<uint8_t> bytes;
+  std::string error;  // names the block's sample; the writer adds the folder and block index
+};
+
+EncodedBlock EncodeBlock(const Block& block) {
+  EncodedBlock e;
+  if (block.samples.empty()) { e.error = "has no samples"; return e; }
+  if (block.objectId < 0) { e.error = fmt::format("has object ID {}", block.objectId); return e; }
+  const int64_t n = int64_t(block.samples.size());
+  e.info.objectId = block.objectId;
+  e.info.count = n;
+  e.info.bytes = n * kSampleBytes;
+  e.bytes.resize(size_t(e.info.bytes));
   for (int64_t i = 0; i < n; ++i) {
     const Sample& s = block.samples[size_t(i)];
-    if (!s.position.allFinite()) throw Error("{}: block {} sample {} has a non-finite position", st.folder, index, i);
-    info.bounds.Extend(s.position);
-    info.paddingCount += s.repeat ? 1 : 0;
-    EncodeSample(s, st.buffer.data() + i * kSampleBytes);
+    if (!s.position.allFinite()) { e.error = fmt::format("sample {} has a non-finite position", i); return e; }
+    e.info.bounds.Extend(s.position);
+    e.info.paddingCount += s.repeat ? 1 : 0;
+    EncodeSample(s, e.bytes.data() + i * kSampleBytes);
   }
-  info.bytes = bytes;
-  info.checksum = Checksum64(st.buffer.data(), st.buffer.size());
+  e.info.checksum = Checksum64(e.bytes.data(), e.bytes.size());
+  return e;
+}
 
-  if (st.tmpFiles.empty() || (st.fileBytes.back() > 0 && st.fileBytes.back() + bytes > st.maxFileBytes)) st.StartFile();
-  info.file = st.CurrentName();
-  info.offset = st.fileBytes.back();
-  st.out.write(reinterpret_cast<const char*>(st.buffer.data()), std::streamsize(bytes));
-  if (!st.out) throw Error("{}: write failed at block {} (disk full?)", FilePath(st.folder, info.file), index);
-  st.fileBytes.back() += bytes;
-  st.blocks.push_back(info);
-  return index;
+}  // namespace
+
+int SamplesWriter::AddBlock(const Block& block) {
+  return AddBlocks(&block, 1);
+}
+
+int SamplesWriter::AddBlocks(const Block* blocks, int64_t count) {
+  if (!state_ || state_->finished) throw Error("SamplesWriter::AddBlock: writer is not open");
+  State& st = *state_;
+  const int first = int(st.blocks.size());
+  if (count <= 0) return first;
+  if (int64_t(st.blocks.size()) + count > int64_t(std::numeric_limits<int>::max())) throw Error("{}: too many blocks", st.folder);
+  // Encoded in groups, so the stored copies held at once stay a few MiB beside the blocks.
+  constexpr int64_t kGroup = 32;
+  std::vector<EncodedBlock> encoded;
+  for (int64_t g = 0; g < count; g += kGroup) {
+    const int64_t n = std::min(kGroup, count - g);
+    encoded.assign(size_t(n), EncodedBlock{});
+    ParallelFor(n, 1, [&](int64_t b, int64_t e) {
+      for (int64_t i = b; i < e; ++i) encoded[size_t(i)] = EncodeBlock(blocks[g + i]);
+    });
+    for (EncodedBlock& e : encoded) {
+      const int index = int(st.blocks.size());
+      if (!e.error.empty()) throw Error("{}: block {} {}", st.folder, index, e.error);
+      BlockInfo& info = e.info;
+      if (st.tmpFiles.empty() || (st.fileBytes.back() > 0 && st.fileBytes.back() + info.bytes > st.maxFileBytes))
+        st.StartFile();
+      info.file = st.CurrentName();
+      info.offset = st.fileBytes.back();
+      st.out.write(reinterpret_cast<const char*>(e.bytes.data()), std::streamsize(e.bytes.size()));
+      if (!st.out) throw Error("{}: write failed at block {} (disk full?)", FilePath(st.folder, info.file), index);
+      st.fileBytes.back() += info.bytes;
+      st.blocks.push_back(std::move(info));
+      e.bytes = std::vector<uint8_t>();
+    }
+  }
+  return first;
 }
 
 void SamplesWriter::Finish(SamplesIndex index) {
@@ -436,7 +471,7 @@ void SamplesWriter::Finish(SamplesIndex index) {
 
 void WriteSamples(const std::string& folder, const std::vector<Block>& blocks, SamplesIndex index, int64_t maxFileBytes) {
   SamplesWriter writer(folder, maxFileBytes);
-  for (const Block& b : blocks) writer.AddBlock(b);
+  writer.AddBlocks(blocks.data(), int64_t(blocks.size()));
   writer.Finish(std::move(index));
 }
 

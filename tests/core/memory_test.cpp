@@ -19,5 +19,21 @@ TEST(Memory, ResidentBytesSeesTouchedPages) {
   EXPECT_EQ(block[kBytes - 1], 1);
 }
 
+// The allocator policy the command-line tool sets: glibc must accept both settings (mallopt
+// returns 1). Its effect on page faults is measured in bench/ (BENCHMARKS.md, preprocessing),
+// not here: glibc's dynamic thresholds make a small in-process check depend on earlier tests.
+TEST(Memory, AllocatorPolicyIsAccepted) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "AddressSanitizer replaces malloc; the glibc policy does not apply";
+#elif defined(__GLIBC__)
+  EXPECT_TRUE(ReuseFreedMemory());
+  std::unique_ptr<char[]> block(new char[size_t(16) << 20]);  // allocation still works under it
+  std::memset(block.get(), 2, size_t(16) << 20);
+  EXPECT_EQ(block[123], 2);
+#else
+  EXPECT_FALSE(ReuseFreedMemory());
+#endif
+}
+
 }  // namespace
 }  // namespace smoe

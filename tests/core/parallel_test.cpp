@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <stdexcept>
 #include <vector>
 
 namespace smoe {
@@ -28,6 +29,43 @@ TEST(Parallel, TilesCoverImageOnce) {
       for (int x = x0; x < x1; ++x) seen[y * 37 + x]++;
   });
   for (auto& s : seen) EXPECT_EQ(s.load(), 1);
+}
+
+// The ordered pipeline: every item is worked once and consumed once, in index order, after its
+// work; never more than inFlight items between work and consume (what lets callers keep results
+// in slot i % inFlight); an exception in work reaches the caller.
+TEST(Parallel, OrderedPipelineConsumesInOrderWithBoundedItemsInFlight) {
+  for (int threads : {1, 2}) {
+    for (int inFlight : {1, 3}) {
+      ThreadLimit limit(threads);
+      const int64_t n = 200;
+      std::vector<int64_t> slot(size_t(inFlight), -1);
+      std::vector<int64_t> consumed;
+      std::atomic<int> live{0}, maxLive{0};
+      ParallelOrdered(
+          n, inFlight,
+          [&](int64_t i) {
+            const int now = ++live;
+            int m = maxLive.load();
+            while (now > m && !maxLive.compare_exchange_weak(m, now)) {}
+            slot[size_t(i % inFlight)] = i * 7;
+          },
+          [&](int64_t i) {
+            EXPECT_EQ(slot[size_t(i % inFlight)], i * 7) << "slot overwritten before item " << i << " was consumed";
+            consumed.push_back(i);
+            --live;
+          });
+      ASSERT_EQ(consumed.size(), size_t(n));
+      for (int64_t i = 0; i < n; ++i) EXPECT_EQ(consumed[size_t(i)], i);
+      EXPECT_LE(maxLive.load(), inFlight);
+    }
+  }
+  EXPECT_THROW(ParallelOrdered(
+                   50, 2, [](int64_t i) { if (i == 17) throw std::runtime_error("item 17"); }, [](int64_t) {}),
+               std::runtime_error);
+  int calls = 0;
+  ParallelOrdered(0, 2, [&](int64_t) { ++calls; }, [&](int64_t) { ++calls; });
+  EXPECT_EQ(calls, 0);
 }
 
 }  // namespace smoe

@@ -8,4 +8,11 @@ namespace smoe {
 /// be read.
 int64_t ResidentBytes();
 
+/// Process-wide allocator policy for stages that allocate and free large per-view buffers: freed
+/// blocks of up to 32 MiB stay in the process for reuse instead of going back to the kernel
+/// (which makes every reuse page-fault again). Returns false where the C library has no such
+/// setting (not glibc) or refuses it; the program still works, only slower. Called once by the
+/// command-line tool at start-up.
+bool ReuseFreedMemory();
+
 }  // namespace smoe

@@ -10,6 +10,13 @@ namespace smoe {
 /// partial results reduced in chunk order are identical for any thread count.
 void ParallelFor(int64_t n, int64_t chunk, const std::function<void(int64_t begin, int64_t end)>& body);
 
+/// An ordered pipeline over items [0, n): work(i) runs in parallel, for at most `inFlight` items
+/// at a time; consume(i) runs on one thread at a time, in index order, after work(i) finished,
+/// overlapping the work of later items. Items whose work is done but not yet consumed count as in
+/// flight, so a caller can keep item i's result in slot i % inFlight of a fixed array.
+void ParallelOrdered(int64_t n, int inFlight, const std::function<void(int64_t i)>& work,
+                     const std::function<void(int64_t i)>& consume);
+
 /// Calls body(x0, y0, x1, y1) for every tile of a width x height image.
 void ParallelForTiles(int width, int height, int tileSize,
                       const std::function<void(int x0, int y0, int x1, int y1)>& body);

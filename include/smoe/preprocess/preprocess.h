@@ -31,20 +31,22 @@ struct PreprocessParams {
 
 /// One view's samples with their object IDs (parallel arrays) and skip counters.
 struct ViewSamples {
-  std::vector<Sample> samples;
+  std::vector<Sample> samples;     ///< Decoded from `encoded` (empty when not asked for).
   std::vector<int32_t> objectIds;
   int64_t pixels = 0, skippedMiss = 0, skippedMasked = 0, skippedInvalidDepth = 0, skippedOutsideFov = 0;
   std::vector<Vec3f> missColors;  ///< Colours of pixels whose rays miss the proxy (background estimate).
-  /// Out of core only (filled by the driver, not by ReprojectView): the samples in their stored
-  /// form grouped into runs of one bucket each, run r = [runStarts[r], runStarts[r + 1]).
+  /// The samples in their stored form (kSampleBytes each, samples.h), in pixel order. Out of
+  /// core the driver regroups them into runs of one bucket each, run r = [runStarts[r],
+  /// runStarts[r + 1]).
   std::vector<uint8_t> encoded;
   std::vector<int64_t> runKeys, runStarts;
 };
 
 /// Reprojects one frame's pixels (PIPELINE.md: cast each pixel's ray against the proxy, or
 /// unproject the data set's depth). objectMap maps data-set object IDs to proxy object IDs.
+/// decode = false leaves `samples` empty (the out-of-core driver needs the stored form only).
 ViewSamples ReprojectView(const Dataset& dataset, int frame, const RayCaster& proxy, const PreprocessParams& params,
-                          bool planarDepth, const std::vector<int>& objectMap);
+                          bool planarDepth, const std::vector<int>& objectMap, bool decode = true);
 
 /// Whole preprocessing run; returns the index that was written into outFolder.
 SamplesIndex Preprocess(const Dataset& dataset, const Scene& proxy, const PreprocessParams& params,

@@ -130,6 +130,9 @@ class SamplesWriter {
   /// Appends a block (>= 1 sample, finite positions, objectId >= 0); returns its block index.
   /// Bounds and the padding count are recomputed from the samples.
   int AddBlock(const Block& block);
+  /// Appends blocks[0, count) in order (encoded and checksummed in parallel); returns the first
+  /// one's block index. Same checks as AddBlock; on a bad block, the blocks before it are kept.
+  int AddBlocks(const Block* blocks, int64_t count);
   /// The blocks written so far.
   const std::vector<BlockInfo>& Blocks() const;
   /// Renames the block files into place, removes stale blocks-NNN.bin of an earlier run, and
