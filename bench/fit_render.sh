@@ -113,6 +113,7 @@ echo "## Render speed (smoe render)"
 echo
 echo "Model: the 16k-kernel model above ($(json "$L/m16384.smoe.fit.json" "d['kernels']") kernels). Frame time = ray cast + shade"
 echo "from timing.json (loading, BVH building and writing excluded), mean over the views; $THREADS threads, $DATE."
+echo "Single-camera rows of raycast and bvh are the median of 5 renders of that camera (\`--repeat 5\`)."
 echo "Every mode renders the same camera (\`--eye 1.2,1.0,1.6 --look-at 0,0,0 --fov 40\`) at both resolutions; the"
 echo "last rows are bvh over the 10 held-out views (\`--split test --res 512x512\`). \`raycast\` is \`--raycast-only\`:"
 echo "the Embree floor (same ray casting, no shading)."
@@ -128,9 +129,11 @@ render_row() {  # res label args...
 for res in 512x512 1920x1080; do
   cams=(--eye 1.2,1.0,1.6 --look-at 0,0,0 --fov 40 --res $res)
   declare -A r=()
-  r[raycast]=$(render_row $res raycast "${cams[@]}" --raycast-only)
-  r[bvh]=$(render_row $res bvh "${cams[@]}" --cull bvh)
-  r[bvh_nolamb]=$(render_row $res bvh_nolamb "${cams[@]}" --cull bvh --no-lambertian)
+  # The fast modes render the camera 5 times and keep the median frame (--repeat 5); object and
+  # none take a second or more per frame, where one frame is steady enough.
+  r[raycast]=$(render_row $res raycast "${cams[@]}" --raycast-only --repeat 5)
+  r[bvh]=$(render_row $res bvh "${cams[@]}" --cull bvh --repeat 5)
+  r[bvh_nolamb]=$(render_row $res bvh_nolamb "${cams[@]}" --cull bvh --no-lambertian --repeat 5)
   r[object]=$(render_row $res object "${cams[@]}" --cull object)
   # none evaluates every kernel at every pixel: timed at 512x512 only (minutes per frame at 1080p).
   r[none]=""

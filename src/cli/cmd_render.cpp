@@ -1,6 +1,7 @@
 // smoe render [INPUT] (--dataset DATASET [--split S] | --eye/--look-at) --out RENDERS: renders
 // views of a representation: --method smoe (MODEL.smoe + proxy), points (SAMPLES), or the
 // ulr / nearest baselines from the training views (proxy + --training).
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -36,6 +37,7 @@ struct Opts {
   int threads = 0, splat = 1;
   bool showBlocks = false, noLambertian = false, raycastOnly = false, video = false;
   int tile = 0, ulrK = 4;  // tile 0: the method's default
+  int repeat = 1;          // smoe: renders per view, frame time = median
 };
 static Opts o;
 
@@ -78,14 +80,22 @@ void RenderSmoeViews(const Model& model, const std::vector<std::pair<std::string
   MakeDirectories(o.out);
   nlohmann::json timing = {{"views", nlohmann::json::array()}, {"threads", MaxThreads()},
                            {"method", o.raycastOnly ? "raycast" : "smoe"}, {"cull", CullModeName(rp.regression.cull)},
-                           {"load_ms", loadMs}, {"build_ms", buildMs}};
+                           {"load_ms", loadMs}, {"build_ms", buildMs}, {"repeat", o.repeat}};
   timing["size"] = SizeJson("MODEL.smoe", int64_t(fs::file_size(o.input)), model.trainingPixels);
   timing["size"]["kernels"] = model.KernelCount();
   double writeMs = 0, sumRay = 0, sumShade = 0, sumKpp = 0;
   RegressionStats total;
   Progress progress("render", int64_t(views.size()));
   for (const auto& [name, cam] : views) {
-    const RenderedImage img = RenderSmoe(pm, caster, map, cam, rp);
+    // With --repeat N the view is rendered N times (identical images) and the render whose frame
+    // time is the median is kept: a steadier measurement on a shared machine.
+    std::vector<RenderedImage> runs;
+    for (int r = 0; r < o.repeat; ++r) runs.push_back(RenderSmoe(pm, caster, map, cam, rp));
+    std::sort(runs.begin(), runs.end(), [](const RenderedImage& a, const RenderedImage& b) {
+      return a.raycastMs + a.shadeMs < b.raycastMs + b.shadeMs;
+    });
+    const RenderedImage img = std::move(runs[runs.size() / 2]);
+    runs.clear();
     const auto w0 = std::chrono::steady_clock::now();
     WritePng8((fs::path(o.out) / (name + ".png")).string(), img.width, img.height, 3, img.rgb);
     writeMs += MsSince(w0);
@@ -230,6 +240,8 @@ void AddRenderCommand(CLI::App& app) {
       ->check(CLI::IsMember({"bvh", "object", "none"}))->capture_default_str();
   cmd->add_flag("--no-lambertian", o.noLambertian, "smoe: no direction-marginalised fallback for unseen directions");
   cmd->add_option("--tile", o.tile, "smoe/ulr: tile size in pixels (default: smoe 16, ulr 8)");
+  cmd->add_option("--repeat", o.repeat, "smoe: render each view N times; timing.json keeps the median frame time (benchmarks)")
+      ->capture_default_str();
   cmd->add_flag("--raycast-only", o.raycastOnly, "smoe: ray cast the proxy but shade nothing (the speed floor)");
   cmd->add_option("--training", o.training, "ulr/nearest: the data set whose train split gives the images (default --dataset)");
   cmd->add_option("--ulr-k", o.ulrK, "ulr: cameras blended per pixel")->capture_default_str();
@@ -253,6 +265,8 @@ void AddRenderCommand(CLI::App& app) {
       throw Error("render --method {} needs --training DATASET (or --dataset, whose train split is used)", o.method);
     if (o.threads < 0) throw Error("--threads {} must be >= 0", o.threads);
     if (o.tile < 0 || o.tile > 64) throw Error("--tile {} must be in [1, 64] (0 = the method's default)", o.tile);
+    if (o.repeat < 1 || o.repeat > 1000) throw Error("--repeat {} must be in [1, 1000]", o.repeat);
+    if (o.repeat > 1 && o.method != "smoe") throw Error("--repeat is for --method smoe, not {}", o.method);
     const bool single = !o.eye.empty() || !o.lookAt.empty();
     if (single == !o.dataset.empty())
       throw Error("give either --dataset DATASET (with --split) or a single camera (--eye and --look-at)");

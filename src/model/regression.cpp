@@ -85,8 +85,14 @@ struct Scratch {
   struct Candidate {
     int k;
     float b, bx;
+    float key = 0.f;  // largest of the bounds relative to their budgets (greedy order)
   };
   std::vector<Candidate> candidates;  // pass B: kernels reached, with their bounds
+  struct LeafBound {
+    int first, count;
+    float b[KernelBvh::kLeafSize], bx[KernelBvh::kLeafSize];
+  };
+  std::vector<LeafBound> leafBounds;  // pass A's leaves and their kernels' bounds
 };
 
 Scratch& ThreadScratch() {
@@ -406,42 +412,61 @@ int64_t FinishAll(Scratch& s, const KernelEval* ks, const std::vector<std::pair<
 //     position-direction correlation, so it is much tighter for the flat, elongated kernels
 //     surfaces produce.
 // Float rounding is covered by shrinking each |z_r| bound by 1e-5 of the magnitudes summed.
+// Written with GCC vector extensions (one vector per leaf row): the auto-vectoriser left these
+// loops scalar. The helpers are always inlined into each target clone, so the vector ABI of a
+// call (what -Wpsabi warns about, also for the clones' resolver at the end of this file) never
+// arises.
+#pragma GCC diagnostic ignored "-Wpsabi"
+namespace {
+constexpr int kLanes = KernelBvh::kLeafSize;
+typedef float LeafVec __attribute__((vector_size(kLanes * sizeof(float))));
+__attribute__((always_inline)) inline LeafVec LoadLeaf(const float* p) {
+  LeafVec v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+__attribute__((always_inline)) inline LeafVec Splat(float x) { return LeafVec{} + x; }
+__attribute__((always_inline)) inline LeafVec Abs(LeafVec v) { return v < 0 ? -v : v; }
+__attribute__((always_inline)) inline LeafVec Max(LeafVec a, LeafVec b) { return a > b ? a : b; }
+}  // namespace
+
 __attribute__((target_clones("avx512f", "avx2", "default")))
 void LeafLogWeightBounds(const PreparedObject::Bounds& bs, int first, const float* __restrict c,
-                         const float* __restrict h, float* __restrict b, float* __restrict bx) {
-  constexpr int L = KernelBvh::kLeafSize;
-  float ev[6][L], m6[L], m3[L], kx[L], kd[L];
-  for (int j = 0; j < 6; ++j)
-    for (int l = 0; l < L; ++l) ev[j][l] = c[j] - bs.mu[j][first + l];
-  for (int l = 0; l < L; ++l) {
-    float ox = 0.f, od = 0.f;
-    for (int j = 0; j < 3; ++j) {
-      const float gx = std::max(std::abs(ev[j][l]) - h[j], 0.f), gd = std::max(std::abs(ev[3 + j][l]) - h[3 + j], 0.f);
-      ox += gx * gx, od += gd * gd;
-    }
-    kx[l] = ox * bs.invVarX[first + l], kd[l] = od * bs.invVarD[first + l];
-    m6[l] = 0.f;
+                         const float* __restrict h, float* __restrict b, float* __restrict bx, float enough,
+                         float enoughX) {
+  const LeafVec zero = Splat(0.f);
+  LeafVec ev[6];
+  for (int j = 0; j < 6; ++j) ev[j] = Splat(c[j]) - LoadLeaf(bs.mu[j].data() + first);
+  LeafVec ox = zero, od = zero;
+  for (int j = 0; j < 3; ++j) {
+    const LeafVec gx = Max(Abs(ev[j]) - h[j], zero), gd = Max(Abs(ev[3 + j]) - h[3 + j], zero);
+    ox += gx * gx, od += gd * gd;
   }
-  for (int r = 0, t0 = 0; r < 6; t0 += ++r) {
-    float cen[L] = {}, rad[L] = {}, mag[L] = {};
-    for (int j = 0; j <= r; ++j) {
-      const float* __restrict P = bs.P[t0 + j].data() + first;
-      for (int l = 0; l < L; ++l) {
-        const float pe = P[l] * ev[j][l];
-        cen[l] += pe, rad[l] += std::abs(P[l]) * h[j], mag[l] += std::abs(pe);
+  const LeafVec kx = ox * LoadLeaf(bs.invVarX.data() + first), kd = od * LoadLeaf(bs.invVarD.data() + first);
+  const LeafVec peak = LoadLeaf(bs.logPeak.data() + first), peakX = LoadLeaf(bs.logPeakX.data() + first);
+  LeafVec vb = peak - 0.5f * Max(kx, kd), vbx = peakX - 0.5f * kx;
+  // When the isotropic bounds alone are low enough for every lane, they are the answer.
+  const auto high = (vb >= enough) | (vbx >= enoughX);
+  bool low = true;
+  for (int l = 0; l < kLanes; ++l) low = low && high[l] == 0;
+  if (!low) {
+    LeafVec m6 = zero, m3 = zero;
+    for (int r = 0, t0 = 0; r < 6; t0 += ++r) {
+      LeafVec cen = zero, rad = zero, mag = zero;
+      for (int j = 0; j <= r; ++j) {
+        const LeafVec P = LoadLeaf(bs.P[t0 + j].data() + first);
+        const LeafVec pe = P * ev[j];
+        cen += pe, rad += Abs(P) * h[j], mag += Abs(pe);
       }
+      const LeafVec g = Max(zero, Abs(cen) - rad * (1.f + 1e-5f) - 1e-5f * mag);
+      m6 += g * g;
+      if (r == 2) m3 = m6;
     }
-    for (int l = 0; l < L; ++l) {
-      const float g = std::max(0.f, std::abs(cen[l]) - rad[l] * (1.f + 1e-5f) - 1e-5f * mag[l]);
-      m6[l] += g * g;
-    }
-    if (r == 2)
-      for (int l = 0; l < L; ++l) m3[l] = m6[l];
+    vb = peak - 0.5f * Max(Max(kx, kd), m6 * (1.f - 1e-5f));
+    vbx = peakX - 0.5f * Max(kx, m3 * (1.f - 1e-5f));
   }
-  for (int l = 0; l < L; ++l) {
-    b[l] = bs.logPeak[first + l] - 0.5f * std::max(std::max(kx[l], kd[l]), m6[l] * (1.f - 1e-5f));
-    bx[l] = bs.logPeakX[first + l] - 0.5f * std::max(kx[l], m3[l] * (1.f - 1e-5f));
-  }
+  std::memcpy(b, &vb, sizeof vb);
+  std::memcpy(bx, &vbx, sizeof vbx);
 }
 
 CullMode ParseCullMode(const std::string& s) {
@@ -463,6 +488,8 @@ std::string CullModeName(CullMode m) {
 void RegressionParams::Validate() const {
   if (!(extentRadius > 0 && std::isfinite(extentRadius))) throw Error("extent radius {} must be > 0", extentRadius);
   if (!(colorTolerance > 0 && colorTolerance < 1)) throw Error("colour tolerance {} must be in (0, 1)", colorTolerance);
+  if (!(firstPassRadius > 0 && std::isfinite(firstPassRadius)))
+    throw Error("first-pass radius {} must be > 0", firstPassRadius);
   if (!(lambertianStart > 0 && lambertianFull > lambertianStart && std::isfinite(lambertianFull)))
     throw Error("Lambertian fallback radii {} and {} must satisfy 0 < start < full", lambertianStart, lambertianFull);
 }
@@ -617,7 +644,12 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
     const KernelBvh& bvh = obj.bvh;
     if (s.stamp.size() < bvh.nodes.size()) s.stamp.assign(bvh.nodes.size(), 0), s.stampValue = 0;
     if (++s.stampValue == 0) std::fill(s.stamp.begin(), s.stamp.end(), 0), s.stampValue = 1;
-    // Pass A: kernels whose truncated extent overlaps the group; their leaves are stamped.
+    // Pass A: kernels whose truncated extent overlaps the group; their leaves are stamped. Of
+    // those, kernels whose 6-D interval bound is firstPassRadius^2 / 2 nats below the largest
+    // such bound (typically far out in direction) are deferred to pass B's candidates with that
+    // bound instead of being evaluated now: they add little to W.
+    const float deferHalfR2 = static_cast<float>(0.5 * params.firstPassRadius * params.firstPassRadius);
+    float maxB = kNegInf, maxBx = kNegInf;
     {
       int stack[64], sp = 0;
       stack[sp++] = 0;
@@ -627,12 +659,27 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
         if (!KernelBvh::Overlaps(nd.box, Q)) continue;
         if (nd.count > 0) {
           s.stamp[ni] = s.stampValue;
-          s.ranges.push_back({nd.first, nd.count});
+          Scratch::LeafBound& lf = s.leafBounds.emplace_back();
+          lf.first = nd.first, lf.count = nd.count;
+          LeafLogWeightBounds(obj.bounds, nd.first, box.c, box.h, lf.b, lf.bx);
+          for (int l = 0; l < nd.count; ++l) maxB = std::max(maxB, lf.b[l]), maxBx = std::max(maxBx, lf.bx[l]);
         } else {
           stack[sp++] = nd.right, stack[sp++] = ni + 1;
         }
       }
     }
+    for (const Scratch::LeafBound& lf : s.leafBounds)
+      for (int l = 0; l < lf.count; ++l) {
+        const int k = lf.first + l;
+        if (lf.b[l] < maxB - deferHalfR2 && (!lamb || lf.bx[l] < maxBx - deferHalfR2)) {
+          s.candidates.push_back({k, lf.b[l], lf.bx[l], 0.f});
+        } else if (!s.ranges.empty() && s.ranges.back().first + s.ranges.back().second == k) {
+          ++s.ranges.back().second;
+        } else {
+          s.ranges.push_back({k, 1});
+        }
+      }
+    s.leafBounds.clear();
     local.kernelEvals += Stream(s, obj.kernels.data(), s.ranges, pts.u, n, pts.stride, 0.f, mode, acc);
     // Budget from the smallest total weight found (a low outlier only sends itself to the exact
     // path: the floor is the median minus 6 nats).
@@ -654,8 +701,8 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
     const double logLeaves = std::log(static_cast<double>(bvh.leafCount));
     const double neg = -std::numeric_limits<double>::infinity();
     // Everything skipped must sum to at most tol * W_floor. Half of that is shared equally by at
-    // most leafCount skipped nodes, the other half by the single kernels the traversal reaches
-    // (below), so the test of each item is independent of the traversal order.
+    // most leafCount skipped nodes; the single kernels the traversal reaches (and pass A's
+    // deferred ones) get the rest (below).
     const double total = logTol + floorOf(logW) - std::log(2.0);
     const double totalX = lamb ? logTol + floorOf(logWx) - std::log(2.0) : 0.0;
     // Bounds are compared in float; the margin covers its rounding (|bound| < 1e3, so the float
@@ -684,29 +731,54 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
         continue;
       }
       if (nd.count > 0) {
-        if (s.stamp[ni] == s.stampValue) continue;  // evaluated in pass A
+        if (s.stamp[ni] == s.stampValue) continue;  // evaluated (or deferred) in pass A
+        // Kernels far below their share (e^-16 of it each; even 10^4 of them use 1e-3 of the
+        // budget) need no tighter bound than the isotropic one.
         float lb[KernelBvh::kLeafSize], lbx[KernelBvh::kLeafSize];
-        LeafLogWeightBounds(obj.bounds, nd.first, box.c, box.h, lb, lbx);
-        for (int k = nd.first; k < nd.first + nd.count; ++k) s.candidates.push_back({k, lb[k - nd.first], lbx[k - nd.first]});
+        LeafLogWeightBounds(obj.bounds, nd.first, box.c, box.h, lb, lbx, totalF - 16.f,
+                            lamb ? totalXF - 16.f : std::numeric_limits<float>::infinity());
+        for (int k = nd.first; k < nd.first + nd.count; ++k)
+          s.candidates.push_back({k, lb[k - nd.first], lbx[k - nd.first], 0.f});
       } else {
         stack[sp++] = nd.right, stack[sp++] = ni + 1;
       }
     }
-    // The kernels' half of the budget is shared by the M candidates the traversal reached (not
-    // by all K kernels), so each may skip with a bound up to 1 / M of it.
-    const double logM = std::log(static_cast<double>(std::max<size_t>(1, s.candidates.size())));
-    const float kernelBudget = static_cast<float>(total - logM - 1e-3);
-    const float kernelBudgetX = static_cast<float>(totalX - logM - 1e-3);
-    for (const Scratch::Candidate& cd : s.candidates) {
-      if (cd.b <= kernelBudget && (!lamb || cd.bx <= kernelBudgetX)) {
-        skipRel += FastExp(cd.b - totalF);
-        if (lamb) skipRelX += FastExp(cd.bx - totalXF);
-      } else if (s.ranges.size() > firstB && s.ranges.back().first + s.ranges.back().second == cd.k) {
-        ++s.ranges.back().second;
-      } else {
-        s.ranges.push_back({cd.k, 1});
-      }
+    // The kernels get what the skipped nodes left of the budget (2 in units of exp(total): the
+    // nodes used at most 1), spent on the candidates with the smallest bounds, so that as many
+    // kernels as possible are skipped while their summed bounds fit. Skipped sums are compared
+    // with 1e-3 headroom for the float bounds.
+    const double roomRel = (2.0 - skipRel) / (1 + 1e-3), roomRelX = (2.0 - skipRelX) / (1 + 1e-3);
+    // Candidates that fit at all (key <= 0) are binned by key (half-nat bins over [-40, 0], the
+    // first bin open below); when they do not all fit together, the largest key threshold (a bin
+    // edge) whose candidates below it fit is used, so skipping needs no sort and depends only on
+    // the candidates, not on their order. The rest keep their collection (traversal) order.
+    constexpr int kBins = 80;
+    double binRel[kBins] = {}, binRelX[kBins] = {};
+    auto binOf = [](float key) { return std::clamp(static_cast<int>((key + 40.f) * 2.f), 0, kBins - 1); };
+    std::vector<Scratch::Candidate>& cands = s.candidates;
+    double usedRel = 0, usedRelX = 0;
+    for (Scratch::Candidate& cd : cands) {
+      cd.key = lamb ? std::max(cd.b - totalF, cd.bx - totalXF) : cd.b - totalF;
+      if (cd.key > 0.f) continue;
+      const int bin = binOf(cd.key);
+      const double r = FastExp(cd.b - totalF), rx = lamb ? FastExp(cd.bx - totalXF) : 0.0;
+      binRel[bin] += r, binRelX[bin] += rx;
+      usedRel += r, usedRelX += rx;
     }
+    int binLimit = kBins;  // candidates with key <= 0 in bins below this are skipped
+    if (usedRel > roomRel || usedRelX > roomRelX) {
+      usedRel = 0, usedRelX = 0;
+      binLimit = 0;
+      while (binLimit < kBins && usedRel + binRel[binLimit] <= roomRel && usedRelX + binRelX[binLimit] <= roomRelX)
+        usedRel += binRel[binLimit], usedRelX += binRelX[binLimit], ++binLimit;
+    }
+    for (const Scratch::Candidate& cd : cands) {
+      if (cd.key <= 0.f && binOf(cd.key) < binLimit) continue;
+      const int k = cd.k;
+      if (s.ranges.size() > firstB && s.ranges.back().first + s.ranges.back().second == k) ++s.ranges.back().second;
+      else s.ranges.push_back({k, 1});
+    }
+    skipRel += usedRel, skipRelX += usedRelX;
     s.candidates.clear();
     if (s.ranges.size() > firstB) {
       s.more.assign(s.ranges.begin() + firstB, s.ranges.end());
@@ -719,7 +791,12 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
     exact.assign(n, 0);
     int nExact = 0;
     if (skipped > neg) {
+      // Weights only grow from pass A on, so a point whose pass-A weight already covers the
+      // skipped bound (1e-3 nats of margin for its float log) needs no new logarithm.
+      const float safeAbove = static_cast<float>(skipped - logTol + 1e-3);
+      const float safeAboveX = static_cast<float>(skippedX - logTol + 1e-3);
       for (int i = 0; i < n; ++i) {
+        if (logW[i] >= safeAbove && (!lamb || skippedX == neg || logWx[i] >= safeAboveX)) continue;
         const double lwi = acc.sumW[i] > 0 ? acc.maxLw[i] + std::log(static_cast<double>(acc.sumW[i])) : neg;
         bool bad = skipped > logTol + lwi;
         if (lamb && skippedX > neg) {

@@ -100,6 +100,21 @@ TEST(FitRenderCli, RendersTestViewsWithTiming) {
             0)
       << log;
   EXPECT_TRUE(fs::exists(p.dir + "/single/camera.png"));
+  // --repeat renders the camera several times, keeps the median frame and the same image.
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " render " + p.dir + "/m.smoe --proxy " + p.dir +
+                          "/proxy.glb --eye 0.6,0.5,0.6 --look-at 0,0,0 --res 40x30 --repeat 3 --out " + p.dir + "/rep",
+                      &log),
+            0)
+      << log;
+  EXPECT_EQ(ReadFile(p.dir + "/rep/camera.png"), ReadFile(p.dir + "/single/camera.png"));
+  EXPECT_EQ(nlohmann::json::parse(ReadFile(p.dir + "/rep/timing.json"))["repeat"], 3);
+  const std::string cam = " --eye 0.6,0.5,0.6 --look-at 0,0,0 --res 40x30 --out " + p.dir + "/rep2";
+  for (const std::string bad : {" " + p.dir + "/m.smoe --proxy " + p.dir + "/proxy.glb --repeat 0" + cam,
+                                " --method nearest --proxy " + p.dir + "/proxy.glb --dataset " + p.dir + "/ds --repeat 2" + cam}) {
+    EXPECT_NE(test::Run(test::SmoeBinary() + " render" + bad, &log), 0) << bad;
+    EXPECT_NE(log.find("--repeat"), std::string::npos) << log;
+    EXPECT_FALSE(fs::exists(p.dir + "/rep2/timing.json")) << bad;
+  }
 }
 
 TEST(FitRenderCli, BadInputGivesOneLineErrors) {

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include <cmath>
 
 #include "smoe/core/error.h"
@@ -146,6 +148,15 @@ TEST(Regression, LeafBoundsNeverUnderestimateTheLogWeight) {
     const int first = KernelBvh::kLeafSize * static_cast<int>(rng.UniformInt(64 / KernelBvh::kLeafSize));
     float b[KernelBvh::kLeafSize], bx[KernelBvh::kLeafSize];
     LeafLogWeightBounds(obj.bounds, first, c, h, b, bx);
+    // The early exit (isotropic bounds when they are low enough) must give upper bounds too,
+    // never below the interval ones.
+    float ib[KernelBvh::kLeafSize], ibx[KernelBvh::kLeafSize];
+    const float inf = std::numeric_limits<float>::infinity();
+    LeafLogWeightBounds(obj.bounds, first, c, h, ib, ibx, inf, inf);
+    for (int l = 0; l < KernelBvh::kLeafSize; ++l) {
+      EXPECT_GE(ib[l], b[l] - 1e-4f) << "trial " << trial << " lane " << l;
+      EXPECT_GE(ibx[l], bx[l] - 1e-4f) << "trial " << trial << " lane " << l;
+    }
     for (int l = 0; l < KernelBvh::kLeafSize; ++l) {
       const KernelEval& k = obj.kernels[first + l];
       informative += b[l] < k.logNorm - 1.f;
@@ -164,6 +175,8 @@ TEST(Regression, LeafBoundsNeverUnderestimateTheLogWeight) {
           if (r < 3) zx += z[r] * z[r];
         }
         EXPECT_LE(double(k.logNorm) - 0.5 * zz, double(b[l]) + 1e-4) << "trial " << trial << " lane " << l;
+        EXPECT_LE(double(k.logNorm) - 0.5 * zz, double(ib[l]) + 1e-4) << "isotropic, trial " << trial << " lane " << l;
+        EXPECT_LE(double(k.logNormX) - 0.5 * zx, double(ibx[l]) + 1e-4) << "isotropic, trial " << trial << " lane " << l;
         EXPECT_LE(double(k.logNormX) - 0.5 * zx, double(bx[l]) + 1e-4) << "trial " << trial << " lane " << l;
         ++checked;
       }
@@ -247,6 +260,15 @@ TEST(Regression, ParamsValidate) {
   p = RegressionParams();
   p.lambertianFull = 1;
   EXPECT_THROW(p.Validate(), Error);
+  for (double r : {0.0, -1.0, std::numeric_limits<double>::infinity(), std::nan("")}) {
+    p = RegressionParams();
+    p.firstPassRadius = r;
+    EXPECT_THROW(p.Validate(), Error) << r;
+    p = RegressionParams();
+    p.extentRadius = r;
+    EXPECT_THROW(p.Validate(), Error) << r;
+  }
+  EXPECT_NO_THROW(RegressionParams().Validate());
   EXPECT_THROW(ParseCullMode("fast"), Error);
   EXPECT_EQ(ParseCullMode("object"), CullMode::kObject);
 }

@@ -19,16 +19,21 @@
 /// Culling (RegressionParams::cull, issue 5 item 2), for a group of points of one object:
 ///   kObject  every kernel of the object (the exact reference);
 ///   kBvh     first the kernels whose truncated position extent (extentRadius standard
-///            deviations along each axis) overlaps the group's position box; then a second
-///            BVH traversal skips a node only when an upper bound on the summed gate weight of
-///            all its kernels (KernelBvh's bound, both position and direction) is below
-///            colorTolerance * W_min / (2 leafCount), where W_min is the smallest total weight
-///            found in the first pass over the group's points; the kernels of the leaves it
-///            reaches (M of them, not evaluated in the first pass) are skipped when their own
-///            bound (LeafLogWeightBounds: an interval bound through each kernel's whitening) is
-///            below colorTolerance * W_min / (2 M); everything else is evaluated. At most
-///            leafCount nodes and M kernels are skipped, so the skipped weight S is at most
-///            colorTolerance * W_min. Skipping kernels of total weight S changes the colour by at most
+///            deviations along each axis) overlaps the group's position box, except those whose
+///            6-D interval bound (LeafLogWeightBounds) over the group's 6-D box is more than
+///            firstPassRadius^2 / 2 nats below the largest of these bounds: these are deferred
+///            to the candidates below. Let W_min be the smallest total weight this first pass finds at
+///            the group's points (a floor: at least their median minus 6 nats). A second BVH
+///            traversal skips a node only when an upper bound on the summed gate weight of all
+///            its kernels (KernelBvh's bound, both position and direction) is below
+///            colorTolerance * W_min / (2 leafCount), so skipped nodes sum to at most
+///            colorTolerance * W_min / 2. The kernels of the leaves it reaches that the first
+///            pass did not evaluate, and the deferred ones, are candidates with their own bound
+///            (LeafLogWeightBounds: an interval bound through each kernel's whitening); they are
+///            skipped smallest bounds first (by half-nat bins of the bound) while their summed
+///            bounds fit in what the nodes left of colorTolerance * W_min; everything else is
+///            evaluated. So the skipped weight S is at most colorTolerance * W_min.
+///            Skipping kernels of total weight S changes the colour by at most
 ///              |c_all - c_incl| = |sum_S w (m - c_incl)| / (W_incl + S) <= S / W_incl
 ///            per channel (|m - c_incl| <= 1 with clamped experts), so with S <= tolerance *
 ///            W_incl every channel moves by at most colorTolerance (default half an 8-bit
@@ -49,6 +54,7 @@
 /// 0, 1), i.e. a = 0 while some kernel is within lambertianStart conditional standard
 /// deviations in direction and a = 1 once all are beyond lambertianFull.
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -65,6 +71,7 @@ std::string CullModeName(CullMode m);
 struct RegressionParams {
   CullMode cull = CullMode::kBvh;
   double extentRadius = 2.0;          ///< First-pass truncated extent, in standard deviations.
+  double firstPassRadius = 3.5;       ///< First pass defers kernels r^2 / 2 nats below the best bound.
   double colorTolerance = 0.5 / 255;  ///< Largest colour change culling may cause (kBvh).
   bool lambertianFallback = true;     ///< Direction-marginalised colour for unseen directions.
   double lambertianStart = 3.0;       ///< Direction Mahalanobis radius where blending starts...
@@ -134,9 +141,12 @@ struct PointsSoA {
 /// position marginal (bx) of the kernels [first, first + KernelBvh::kLeafSize) of an object's
 /// bounds, for every u in the box with centre c and half extents h (6 values each). Lanes past
 /// the object's last kernel are padding (their values are meaningless). Used by the bvh cull's
-/// per-kernel test; the derivation is at the definition.
+/// per-kernel test; the derivation is at the definition. When the cheap isotropic bounds of
+/// every lane are already below `enough` (b) and `enoughX` (bx), those are returned instead of
+/// the tighter interval bounds (still upper bounds; the caller needs no better).
 void LeafLogWeightBounds(const PreparedObject::Bounds& bounds, int first, const float* c, const float* h, float* b,
-                         float* bx);
+                         float* bx, float enough = -std::numeric_limits<float>::infinity(),
+                         float enoughX = -std::numeric_limits<float>::infinity());
 
 /// Evaluates the regression of one object at a group of points (best when they are close
 /// together, e.g. the pixels of a tile that hit the object); writes rgb[3 i + c] in [0, 1].
