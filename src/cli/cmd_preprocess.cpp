@@ -6,6 +6,7 @@
 #include "commands.h"
 #include "options.h"
 #include "smoe/core/error.h"
+#include "smoe/core/memory.h"
 #include "smoe/core/parallel.h"
 #include "smoe/preprocess/preprocess.h"
 #include "smoe/scene/gltf.h"
@@ -40,6 +41,7 @@ void AddPreprocessCommand(CLI::App& app) {
   cmd->add_option("--seed", o.seed, "seed of padding and shuffles")->capture_default_str();
   cmd->add_option("--threads", o.threads, "worker threads (0 = all cores)")->capture_default_str();
   cmd->callback([] {
+    ReuseFreedMemory(/*oneArena=*/true);  // peak memory is bounded by --memory (core/memory.h)
     PreprocessParams p;
     p.depth = o.depth == "proxy" ? DepthSource::Proxy : DepthSource::Dataset;
     p.depthType = o.depthType == "auto"      ? DepthTypeChoice::Auto

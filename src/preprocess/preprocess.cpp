@@ -424,7 +424,9 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
     maxPixels = std::max(maxPixels, px);
     totalPixels += px;
   }
-  const int64_t bytesPerSample = int64_t(sizeof(Sample)) * 2 + 16;
+  // A bucket being partitioned: its stored bytes while they are decoded, the decoded samples, the
+  // blocks they are copied into, and index arrays.
+  const int64_t bytesPerSample = int64_t(sizeof(Sample)) * 2 + kSampleBytes + 16;
   // What the process holds before any work (code and the shared libraries it maps, about
   // 130 MiB with OpenImageIO's dependencies; the proxy and Embree's BVH are built by now) counts
   // towards peak RSS, so the working set gets the rest of --memory, less 32 MiB of allocator slack.

@@ -27,6 +27,7 @@ TEST(Memory, AllocatorPolicyIsAccepted) {
   GTEST_SKIP() << "AddressSanitizer replaces malloc; the glibc policy does not apply";
 #elif defined(__GLIBC__)
   EXPECT_TRUE(ReuseFreedMemory());
+  EXPECT_TRUE(ReuseFreedMemory(/*oneArena=*/true));
   std::unique_ptr<char[]> block(new char[size_t(16) << 20]);  // allocation still works under it
   std::memset(block.get(), 2, size_t(16) << 20);
   EXPECT_EQ(block[123], 2);
