@@ -85,7 +85,7 @@ struct Scratch {
   struct Candidate {
     int k;
     float b, bx;
-    float key = 0.f;  // largest of the bounds relative to their budgets (greedy order)
+    float key = 0.f;  // largest of the bounds relative to their budgets (binned for skipping)
   };
   std::vector<Candidate> candidates;  // pass B: kernels reached, with their bounds
   struct LeafBound {
