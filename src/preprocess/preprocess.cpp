@@ -83,10 +83,6 @@ struct MissHistogram {
       ++bins[codes[i]], ++bins[65536 + size_t(codes[i + 1])], ++bins[2 * 65536 + size_t(codes[i + 2])];
     count += int64_t(codes.size() / 3);
   }
-  void Merge(const MissHistogram& o) {
-    for (size_t i = 0; i < bins.size(); ++i) bins[i] += o.bins[i];
-    count += o.count;
-  }
   Vec3f Median() const {
     Vec3f m = Vec3f::Zero();
     if (count == 0) return m;
@@ -485,46 +481,49 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   // Views are reprojected in parallel, at most `batch` in flight, and appended in view order on
   // one thread while later views are being reprojected, so every run sees the samples in the
   // same order.
-  std::vector<ViewSamples> views(static_cast<size_t>(batch));
-  std::vector<std::vector<uint16_t>> missCodes(static_cast<size_t>(batch));
-  std::vector<std::vector<std::vector<Sample>>> viewPieces(static_cast<size_t>(batch));
+  // What a view in flight holds between its worker and the appending thread.
+  struct Slot {
+    ViewSamples v;
+    std::vector<uint16_t> missCodes;            // background estimate: quantised miss colours
+    std::vector<std::vector<Sample>> pieces;    // in memory: the view's samples per object
+  };
+  std::vector<Slot> slots(static_cast<size_t>(batch));
   ParallelOrdered(
       int64_t(frames.size()), batch,
       [&](int64_t i) {
-        ViewSamples& v = views[size_t(i % batch)];
+        Slot& slot = slots[size_t(i % batch)];
+        ViewSamples& v = slot.v;
         v = ReprojectView(ds, frames[size_t(i)], caster, params, planar, objectMap, /*decode=*/inMemory);
-        if (!inMemory) GroupForBuckets(buckets, v);
-        if (inMemory) {
-          std::vector<std::vector<Sample>>& pieces = viewPieces[size_t(i % batch)];
-          pieces.assign(size_t(nObjects), {});
+        if (!inMemory) {
+          GroupForBuckets(buckets, v);
+        } else {
           std::vector<int64_t> count(size_t(nObjects), 0);
           for (int32_t o : v.objectIds) ++count[size_t(o)];
-          for (int o = 0; o < nObjects; ++o) pieces[size_t(o)].reserve(size_t(count[size_t(o)]));
-          for (size_t k = 0; k < v.samples.size(); ++k) pieces[size_t(v.objectIds[k])].push_back(v.samples[k]);
+          slot.pieces.assign(size_t(nObjects), {});
+          for (int o = 0; o < nObjects; ++o) slot.pieces[size_t(o)].reserve(size_t(count[size_t(o)]));
+          for (size_t k = 0; k < v.samples.size(); ++k) slot.pieces[size_t(v.objectIds[k])].push_back(v.samples[k]);
           v.samples = std::vector<Sample>();
         }
-        // Background estimate: quantise the missed pixels' colours here, in parallel; the
-        // histogram's integer counts do not depend on the order they are added in.
-        std::vector<uint16_t>& codes = missCodes[size_t(i % batch)];
-        codes.resize(3 * v.missColors.size());
+        // The histogram's integer counts do not depend on the order they are added in, so the
+        // colours are quantised here, in parallel.
+        slot.missCodes.resize(3 * v.missColors.size());
         for (size_t c = 0; c < v.missColors.size(); ++c)
-          for (int k = 0; k < 3; ++k) codes[3 * c + size_t(k)] = MissHistogram::Code(v.missColors[c][k]);
+          for (int k = 0; k < 3; ++k) slot.missCodes[3 * c + size_t(k)] = MissHistogram::Code(v.missColors[c][k]);
         v.missColors = std::vector<Vec3f>();
         progress.Add();
       },
       [&](int64_t i) {
-        ViewSamples& v = views[size_t(i % batch)];
-        miss.AddCodes(missCodes[size_t(i % batch)]);
+        Slot& slot = slots[size_t(i % batch)];
+        ViewSamples& v = slot.v;
+        miss.AddCodes(slot.missCodes);
         stats.trainingPixels += v.pixels;
         stats.skippedMiss += v.skippedMiss;
         stats.skippedMasked += v.skippedMasked;
         stats.skippedInvalidDepth += v.skippedInvalidDepth;
         stats.skippedOutsideFov += v.skippedOutsideFov;
         for (int32_t o : v.objectIds) ++stats.samplesPerObject[size_t(o)];
-        if (inMemory)
-          for (int o = 0; o < nObjects; ++o)
-            if (!viewPieces[size_t(i % batch)][size_t(o)].empty())
-              perObjectPieces[size_t(o)].push_back(std::move(viewPieces[size_t(i % batch)][size_t(o)]));
+        for (size_t o = 0; o < slot.pieces.size(); ++o)
+          if (!slot.pieces[o].empty()) perObjectPieces[o].push_back(std::move(slot.pieces[o]));
         for (size_t r = 0; r + 1 < v.runStarts.size(); ++r)
           buckets.AddRun(v.runKeys[r], v.encoded.data() + size_t(v.runStarts[r]) * kSampleBytes,
                          v.runStarts[r + 1] - v.runStarts[r]);
