@@ -118,6 +118,28 @@ std::optional<Ray> GenerateRay(const Camera& cam, const Vec2d& pixel) {
   return Ray{cam.Center(), TransformVector(cam.worldFromCamera, *d).normalized()};
 }
 
+void GenerateRowDirections(const Camera& cam, int y, Vec3d* dirs, bool* inside) {
+  if (cam.model != CameraModel::Pinhole) {
+    for (int x = 0; x < cam.width; ++x) {
+      const auto ray = GenerateRay(cam, Vec2d(x + 0.5, y + 0.5));
+      inside[x] = ray.has_value();
+      dirs[x] = ray ? ray->direction : Vec3d::Zero();
+    }
+    return;
+  }
+  // Pinhole: the camera-space direction (mx, my, -1) is affine in x, so the world direction
+  // R (mx, my, -1) is base + x step before normalisation (CameraDirection's normalisation only
+  // rescales it).
+  const Mat3d r = cam.worldFromCamera.topLeftCorner<3, 3>();
+  const double my = -(y + 0.5 - cam.cy) / cam.fy;
+  const Vec3d base = r.col(1) * my - r.col(2);
+  for (int x = 0; x < cam.width; ++x) {
+    const double mx = (x + 0.5 - cam.cx) / cam.fx;
+    dirs[x] = (base + r.col(0) * mx).normalized();
+    inside[x] = true;
+  }
+}
+
 std::optional<Vec2d> ProjectDirection(const Camera& cam, const Vec3d& dir) {
   if (cam.model == CameraModel::Pinhole) {
     if (!(dir.z() < 0)) return std::nullopt;

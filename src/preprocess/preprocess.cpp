@@ -20,6 +20,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <functional>
 #include <mutex>
 #include <numeric>
@@ -347,36 +348,42 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   if (decode) out.samples.reserve(size_t(out.pixels));
   out.encoded.reserve(size_t(out.pixels) * kSampleBytes);
   out.objectIds.reserve(size_t(out.pixels));
-  std::vector<Ray> rays;
-  std::vector<int> rayPixel;
-  std::vector<std::optional<Hit>> hits;
+  const Vec3d origin = cam.Center();
+  const size_t W = size_t(cam.width);
+  std::vector<Vec3d> rowDirs(W), dirs;
+  const std::unique_ptr<bool[]> inside(new bool[W]);
+  std::vector<int> rayPixel, hitObject(W);
+  std::vector<float> hitDistance(W);
+  dirs.reserve(W);
+  rayPixel.reserve(W);
   for (int y = 0; y < cam.height; ++y) {
-    rays.clear();
+    GenerateRowDirections(cam, y, rowDirs.data(), inside.get());
+    dirs.clear();
     rayPixel.clear();
     for (int x = 0; x < cam.width; ++x) {
       const size_t p = size_t(y) * cam.width + x;
       if (!img.mask.empty() && img.mask[p] == 0) { ++out.skippedMasked; continue; }
       if (useDepth && !ValidDepth(img.depthMeters[p])) { ++out.skippedInvalidDepth; continue; }
-      const auto ray = GenerateRay(cam, Vec2d(x + 0.5, y + 0.5));
-      if (!ray) { ++out.skippedOutsideFov; continue; }
-      rays.push_back(*ray);
+      if (!inside[size_t(x)]) { ++out.skippedOutsideFov; continue; }
+      dirs.push_back(rowDirs[size_t(x)]);
       rayPixel.push_back(x);
     }
-    // One row of a camera is a coherent bundle (Embree's COHERENT flag pays off here).
-    proxy.IntersectCoherent(rays, hits);
-    for (size_t r = 0; r < rays.size(); ++r) {
+    // One row of a camera is a coherent bundle (Embree's COHERENT flag pays off here). With
+    // dataset depth the proxy is only asked for the object of pixels without an ID.
+    if (!useDepth) proxy.IntersectFromOrigin(origin, dirs.data(), dirs.size(), hitDistance.data(), hitObject.data());
+    for (size_t r = 0; r < dirs.size(); ++r) {
       const int x = rayPixel[r];
       const size_t p = size_t(y) * cam.width + x;
       const Vec3f color(img.rgb[3 * p], img.rgb[3 * p + 1], img.rgb[3 * p + 2]);
-      const Vec3f dirToCamera = (-rays[r].direction).cast<float>();
+      const Vec3f dirToCamera = (-dirs[r]).cast<float>();
       if (!useDepth) {
-        if (!hits[r]) { ++out.skippedMiss; out.missColors.push_back(color); continue; }
-        AppendQuantised(out, decode, hits[r]->position, dirToCamera, color);
-        out.objectIds.push_back(hits[r]->objectId);
+        if (hitObject[r] < 0) { ++out.skippedMiss; out.missColors.push_back(color); continue; }
+        AppendQuantised(out, decode, (origin + double(hitDistance[r]) * dirs[r]).cast<float>(), dirToCamera, color);
+        out.objectIds.push_back(hitObject[r]);
         continue;
       }
       const double dist = DepthToDistance(cam, Vec2d(x + 0.5, y + 0.5), img.depthMeters[p], planarDepth);
-      const Vec3f position = (rays[r].origin + dist * rays[r].direction).cast<float>();
+      const Vec3f position = (origin + dist * dirs[r]).cast<float>();
       int object = -1;
       if (!img.objectIds.empty() && img.objectIds[p] > 0) {
         const int id = int(img.objectIds[p]) - 1;

@@ -70,13 +70,9 @@ double SignNotZero(double x) { return x >= 0 ? 1.0 : -1.0; }
 // Square [-1,1]^2 -> direction on the octahedron |x| + |y| + |z| = 1 (Cigolle et al. 2014,
 // listing 2, before normalisation).
 Vec3d OctDecodeUnnormalised(double u, double v) {
-  Vec3d d(u, v, 1.0 - std::abs(u) - std::abs(v));
-  if (d.z() < 0) {
-    const double x = d.x(), y = d.y();
-    d.x() = (1.0 - std::abs(y)) * SignNotZero(x);
-    d.y() = (1.0 - std::abs(x)) * SignNotZero(y);
-  }
-  return d;
+  const double z = 1.0 - std::abs(u) - std::abs(v);
+  const bool lower = z < 0;  // selects, not a branch: half of all directions fold
+  return Vec3d(lower ? (1.0 - std::abs(v)) * SignNotZero(u) : u, lower ? (1.0 - std::abs(u)) * SignNotZero(v) : v, z);
 }
 
 // Square [-1,1]^2 -> unit vector.
@@ -85,54 +81,67 @@ Vec3d OctDecode(double u, double v) { return OctDecodeUnnormalised(u, v).normali
 double SnormToDouble(int16_t q) { return std::max(-1.0, double(q) / 32767.0); }
 
 // Unit vector -> two snorm16 (listing 1, then the precise variant: of the 4 lattice points around
-// the continuous solution, keep the one whose decoded direction is closest).
-void OctEncode(const Vec3f& dirIn, int16_t& qu, int16_t& qv) {
+// the continuous solution, keep the one whose decoded direction is closest). It runs once per
+// sample when a view is reprojected and again when blocks are written, so it is written without
+// data-dependent branches beyond the fast path, and cloned for AVX2, where std::floor is one
+// instruction (vroundsd) and the four candidates fit one vector.
+__attribute__((target_clones("avx2", "default"))) void OctEncode(const Vec3f& dirIn, int16_t& qu, int16_t& qv) {
   Vec3d d = dirIn.cast<double>();
   const double l1 = std::abs(d.x()) + std::abs(d.y()) + std::abs(d.z());
   if (!(l1 > 0) || !std::isfinite(l1)) d = Vec3d(0, 0, 1);
-  else d /= l1;
-  double u = d.x(), v = d.y();
-  if (d.z() < 0) {
-    u = (1.0 - std::abs(d.y())) * SignNotZero(d.x());
-    v = (1.0 - std::abs(d.x())) * SignNotZero(d.y());
+  else d *= 1.0 / l1;
+  // The fold of the lower half, as selects rather than a branch (half of all directions fold).
+  const bool lower = d.z() < 0;
+  const double u = lower ? (1.0 - std::abs(d.y())) * SignNotZero(d.x()) : d.x();
+  const double v = lower ? (1.0 - std::abs(d.x())) * SignNotZero(d.y()) : d.y();
+  const double su = std::min(std::max(u, -1.0), 1.0) * 32767.0;
+  const double sv = std::min(std::max(v, -1.0), 1.0) * 32767.0;
+  // Fast path: within 0.03 lattice steps of a lattice point in both coordinates, the direction is
+  // at most 3 sqrt(2) x 0.03 / 32767 = 3.9e-6 rad from that point's direction (the bound in the
+  // header comment); distinct lattice directions are at least ~1.7e-5 rad apart, so no other
+  // point is closer. Directions decoded from SAMPLES (re-encoded when blocks are written) always
+  // take it.
+  const double ru = std::floor(su + 0.5), rv = std::floor(sv + 0.5);
+  if ((std::abs(su - ru) <= 0.03) & (std::abs(sv - rv) <= 0.03)) {
+    qu = int16_t(ru), qv = int16_t(rv);
+    return;
   }
-  const Vec3d target = d.normalized();
-  // Fast path: a direction within 1.4e-6 rad (cos^2 >= 1 - 2e-12) of its nearest lattice point
-  // takes that point; adjacent lattice directions are at least ~1.7e-5 rad apart, so no other
-  // candidate can be closer. Directions decoded from SAMPLES (re-encoded when samples move
-  // between bucket and block files) always take it.
-  {
-    const double ru = std::nearbyint(std::clamp(u, -1.0, 1.0) * 32767.0);
-    const double rv = std::nearbyint(std::clamp(v, -1.0, 1.0) * 32767.0);
-    const Vec3d d0 = OctDecodeUnnormalised(ru / 32767.0, rv / 32767.0);
-    const double dot = d0.dot(target);
-    if (dot > 0 && dot * dot >= (1.0 - 2e-12) * d0.squaredNorm()) {
-      qu = int16_t(ru), qv = int16_t(rv);
-      return;
-    }
+  const double fu = std::floor(su), fv = std::floor(sv);
+  // Cosine of candidate c with the direction: dot(c, d) / (|c| |d|). The four candidates lie
+  // within 1e-4 rad of d, so every dot is positive and, |d| being common, the largest cosine has
+  // the largest dot^2 / |c|^2. The candidates are decoded side by side in a GCC vector (no
+  // branches: which candidates fold onto the lower half depends on the data and mispredicted
+  // branches cost more than the arithmetic). Ties keep the first, in the order (fu, fv),
+  // (fu + 1, fv), (fu, fv + 1), (fu + 1, fv + 1).
+  typedef double V4 __attribute__((vector_size(4 * sizeof(double))));
+  const V4 cu = {fu, std::min(fu + 1, 32767.0), fu, std::min(fu + 1, 32767.0)};
+  const V4 cv = {fv, fv, std::min(fv + 1, 32767.0), std::min(fv + 1, 32767.0)};
+  const V4 a = cu * (1.0 / 32767.0), b = cv * (1.0 / 32767.0);
+  const V4 absA = a < 0 ? -a : a, absB = b < 0 ? -b : b;
+  const V4 z = 1.0 - absA - absB;
+  const V4 one = {1.0, 1.0, 1.0, 1.0};
+  const V4 x = z < 0 ? (1.0 - absB) * (a >= 0 ? one : -one) : a;
+  const V4 y = z < 0 ? (1.0 - absA) * (b >= 0 ? one : -one) : b;
+  const V4 dot = x * d.x() + y * d.y() + z * d.z();
+  const V4 key = dot * dot / (x * x + y * y + z * z);
+  int best = 0;
+  double bestKey = key[0];
+  for (int i = 1; i < 4; ++i) {
+    const bool better = key[i] > bestKey;
+    best = better ? i : best;
+    bestKey = better ? key[i] : bestKey;
   }
-  const double fu = std::floor(std::clamp(u, -1.0, 1.0) * 32767.0);
-  const double fv = std::floor(std::clamp(v, -1.0, 1.0) * 32767.0);
-  // The candidate with the largest cosine dot(d, target) / |d|. Neighbouring lattice points lie
-  // within a degree of the target, so every dot is positive and cosines compare as
-  // dot_a^2 |d_b|^2 > dot_b^2 |d_a|^2: no square root or division per candidate.
-  double bestDot = 0, bestNorm2 = 1;
-  bool have = false;
-  for (int i = 0; i < 4; ++i) {
-    const int16_t cu = int16_t(std::clamp(fu + (i & 1), -32767.0, 32767.0));
-    const int16_t cv = int16_t(std::clamp(fv + (i >> 1), -32767.0, 32767.0));
-    const Vec3d d = OctDecodeUnnormalised(SnormToDouble(cu), SnormToDouble(cv));
-    const double dot = d.dot(target), n2 = d.squaredNorm();
-    const bool better = !have || (dot > 0 && (bestDot <= 0 || dot * dot * bestNorm2 > bestDot * bestDot * n2)) ||
-                        (dot <= 0 && bestDot <= 0 && dot * std::sqrt(bestNorm2) > bestDot * std::sqrt(n2));
-    if (better) have = true, bestDot = dot, bestNorm2 = n2, qu = cu, qv = cv;
-  }
+  qu = int16_t(cu[best]);
+  qv = int16_t(cv[best]);
 }
 
 uint16_t ToUnorm16(float c) {
   if (!(c > 0)) return 0;  // also NaN
   if (c >= 1) return 65535;
-  return uint16_t(std::lround(double(c) * 65535.0));
+  // Round half away from zero, as lround, without the libm call: x = double(c) * 65535 is exact
+  // (24 + 16 bits), so x + 0.5 is exact whenever x has a fractional part near 1/2, and truncation
+  // gives lround's answer.
+  return uint16_t(double(c) * 65535.0 + 0.5);
 }
 
 std::string IndexPath(const std::string& folder) { return (fs::path(folder) / "index.json").string(); }
@@ -264,7 +273,7 @@ Sample DecodeSample(const uint8_t* in) {
   Sample s;
   for (int i = 0; i < 3; ++i) s.position[i] = GetF32(in + 4 * i);
   s.direction = OctDecode(SnormToDouble(int16_t(GetU16(in + 12))), SnormToDouble(int16_t(GetU16(in + 14)))).cast<float>();
-  for (int i = 0; i < 3; ++i) s.color[i] = float(GetU16(in + 16 + 2 * i) / 65535.0);
+  for (int i = 0; i < 3; ++i) s.color[i] = float(GetU16(in + 16 + 2 * i) * (1.0 / 65535.0));
   s.repeat = (GetU16(in + 22) & kSampleFlagRepeat) != 0;
   return s;
 }

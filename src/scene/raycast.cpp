@@ -253,6 +253,34 @@ void RayCaster::IntersectCoherent(const std::vector<Ray>& rays, std::vector<std:
   }
 }
 
+void RayCaster::IntersectFromOrigin(const Vec3d& origin, const Vec3d* directions, size_t n, float* distance,
+                                    int* objectId) const {
+  constexpr size_t kStream = 256;
+  RTCRayHit batch[kStream];
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  const bool originOk = origin.allFinite();
+  const std::vector<int>& objectOfGeometry = impl_->objectOfGeometry;
+  for (size_t begin = 0; begin < n; begin += kStream) {
+    const size_t m = std::min(n - begin, kStream);
+    for (size_t i = 0; i < m; ++i) {
+      const Vec3d& d = directions[begin + i];
+      if (originOk && d.allFinite()) InitRayHit(batch[i], origin, d, 0.f, 1e30f);
+      else InitRayHit(batch[i], Vec3d::Zero(), Vec3d(0, 0, 1), 0.f, -1.f);  // skipped by Embree
+    }
+    rtcIntersect1M(impl_->scene, &ctx, batch, unsigned(m), sizeof(RTCRayHit));
+    impl_->Check("rtcIntersect1M");
+    for (size_t i = 0; i < m; ++i) {
+      const RTCRayHit& rh = batch[i];
+      const bool hit = rh.hit.geomID != RTC_INVALID_GEOMETRY_ID && rh.hit.geomID < objectOfGeometry.size() &&
+                       rh.ray.tfar >= 0.f && rh.ray.tfar < 1e30f;
+      objectId[begin + i] = hit ? objectOfGeometry[rh.hit.geomID] : -1;
+      distance[begin + i] = hit ? rh.ray.tfar : 0.f;
+    }
+  }
+}
+
 bool RayCaster::Occluded(const Vec3d& origin, const Vec3d& direction, float tMin, float tMax) const {
   if (!origin.allFinite() || !direction.allFinite() || !(tMax > tMin)) return false;
   RTCIntersectContext ctx;

@@ -350,8 +350,9 @@ TEST(Capture, DepthAndIdsMatchCentreRaysPinhole) {
       if (!hit) {
         EXPECT_EQ(img.depth[k], 0.f);
         // Colour is anti-aliased: a pixel sees no geometry when its neighbours' centres miss too.
-        if (NeighboursMiss(caster, cam, x, y))
+        if (NeighboursMiss(caster, cam, x, y)) {
           for (int c = 0; c < 3; ++c) EXPECT_EQ(img.rgb[k * 3 + c], p.background[c]) << x << "," << y;
+        }
         continue;
       }
       // Planar depth: -z of the hit point in camera space.
@@ -383,8 +384,9 @@ TEST(Capture, DepthAndIdsMatchCentreRaysFisheye) {
         EXPECT_EQ(img.ids[k], 0);
         EXPECT_EQ(img.depth[k], 0.f);
         // Beyond the image circle always; elsewhere when no geometry is near the pixel.
-        if (!ray || NeighboursMiss(caster, cam, x, y))
+        if (!ray || NeighboursMiss(caster, cam, x, y)) {
           for (int c = 0; c < 3; ++c) EXPECT_EQ(img.rgb[k * 3 + c], p.background[c]) << x << "," << y;
+        }
         continue;
       }
       ++hits;

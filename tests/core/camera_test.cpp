@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <memory>
+#include <vector>
 
 #include "smoe/core/error.h"
 #include "smoe/core/rng.h"
@@ -55,6 +57,26 @@ TEST_P(CameraModels, GenerateRayInvertsProject) {
     const Vec3d toP = (p - cam.Center()).normalized();
     EXPECT_NEAR((ray->direction - toP).norm(), 0.0, 1e-9);
   }
+}
+
+// The row generator of reprojection gives GenerateRay's rays (up to rounding), and marks the
+// fisheye pixels outside the image circle exactly where GenerateRay has no ray.
+TEST_P(CameraModels, RowDirectionsMatchGenerateRay) {
+  const Camera cam = MakeCamera(GetParam());
+  std::vector<Vec3d> dirs(size_t(cam.width));
+  std::unique_ptr<bool[]> inside(new bool[size_t(cam.width)]);
+  int outside = 0;
+  for (int y = 0; y < cam.height; ++y) {
+    GenerateRowDirections(cam, y, dirs.data(), inside.get());
+    for (int x = 0; x < cam.width; ++x) {
+      const auto ray = GenerateRay(cam, Vec2d(x + 0.5, y + 0.5));
+      ASSERT_EQ(inside[size_t(x)], ray.has_value()) << "pixel " << x << ", " << y;
+      if (!ray) { ++outside; continue; }
+      EXPECT_NEAR((dirs[size_t(x)] - ray->direction).norm(), 0.0, 1e-14) << "pixel " << x << ", " << y;
+    }
+  }
+  // The 180-degree fisheyes leave the image corners outside the circle.
+  EXPECT_EQ(outside > 0, GetParam() != CameraModel::Pinhole);
 }
 
 INSTANTIATE_TEST_SUITE_P(All, CameraModels,

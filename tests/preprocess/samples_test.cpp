@@ -183,6 +183,49 @@ TEST(SampleEncoding, ReEncodingIsExactAndEncodingPicksTheClosestNeighbour) {
   }
 }
 
+// The encoder's fast path takes the rounded lattice point for directions within 0.03 lattice
+// steps of one; it must agree with the brute-force closest point there too (directions near
+// lattice points, on both sides of the fast path's threshold, all over the octahedron).
+TEST(SampleEncoding, DirectionsNearLatticePointsKeepTheClosestPoint) {
+  Rng rng(43);
+  const auto decode = [](int cu, int cv) {
+    const double u = std::max(-1.0, cu / 32767.0), v = std::max(-1.0, cv / 32767.0);
+    Eigen::Vector3d o(u, v, 1 - std::abs(u) - std::abs(v));
+    if (o.z() < 0) o = Eigen::Vector3d((1 - std::abs(v)) * (u >= 0 ? 1 : -1), (1 - std::abs(u)) * (v >= 0 ? 1 : -1), o.z());
+    return o.normalized();
+  };
+  for (int i = 0; i < 20000; ++i) {
+    const int lu = int(rng.UniformDouble() * 65534) - 32767, lv = int(rng.UniformDouble() * 65534) - 32767;
+    // A point of the square near (lu, lv): offsets up to 0.03, 0.1 and 0.5 lattice steps, so both paths run.
+    const double off = i % 3 == 0 ? 0.03 : i % 3 == 1 ? 0.1 : 0.5;
+    const double u = (lu + off * (2 * rng.UniformDouble() - 1)) / 32767.0, v = (lv + off * (2 * rng.UniformDouble() - 1)) / 32767.0;
+    Eigen::Vector3d o(u, v, 1 - std::abs(u) - std::abs(v));
+    if (o.z() < 0) o = Eigen::Vector3d((1 - std::abs(v)) * (u >= 0 ? 1 : -1), (1 - std::abs(u)) * (v >= 0 ? 1 : -1), o.z());
+    o.normalize();
+    // Rounded to float through memory, so that the reference below sees exactly the float the
+    // encoder gets (without the volatile store, GCC 12 at -O3 gave the reference the unrounded
+    // double here).
+    volatile float rounded[3] = {float(o.x()), float(o.y()), float(o.z())};
+    const float rx = rounded[0], ry = rounded[1], rz = rounded[2];
+    const Vec3f d(rx, ry, rz);
+    Sample s;
+    s.direction = d;
+    uint8_t a[kSampleBytes];
+    EncodeSample(s, a);
+    const int16_t qu = int16_t(uint16_t(a[12] | (a[13] << 8))), qv = int16_t(uint16_t(a[14] | (a[15] << 8)));
+    // Normalised in double (a Vector3d first: normalising the cast expression loses precision).
+    Eigen::Vector3d t = d.cast<double>();
+    t.normalize();
+    const double stored = decode(qu, qv).dot(t);
+    for (int du = -2; du <= 2; ++du)
+      for (int dv = -2; dv <= 2; ++dv) {
+        const int cu = std::clamp(qu + du, -32767, 32767), cv = std::clamp(qv + dv, -32767, 32767);
+        ASSERT_LE(decode(cu, cv).dot(t), stored + 1e-15)
+            << "lattice neighbour (" << du << ", " << dv << ") of (" << qu << ", " << qv << ") is closer for " << d.transpose();
+      }
+  }
+}
+
 TEST(SampleEncoding, DegenerateInputsAreStoredSafely) {
   Sample s;
   s.position = Vec3f(0, 0, 0);

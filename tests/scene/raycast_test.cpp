@@ -184,19 +184,27 @@ TEST(RayCast, OcclusionOfSegments) {
   EXPECT_FALSE(caster.Occluded(Vec3d(5, 0, 2), down, 0.f, 1e30f));
 }
 
-TEST(RayCast, CoherentMatchesSingleRays) {
+// A floor and a ball in front of it: rays that hit either, and rays that miss.
+Scene FloorAndBall() {
   Scene scene;
   scene.objects.push_back({"floor", 0, Quad(-3, 3, -3, 3, -1)});
   scene.objects.push_back({"ball", 1, Sphere(Vec3f(0.2f, 0, 0), 0.8f, 24, 12)});
-  const RayCaster caster(scene);
-  const Camera cam = LookAtCamera(Vec3d(0.5, 0.3, 4), Vec3d(0, 0, 0), Vec3d(0, 1, 0), 60 * kPi / 180, 20, 18);
+  return scene;
+}
+
+// The pixel-centre rays of a w x h pinhole camera looking at FloorAndBall.
+std::vector<Ray> PixelRays(int w, int h) {
+  const Camera cam = LookAtCamera(Vec3d(0.5, 0.3, 4), Vec3d(0, 0, 0), Vec3d(0, 1, 0), 60 * kPi / 180, w, h);
   std::vector<Ray> rays;
-  for (int y = 0; y < cam.height; ++y)
-    for (int x = 0; x < cam.width; ++x) {
-      auto r = GenerateRay(cam, Vec2d(x + 0.5, y + 0.5));
-      ASSERT_TRUE(r);
-      rays.push_back(*r);
-    }
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) rays.push_back(*GenerateRay(cam, Vec2d(x + 0.5, y + 0.5)));
+  return rays;
+}
+
+TEST(RayCast, CoherentMatchesSingleRays) {
+  const Scene scene = FloorAndBall();
+  const RayCaster caster(scene);
+  std::vector<Ray> rays = PixelRays(20, 18);
   std::vector<std::optional<Hit>> hits;
   caster.IntersectCoherent(rays, hits);
   ASSERT_EQ(hits.size(), rays.size());
@@ -221,6 +229,33 @@ TEST(RayCast, CoherentMatchesSingleRays) {
   EXPECT_EQ(hits.size(), 3u);
   caster.IntersectCoherent({}, hits);
   EXPECT_TRUE(hits.empty());
+}
+
+// The lean query of reprojection finds the same objects and distances as the full hits.
+TEST(RayCast, FromOriginMatchesSingleRays) {
+  const Scene scene = FloorAndBall();
+  const RayCaster caster(scene);
+  const std::vector<Ray> rays = PixelRays(30, 24);
+  const Vec3d origin = rays[0].origin;
+  std::vector<Vec3d> dirs;
+  for (const Ray& r : rays) dirs.push_back(r.direction);
+  dirs.push_back(Vec3d(std::nan(""), 0, 1));  // invalid: a miss, not a crash
+  std::vector<float> dist(dirs.size(), -7.f);
+  std::vector<int> obj(dirs.size(), -7);
+  caster.IntersectFromOrigin(origin, dirs.data(), dirs.size(), dist.data(), obj.data());
+  int nHit = 0, nBall = 0;
+  for (size_t i = 0; i + 1 < dirs.size(); ++i) {
+    const auto single = caster.Intersect(Ray{origin, dirs[i]});
+    ASSERT_EQ(single ? single->objectId : -1, obj[i]) << "ray " << i;
+    if (!single) continue;
+    ++nHit;
+    nBall += obj[i] == 1;
+    EXPECT_NEAR(single->distance, dist[i], 1e-5f);
+  }
+  EXPECT_EQ(obj.back(), -1);
+  EXPECT_GT(nBall, 50);
+  EXPECT_GT(nHit, nBall);
+  caster.IntersectFromOrigin(origin, dirs.data(), 0, dist.data(), obj.data());  // empty batch
 }
 
 TEST(RayCast, DegenerateInputDoesNotCrash) {
