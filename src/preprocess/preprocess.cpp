@@ -196,11 +196,15 @@ struct Buckets {
   std::string folder;
   int grid = 1;                      // cells per axis
   std::vector<Bounds3f> objectBounds;
-  std::map<int64_t, std::vector<uint8_t>> pending;  // bucket key -> encoded samples not yet flushed
+  // Bucket key -> encoded samples not yet flushed, in chunks of up to kChunkBytes, so that an
+  // object held in memory grows without reallocating and copying what it already has.
+  static constexpr size_t kChunkBytes = size_t(4) << 20;
+  std::map<int64_t, std::vector<std::vector<uint8_t>>> pending;
   std::map<int64_t, int64_t> counts;               // bucket key -> samples
   int64_t pendingBytes = 0;
 
   int64_t Key(int object, const Vec3f& p) const {
+    if (grid == 1) return object;
     const Bounds3f& b = objectBounds[object];
     const Vec3f ext = b.Extent().cwiseMax(1e-30f);
     int64_t cell = 0;
@@ -213,19 +217,28 @@ struct Buckets {
   std::string Path(int64_t key) const { return fmt::format("{}/bucket-{}.bin", folder, key); }
   // Appends `count` encoded samples of one bucket (a run of a view's samples sorted by key).
   void AddRun(int64_t key, const uint8_t* bytes, int64_t count) {
-    auto& buf = pending[key];
-    buf.insert(buf.end(), bytes, bytes + count * kSampleBytes);
+    auto& chunks = pending[key];
+    const uint8_t* end = bytes + count * kSampleBytes;
+    while (bytes < end) {
+      if (chunks.empty() || chunks.back().size() == chunks.back().capacity()) {
+        chunks.emplace_back();
+        chunks.back().reserve(std::min(kChunkBytes, size_t(end - bytes)) / kSampleBytes * kSampleBytes);
+      }
+      std::vector<uint8_t>& c = chunks.back();
+      const size_t take = std::min(size_t(end - bytes), c.capacity() - c.size());
+      c.insert(c.end(), bytes, bytes + take);
+      bytes += take;
+    }
     pendingBytes += count * kSampleBytes;
     counts[key] += count;
   }
   void Flush() {
-    for (auto& [key, buf] : pending) {
-      if (buf.empty()) continue;
+    for (auto& [key, chunks] : pending) {
+      if (chunks.empty()) continue;
       std::ofstream out(Path(key), std::ios::binary | std::ios::app);
-      out.write(reinterpret_cast<const char*>(buf.data()), std::streamsize(buf.size()));
+      for (const std::vector<uint8_t>& c : chunks) out.write(reinterpret_cast<const char*>(c.data()), std::streamsize(c.size()));
       if (!out) throw Error("cannot write bucket file '{}' (disk full?)", Path(key));
-      buf.clear();
-      buf.shrink_to_fit();
+      chunks = {};
     }
     pending.clear();
     pendingBytes = 0;
@@ -254,19 +267,33 @@ void GroupForBuckets(const Buckets& buckets, ViewSamples& v) {
   v.encoded = std::move(grouped);
 }
 
-std::vector<Sample> ReadBucket(const std::string& path, int64_t count) {
-  std::vector<uint8_t> bytes(size_t(count) * kSampleBytes);
-  std::ifstream in(path, std::ios::binary);
-  in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(bytes.size()));
-  if (!in || in.gcount() != std::streamsize(bytes.size()))
-    throw Error("bucket file '{}' is shorter than the {} samples written to it", path, count);
-  std::vector<Sample> samples(static_cast<size_t>(count));
-  ParallelFor(count, int64_t(1) << 16, [&](int64_t b, int64_t e) {
-    for (int64_t i = b; i < e; ++i) samples[size_t(i)] = DecodeSample(bytes.data() + size_t(i) * kSampleBytes);
-  });
+// Decodes stored samples (in one or more chunks of whole records) in parallel, releasing the
+// chunks.
+std::vector<Sample> DecodeRecords(std::vector<std::vector<uint8_t>>&& chunks) {
+  size_t count = 0;
+  for (const auto& c : chunks) count += c.size() / kSampleBytes;
+  std::vector<Sample> samples(count);
+  size_t at = 0;
+  for (std::vector<uint8_t>& c : chunks) {
+    const uint8_t* bytes = c.data();
+    Sample* out = samples.data() + at;
+    ParallelFor(int64_t(c.size() / kSampleBytes), int64_t(1) << 15, [&](int64_t b, int64_t e) {
+      for (int64_t i = b; i < e; ++i) out[i] = DecodeSample(bytes + size_t(i) * kSampleBytes);
+    });
+    at += c.size() / kSampleBytes;
+    c = std::vector<uint8_t>();
+  }
   return samples;
 }
 
+std::vector<Sample> ReadBucket(const std::string& path, int64_t count) {
+  std::vector<std::vector<uint8_t>> bytes(1, std::vector<uint8_t>(size_t(count) * kSampleBytes));
+  std::ifstream in(path, std::ios::binary);
+  in.read(reinterpret_cast<char*>(bytes[0].data()), std::streamsize(bytes[0].size()));
+  if (!in || in.gcount() != std::streamsize(bytes[0].size()))
+    throw Error("bucket file '{}' is shorter than the {} samples written to it", path, count);
+  return DecodeRecords(std::move(bytes));
+}
 
 // Reads a bucket file in chunks of the stored form (bounded memory), one record at a time.
 template <typename F>
@@ -283,16 +310,15 @@ void StreamBucket(const std::string& path, int64_t count, const F& onRecord) {
   }
 }
 
-// Partitions the samples of one bucket file, splitting it into octants (at the midpoint of its
-// samples' bounds, written to child files in file order) while it holds more than `capacity`.
-// Splitting moves the stored records as they are: only their positions are read.
-void PartitionBucketFile(const std::string& path, int64_t count, int64_t capacity, int depth,
-                         const std::function<void(std::vector<Sample>&&)>& emit) {
+// Splits a bucket file into octants (at the midpoint of its samples' bounds, written to child
+// files in file order) while it holds more than `capacity` samples, recursively, and hands the
+// leaf files to onLeaf(path, count) in depth-first octant order. Splitting moves the stored
+// records as they are: only their positions are read.
+void SplitBucketFile(const std::string& path, int64_t count, int64_t capacity, int depth,
+                     const std::function<void(const std::string&, int64_t)>& onLeaf) {
   std::error_code ec;
   if (count <= capacity || depth >= 12) {
-    std::vector<Sample> samples = ReadBucket(path, count);
-    fs::remove(path, ec);
-    emit(std::move(samples));
+    onLeaf(path, count);
     return;
   }
   Bounds3f b;
@@ -325,8 +351,8 @@ void PartitionBucketFile(const std::string& path, int64_t count, int64_t capacit
   for (int c = 0; c < 8; ++c) {
     if (childCount[size_t(c)] == 0) { fs::remove(childPath(c), ec); continue; }
     // All samples in one octant means they share one position: stop splitting (depth limit).
-    PartitionBucketFile(childPath(c), childCount[size_t(c)], capacity,
-                        childCount[size_t(c)] == count ? 12 : depth + 1, emit);
+    SplitBucketFile(childPath(c), childCount[size_t(c)], capacity, childCount[size_t(c)] == count ? 12 : depth + 1,
+                    onLeaf);
   }
 }
 
@@ -446,12 +472,16 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   const int64_t planCapacity = std::max<int64_t>(params.partition.blockSamples, budget / 2 / bytesPerSample);
   const int64_t bucketCapacity = params.maxBucketSamples > 0 ? params.maxBucketSamples : planCapacity;
   const bool inMemory = !params.forceOutOfCore && totalPixels <= bucketCapacity;
+  // Out of core, two buckets are partitioned at a time (ParallelOrdered below): each gets half.
+  const int kBucketsInFlight = 2;
+  const int64_t leafCapacity = params.maxBucketSamples > 0 ? params.maxBucketSamples
+                                                           : std::max<int64_t>(params.partition.blockSamples, planCapacity / kBucketsInFlight);
   // A view in flight holds its decoded image (float RGB, plus OpenImageIO's 8-bit read buffer),
-  // the depth and ID maps when they are read, per pixel at most one stored sample (and its grouped
-  // copy, keys and order out of core; its decoded form in memory), object ID, and miss colour.
+  // the depth and ID maps when they are read, per pixel at most one stored sample and its grouped
+  // copy, keys and order, object ID, and miss colour.
   const bool useDepth = params.depth == DepthSource::Dataset;
   const int64_t bytesPerViewPixel = 12 + 3 + 1 + (useDepth ? 4 + 2 : 0) + 4 + 12 + 6 +
-                                    (inMemory ? int64_t(sizeof(Sample)) + kSampleBytes : 2 * kSampleBytes + 8 + 4);
+                                    2 * kSampleBytes + 8 + 4;
   const int batch = int(std::clamp<int64_t>(budget / 8 * 5 / std::max<int64_t>(1, maxPixels * bytesPerViewPixel), 1,
                                             std::max(1, 2 * MaxThreads())));
 
@@ -460,11 +490,10 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   std::error_code ec;
   fs::remove(fs::path(outFolder) / "index.json", ec);
 
+  // In memory every object is one bucket (grid 1), held in its stored form and never flushed;
+  // out of core a grid of buckets per object goes to files.
   Buckets buckets;
   buckets.folder = (fs::path(outFolder) / ".buckets").string();
-  // In memory: each view's samples split per object (in the worker), kept as pieces in view order
-  // and joined per object once its size is known (no growing of one huge array per object).
-  std::vector<std::vector<std::vector<Sample>>> perObjectPieces(inMemory ? size_t(nObjects) : 0);
   if (!inMemory) {
     fs::remove_all(buckets.folder, ec);
     MakeDirectories(buckets.folder);
@@ -492,7 +521,6 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   struct Slot {
     ViewSamples v;
     std::vector<uint16_t> missCodes;            // background estimate: quantised miss colours
-    std::vector<std::vector<Sample>> pieces;    // in memory: the view's samples per object
   };
   std::vector<Slot> slots(static_cast<size_t>(batch));
   ParallelOrdered(
@@ -500,17 +528,8 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
       [&](int64_t i) {
         Slot& slot = slots[size_t(i % batch)];
         ViewSamples& v = slot.v;
-        v = ReprojectView(ds, frames[size_t(i)], caster, params, planar, objectMap, /*decode=*/inMemory);
-        if (!inMemory) {
-          GroupForBuckets(buckets, v);
-        } else {
-          std::vector<int64_t> count(size_t(nObjects), 0);
-          for (int32_t o : v.objectIds) ++count[size_t(o)];
-          slot.pieces.assign(size_t(nObjects), {});
-          for (int o = 0; o < nObjects; ++o) slot.pieces[size_t(o)].reserve(size_t(count[size_t(o)]));
-          for (size_t k = 0; k < v.samples.size(); ++k) slot.pieces[size_t(v.objectIds[k])].push_back(v.samples[k]);
-          v.samples = std::vector<Sample>();
-        }
+        v = ReprojectView(ds, frames[size_t(i)], caster, params, planar, objectMap, /*decode=*/false);
+        GroupForBuckets(buckets, v);
         // The histogram's integer counts do not depend on the order they are added in, so the
         // colours are quantised here, in parallel.
         slot.missCodes.resize(3 * v.missColors.size());
@@ -529,8 +548,6 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
         stats.skippedInvalidDepth += v.skippedInvalidDepth;
         stats.skippedOutsideFov += v.skippedOutsideFov;
         for (int32_t o : v.objectIds) ++stats.samplesPerObject[size_t(o)];
-        for (size_t o = 0; o < slot.pieces.size(); ++o)
-          if (!slot.pieces[o].empty()) perObjectPieces[o].push_back(std::move(slot.pieces[o]));
         for (size_t r = 0; r + 1 < v.runStarts.size(); ++r)
           buckets.AddRun(v.runKeys[r], v.encoded.data() + size_t(v.runStarts[r]) * kSampleBytes,
                          v.runStarts[r + 1] - v.runStarts[r]);
@@ -561,37 +578,65 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   }
   index.stats = stats;
 
-  SamplesWriter writer(outFolder);
-  Progress partitionProgress("preprocess: partition", std::accumulate(stats.samplesPerObject.begin(), stats.samplesPerObject.end(), int64_t(0)));
-  auto emit = [&](std::vector<Sample>&& samples, int object) {
-    const int64_t n = int64_t(samples.size());
-    const std::vector<Block> blocks = PartitionObject(std::move(samples), object, params.partition);
-    writer.AddBlocks(blocks.data(), int64_t(blocks.size()));
-    partitionProgress.Add(n);
+  // Partition: the buckets (out of core, first split on disk into leaves of at most
+  // leafCapacity samples) are decoded, partitioned and encoded two at a time, and their blocks
+  // appended in bucket order, so the result does not depend on the thread count.
+  struct Leaf {
+    int object = 0;
+    int64_t count = 0;
+    std::string path;            // out of core: the leaf's bucket file
+    std::vector<std::vector<uint8_t>> chunks;  // in memory: its stored samples
   };
+  std::vector<Leaf> leaves;
   if (inMemory) {
-    for (int o = 0; o < nObjects; ++o) {
-      std::vector<std::vector<Sample>>& pieces = perObjectPieces[size_t(o)];
-      if (pieces.empty()) continue;
-      std::vector<Sample> samples;
-      samples.reserve(size_t(stats.samplesPerObject[size_t(o)]));
-      for (std::vector<Sample>& piece : pieces) {
-        samples.insert(samples.end(), piece.begin(), piece.end());
-        piece = std::vector<Sample>();
-      }
-      pieces.clear();
-      emit(std::move(samples), o);
+    for (auto& [key, chunks] : buckets.pending) {
+      if (chunks.empty()) continue;
+      Leaf leaf;
+      leaf.object = int(key);
+      leaf.count = buckets.counts[key];
+      leaf.chunks = std::move(chunks);
+      leaves.push_back(std::move(leaf));
     }
+    buckets.pending.clear();
   } else {
     // Buckets in key order (object-major). Samples are not spread evenly over the grid, so a
     // bucket can still exceed the capacity: it is then split into octants on disk, recursively.
     for (const auto& [key, count] : buckets.counts) {
       const int object = int(key / (int64_t(buckets.grid) * buckets.grid * buckets.grid));
-      PartitionBucketFile(buckets.Path(key), count, bucketCapacity, 0,
-                          [&](std::vector<Sample>&& samples) { emit(std::move(samples), object); });
+      SplitBucketFile(buckets.Path(key), count, leafCapacity, 0, [&](const std::string& path, int64_t n) {
+        Leaf leaf;
+        leaf.object = object;
+        leaf.count = n;
+        leaf.path = path;
+        leaves.push_back(std::move(leaf));
+      });
     }
-    fs::remove_all(buckets.folder, ec);
   }
+  SamplesWriter writer(outFolder);
+  Progress partitionProgress("preprocess: partition", std::accumulate(stats.samplesPerObject.begin(), stats.samplesPerObject.end(), int64_t(0)));
+  std::vector<std::vector<EncodedBlock>> encoded(kBucketsInFlight);
+  ParallelOrdered(
+      int64_t(leaves.size()), kBucketsInFlight,
+      [&](int64_t i) {
+        Leaf& leaf = leaves[size_t(i)];
+        std::vector<Sample> samples = leaf.path.empty() ? DecodeRecords(std::move(leaf.chunks)) : ReadBucket(leaf.path, leaf.count);
+        if (!leaf.path.empty()) fs::remove(leaf.path, ec);
+        std::vector<Block> blocks = PartitionObject(std::move(samples), leaf.object, params.partition);
+        std::vector<EncodedBlock>& out = encoded[size_t(i % kBucketsInFlight)];
+        out.assign(blocks.size(), EncodedBlock{});
+        ParallelFor(int64_t(blocks.size()), 1, [&](int64_t b, int64_t e) {
+          for (int64_t k = b; k < e; ++k) {
+            out[size_t(k)] = EncodeBlock(blocks[size_t(k)]);
+            blocks[size_t(k)] = Block();
+          }
+        });
+      },
+      [&](int64_t i) {
+        writer.AddEncoded(encoded[size_t(i % kBucketsInFlight)]);
+        encoded[size_t(i % kBucketsInFlight)].clear();
+        partitionProgress.Add(leaves[size_t(i)].count);
+      });
+  if (!inMemory) fs::remove_all(buckets.folder, ec);
   partitionProgress.Done();
   writer.Finish(std::move(index));
   return ReadSamplesIndex(outFolder);

@@ -343,16 +343,6 @@ const std::vector<BlockInfo>& SamplesWriter::Blocks() const {
   return state_ ? state_->blocks : kNone;
 }
 
-namespace {
-
-// A block in its stored form with its index entry (file and offset not yet known), or the reason
-// it cannot be stored. Pure: blocks are encoded in parallel and appended in order.
-struct EncodedBlock {
-  BlockInfo info;
-  std::vector<uint8_t> bytes;
-  std::string error;  // names the block's sample; the writer adds the folder and block index
-};
-
 EncodedBlock EncodeBlock(const Block& block) {
   EncodedBlock e;
   if (block.samples.empty()) { e.error = "has no samples"; return e; }
@@ -373,18 +363,13 @@ EncodedBlock EncodeBlock(const Block& block) {
   return e;
 }
 
-}  // namespace
-
 int SamplesWriter::AddBlock(const Block& block) {
   return AddBlocks(&block, 1);
 }
 
 int SamplesWriter::AddBlocks(const Block* blocks, int64_t count) {
   if (!state_ || state_->finished) throw Error("SamplesWriter::AddBlock: writer is not open");
-  State& st = *state_;
-  const int first = int(st.blocks.size());
-  if (count <= 0) return first;
-  if (int64_t(st.blocks.size()) + count > int64_t(std::numeric_limits<int>::max())) throw Error("{}: too many blocks", st.folder);
+  const int first = int(state_->blocks.size());
   // Encoded in groups, so the stored copies held at once stay a few MiB beside the blocks.
   constexpr int64_t kGroup = 32;
   std::vector<EncodedBlock> encoded;
@@ -394,20 +379,30 @@ int SamplesWriter::AddBlocks(const Block* blocks, int64_t count) {
     ParallelFor(n, 1, [&](int64_t b, int64_t e) {
       for (int64_t i = b; i < e; ++i) encoded[size_t(i)] = EncodeBlock(blocks[g + i]);
     });
-    for (EncodedBlock& e : encoded) {
-      const int index = int(st.blocks.size());
-      if (!e.error.empty()) throw Error("{}: block {} {}", st.folder, index, e.error);
-      BlockInfo& info = e.info;
-      if (st.tmpFiles.empty() || (st.fileBytes.back() > 0 && st.fileBytes.back() + info.bytes > st.maxFileBytes))
-        st.StartFile();
-      info.file = st.CurrentName();
-      info.offset = st.fileBytes.back();
-      st.out.write(reinterpret_cast<const char*>(e.bytes.data()), std::streamsize(e.bytes.size()));
-      if (!st.out) throw Error("{}: write failed at block {} (disk full?)", FilePath(st.folder, info.file), index);
-      st.fileBytes.back() += info.bytes;
-      st.blocks.push_back(std::move(info));
-      e.bytes = std::vector<uint8_t>();
-    }
+    AddEncoded(encoded);
+  }
+  return first;
+}
+
+int SamplesWriter::AddEncoded(std::vector<EncodedBlock>& encoded) {
+  if (!state_ || state_->finished) throw Error("SamplesWriter::AddBlock: writer is not open");
+  State& st = *state_;
+  const int first = int(st.blocks.size());
+  if (int64_t(st.blocks.size()) + int64_t(encoded.size()) > int64_t(std::numeric_limits<int>::max()))
+    throw Error("{}: too many blocks", st.folder);
+  for (EncodedBlock& e : encoded) {
+    const int index = int(st.blocks.size());
+    if (!e.error.empty()) throw Error("{}: block {} {}", st.folder, index, e.error);
+    BlockInfo& info = e.info;
+    if (st.tmpFiles.empty() || (st.fileBytes.back() > 0 && st.fileBytes.back() + info.bytes > st.maxFileBytes))
+      st.StartFile();
+    info.file = st.CurrentName();
+    info.offset = st.fileBytes.back();
+    st.out.write(reinterpret_cast<const char*>(e.bytes.data()), std::streamsize(e.bytes.size()));
+    if (!st.out) throw Error("{}: write failed at block {} (disk full?)", FilePath(st.folder, info.file), index);
+    st.fileBytes.back() += info.bytes;
+    st.blocks.push_back(std::move(info));
+    e.bytes = std::vector<uint8_t>();
   }
   return first;
 }

@@ -109,6 +109,17 @@ Sample DecodeSample(const uint8_t* in);
 uint16_t EncodedSampleFlags(const uint8_t* in);
 
 
+/// A block in its stored form with its index entry (file and offset not yet known), or the
+/// reason it cannot be stored (`error`, naming the block's sample). Pure, so that blocks can be
+/// encoded and checksummed in parallel and appended in order with SamplesWriter::AddEncoded.
+struct EncodedBlock {
+  BlockInfo info;
+  std::vector<uint8_t> bytes;
+  std::string error;
+};
+/// Encodes and checksums one block (bounds and padding count recomputed from its samples).
+EncodedBlock EncodeBlock(const Block& block);
+
 /// Name of block file number i: "blocks-000.bin".
 std::string BlockFileName(int i);
 
@@ -133,6 +144,9 @@ class SamplesWriter {
   /// Appends blocks[0, count) in order (encoded and checksummed in parallel); returns the first
   /// one's block index. Same checks as AddBlock; on a bad block, the blocks before it are kept.
   int AddBlocks(const Block* blocks, int64_t count);
+  /// Appends blocks made by EncodeBlock, in order, and releases their bytes; returns the first
+  /// one's block index. Throws on the first block with an error (those before it are kept).
+  int AddEncoded(std::vector<EncodedBlock>& blocks);
   /// The blocks written so far.
   const std::vector<BlockInfo>& Blocks() const;
   /// Renames the block files into place, removes stale blocks-NNN.bin of an earlier run, and
