@@ -50,7 +50,11 @@ function(smoe_stage name)
   target_link_libraries(smoe_${name} PUBLIC ${S_DEPS} PRIVATE ${S_PRIVATE_DEPS})
 endfunction()
 
-smoe_stage(core DEPS Eigen3::Eigen fmt::fmt PRIVATE_DEPS TBB::tbb)
+# xxHash (libxxhash-dev) has no CMake package: its header and library are found directly.
+find_path(XXHASH_INCLUDE_DIR xxhash.h REQUIRED)
+find_library(XXHASH_LIBRARY xxhash REQUIRED)
+smoe_stage(core DEPS Eigen3::Eigen fmt::fmt PRIVATE_DEPS TBB::tbb ${XXHASH_LIBRARY})
+target_include_directories(smoe_core PRIVATE ${XXHASH_INCLUDE_DIR})
 smoe_stage(io DEPS smoe_core nlohmann_json::nlohmann_json PRIVATE_DEPS OpenImageIO::OpenImageIO)
 smoe_stage(scene DEPS smoe_core smoe_io PRIVATE_DEPS TinyGLTF::TinyGLTF embree)
 smoe_stage(capture DEPS smoe_scene smoe_io smoe_core)

@@ -18,8 +18,9 @@
 // most sqrt(6) h / (1 / sqrt(3)) = 3 sqrt(2) h = 6.47e-5 rad (reached near the face centres when
 // plain rounding is used; the precise variant never does worse).
 // Blocks: appended to blocks-000.bin, blocks-001.bin, ... (new file past maxFileBytes), each with
-// its byte offset, byte count and FNV-1a 64 checksum (Fowler, Noll, Vo; offset basis
-// 0xcbf29ce484222325, prime 0x100000001b3) in index.json. Block files are written under temporary
+// its byte offset, byte count and checksum in index.json: XXH3 64 (core/hash.h) since version 2;
+// version 1 folders, still read, carry FNV-1a 64 (Fowler, Noll, Vo; offset basis
+// 0xcbf29ce484222325, prime 0x100000001b3). Block files are written under temporary
 // names and renamed at Finish; index.json is written last, atomically, so a folder with an index
 // is complete. Reads use std::ifstream with explicit bounds: the index is checked against the file
 // sizes before any block is read, and a full block read verifies the checksum.
@@ -343,6 +344,10 @@ const std::vector<BlockInfo>& SamplesWriter::Blocks() const {
   return state_ ? state_->blocks : kNone;
 }
 
+uint64_t BlockChecksum(int version, const void* data, size_t bytes) {
+  return version >= 2 ? FastChecksum64(data, bytes) : Checksum64(data, bytes);
+}
+
 EncodedBlock EncodeBlock(const Block& block) {
   EncodedBlock e;
   if (block.samples.empty()) { e.error = "has no samples"; return e; }
@@ -359,7 +364,7 @@ EncodedBlock EncodeBlock(const Block& block) {
     e.info.paddingCount += s.repeat ? 1 : 0;
     EncodeSample(s, e.bytes.data() + i * kSampleBytes);
   }
-  e.info.checksum = Checksum64(e.bytes.data(), e.bytes.size());
+  e.info.checksum = BlockChecksum(kSamplesVersion, e.bytes.data(), e.bytes.size());
   return e;
 }
 
@@ -633,7 +638,7 @@ Block ReadBlock(const std::string& folder, const SamplesIndex& index, int block,
   const bool full = maxSamples <= 0 || maxSamples >= info.count;
   const int64_t n = full ? info.count : maxSamples;
   const std::vector<uint8_t> buf = ReadRange(folder, info, block, info.offset, n * kSampleBytes);
-  if (full && Checksum64(buf.data(), buf.size()) != info.checksum)
+  if (full && BlockChecksum(index.version, buf.data(), buf.size()) != info.checksum)
     throw Error("{}: block {} checksum mismatch (corrupted file)", fp, block);
   Block out;
   out.objectId = info.objectId;

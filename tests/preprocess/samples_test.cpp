@@ -253,6 +253,35 @@ TEST(Checksum, Fnv1a64TestVectors) {
   EXPECT_EQ(Checksum64("bar", 3, Checksum64("foo", 3)), Checksum64("foobar", 6));
 }
 
+// XXH3 64 with seed 0 (the reference values of xxHash 0.8's XXH3_64bits).
+TEST(Checksum, Xxh3TestVectors) {
+  EXPECT_EQ(FastChecksum64("", 0), 0x2d06800538d394c2ULL);
+  EXPECT_EQ(FastChecksum64("a", 1), 0xe6c632b61e964e1fULL);
+  EXPECT_EQ(BlockChecksum(2, "a", 1), FastChecksum64("a", 1));
+  EXPECT_EQ(BlockChecksum(1, "a", 1), Checksum64("a", 1));
+}
+
+// Version 1 folders (FNV-1a block checksums) are still read and verified.
+TEST(SamplesFolder, Version1ChecksumsAreStillVerified) {
+  const std::string dir = test::TempDir() + "/SAMPLES";
+  WriteSamples(dir, MakeBlocks(3, 40, 1, 3), MakeIndex(1));
+  const std::string path = dir + "/index.json";
+  json j = ReadJson(path);
+  const std::string file = ReadFile(dir + "/blocks-000.bin");
+  j["version"] = 1;
+  WriteJson(path, j);
+  // Same bytes, but version 1 checks them against FNV-1a: the XXH3 sums no longer match.
+  Contains(ErrorOf([&] { ReadBlock(dir, ReadSamplesIndex(dir), 0); }), "block 0 checksum mismatch");
+  for (json& b : j["blocks"]) {
+    const uint64_t sum = Checksum64(file.data() + b["offset"].get<int64_t>(), b["bytes"].get<size_t>());
+    b["checksum"] = fmt::format("{:016x}", sum);
+  }
+  WriteJson(path, j);
+  const SamplesIndex index = ReadSamplesIndex(dir);
+  EXPECT_EQ(index.version, 1);
+  for (int b = 0; b < 3; ++b) EXPECT_EQ(int64_t(ReadBlock(dir, index, b).samples.size()), index.blocks[size_t(b)].count);
+}
+
 TEST(SamplesFolder, WriteReadRoundTripOverSeveralFiles) {
   const std::string dir = test::TempDir() + "/SAMPLES";
   const std::vector<Block> blocks = MakeBlocks(7, 100, 3, 1);
@@ -396,7 +425,7 @@ TEST(SamplesFolder, IndexErrorsAreClear) {
     WriteJson(path, j);
     Contains(ErrorOf([&] { ReadSamplesIndex(dir); }), part);
   };
-  expectError([](json& j) { j["version"] = 2; }, "SAMPLES/index.json: format version 2 is newer than this smoe (1)");
+  expectError([](json& j) { j["version"] = 3; }, "SAMPLES/index.json: format version 3 is newer than this smoe (2)");
   expectError([](json& j) { j["version"] = "one"; }, "SAMPLES/index.json: field 'version' must be an integer");
   expectError([](json& j) { j["format"] = "smoe-model"; }, "not a smoe SAMPLES index");
   expectError([](json& j) { j.erase("blocks"); }, "SAMPLES/index.json: missing field 'blocks'");

@@ -1,5 +1,6 @@
 #pragma once
-/// Checksums of file contents (SAMPLES blocks, MODEL.smoe).
+/// Checksums of file contents (SAMPLES blocks, MODEL.smoe). FastChecksum64 is implemented in
+/// src/core/hash.cpp, the only file that includes xxHash.
 #include <cstddef>
 #include <cstdint>
 
@@ -15,5 +16,10 @@ inline uint64_t Checksum64(const void* data, size_t bytes, uint64_t seed = 0xcbf
   }
   return h;
 }
+
+/// XXH3 64-bit hash of bytes with seed 0 (xxHash, Yann Collet; Debian's libxxhash): the block
+/// checksum of SAMPLES version 2. FNV-1a's multiply per byte is a serial chain (about 2 ns per
+/// byte here, a tenth of preprocessing's time for 24-byte samples); XXH3 reads 32 bytes at a time.
+uint64_t FastChecksum64(const void* data, size_t bytes);
 
 }  // namespace smoe

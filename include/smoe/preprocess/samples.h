@@ -1,7 +1,7 @@
 #pragma once
 /// Surface light-field samples and the SAMPLES folder (PIPELINE.md "Samples and models").
 ///
-/// SAMPLES folder format, version 1 (kSamplesVersion):
+/// SAMPLES folder format, version 2 (kSamplesVersion; version 1 differs only in the checksum):
 ///   index.json      written LAST and atomically, so a folder with an index is complete.
 ///   blocks-NNN.bin  block files (NNN = 000, 001, ...): blocks appended back to back; a new file
 ///                   starts when the next block would take the current one past maxFileBytes
@@ -19,12 +19,13 @@
 ///   bytes 16..21  colour     3 x uint16 unorm (value / 65535), display sRGB; error <= 0.5 / 65535.
 ///   bytes 22..23  flags      uint16: bit 0 = repeat (padding copy, no weight); other bits 0.
 ///
-/// index.json (nlohmann::json): {"format": "smoe-samples", "version": 1, "sample_bytes": 24,
+/// index.json (nlohmann::json): {"format": "smoe-samples", "version": 2, "sample_bytes": 24,
 ///   "objects": [path...], "background": [r, g, b],
 ///   "counts": {"blocks", "samples" (stored, padding included), "padding", "original"},
 ///   "files": [{"name", "bytes"}],
 ///   "blocks": [{"object", "bounds": {"min": [x,y,z], "max": [x,y,z]}, "count", "padding",
-///               "file", "offset", "bytes", "checksum" (16 hex digits, FNV-1a 64 of the block's bytes)}],
+///               "file", "offset", "bytes", "checksum" (16 hex digits, of the block's bytes:
+///               XXH3 64-bit with seed 0 in version 2, FNV-1a 64 in version 1)}],
 ///   "stats": {"samples_per_object", "training_pixels", "skipped": {"miss", "masked",
 ///             "invalid_depth", "outside_fov"}, "directions_per_area"},
 ///   "params": {...the parameters that made it...}}
@@ -94,7 +95,9 @@ struct SamplesIndex {
 /// Bytes per stored sample (layout above).
 constexpr int kSampleBytes = 24;
 /// The SAMPLES format version this smoe writes and the newest it reads.
-constexpr int kSamplesVersion = 1;
+constexpr int kSamplesVersion = 2;
+/// The block checksum of a SAMPLES version (FastChecksum64 from 2 on, Checksum64 before).
+uint64_t BlockChecksum(int version, const void* data, size_t bytes);
 /// Default size past which SamplesWriter starts a new block file.
 constexpr int64_t kMaxBlockFileBytes = int64_t(1) << 30;
 /// Flag bits of a stored sample.
