@@ -77,7 +77,10 @@ Vec3f EncodedPosition(const uint8_t* p) {
 struct MissHistogram {
   std::vector<uint32_t> bins = std::vector<uint32_t>(3 * 65536, 0);
   int64_t count = 0;
-  static uint16_t Code(float c) { return uint16_t(std::lround(std::clamp(c, 0.f, 1.f) * 65535.f)); }
+  // lround of the clamped value without the libm call: the float product is exact in double, so
+  // adding 0.5 there and truncating rounds half up exactly as lround does for values >= 0.
+  // NaN (an EXR can hold one) counts as 0.
+  static uint16_t Code(float c) { return uint16_t(double((c > 0 ? std::min(c, 1.f) : 0.f) * 65535.f) + 0.5); }
   // Codes of (r, g, b) triples, as the reprojection workers quantise them.
   void AddCodes(const std::vector<uint16_t>& codes) {
     for (size_t i = 0; i + 2 < codes.size(); i += 3)
@@ -251,19 +254,29 @@ struct Buckets {
 void GroupForBuckets(const Buckets& buckets, ViewSamples& v) {
   const size_t n = v.objectIds.size();
   std::vector<int64_t> keys(n);
-  std::vector<uint32_t> order(n);
-  for (size_t s = 0; s < n; ++s)
-    keys[s] = buckets.Key(v.objectIds[s], EncodedPosition(v.encoded.data() + s * kSampleBytes)), order[s] = uint32_t(s);
-  std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return keys[a] < keys[b]; });
-  std::vector<uint8_t> grouped(n * kSampleBytes);
-  v.runKeys.clear();
-  v.runStarts.clear();
-  for (size_t i = 0; i < n; ++i) {
-    const uint32_t s = order[i];
-    std::memcpy(grouped.data() + i * kSampleBytes, v.encoded.data() + size_t(s) * kSampleBytes, kSampleBytes);
-    if (i == 0 || keys[s] != keys[order[i - 1]]) v.runKeys.push_back(keys[s]), v.runStarts.push_back(int64_t(i));
+  for (size_t s = 0; s < n; ++s) keys[s] = buckets.Key(v.objectIds[s], EncodedPosition(v.encoded.data() + s * kSampleBytes));
+  // A stable counting sort over the keys that occur (a view touches few buckets): the distinct
+  // keys in order, each sample's run, then every record copied to its run's next slot.
+  std::vector<int64_t> distinct = keys;
+  std::sort(distinct.begin(), distinct.end());
+  distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
+  std::vector<uint32_t> run(n);
+  std::vector<int64_t> start(distinct.size() + 1, 0);
+  for (size_t s = 0; s < n; ++s) {
+    // Consecutive pixels mostly share a bucket: try the previous sample's run first.
+    const uint32_t guess = s > 0 ? run[s - 1] : 0;
+    run[s] = distinct[guess] == keys[s]
+                 ? guess
+                 : uint32_t(std::lower_bound(distinct.begin(), distinct.end(), keys[s]) - distinct.begin());
+    ++start[run[s] + 1];
   }
-  v.runStarts.push_back(int64_t(n));
+  for (size_t r = 0; r < distinct.size(); ++r) start[r + 1] += start[r];
+  std::vector<uint8_t> grouped(n * kSampleBytes);
+  std::vector<int64_t> next(start.begin(), start.end() - 1);
+  for (size_t s = 0; s < n; ++s)
+    std::memcpy(grouped.data() + size_t(next[run[s]]++) * kSampleBytes, v.encoded.data() + s * kSampleBytes, kSampleBytes);
+  v.runKeys = std::move(distinct);
+  v.runStarts = std::move(start);
   v.encoded = std::move(grouped);
 }
 
@@ -621,15 +634,23 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
         Leaf& leaf = leaves[size_t(i)];
         std::vector<Sample> samples = leaf.path.empty() ? DecodeRecords(std::move(leaf.chunks)) : ReadBucket(leaf.path, leaf.count);
         if (!leaf.path.empty()) fs::remove(leaf.path, ec);
-        std::vector<Block> blocks = PartitionObject(std::move(samples), leaf.object, params.partition);
+        // Blocks arrive in tree order and are encoded in parallel groups, so only a group of
+        // decoded blocks is held beside the stored ones.
         std::vector<EncodedBlock>& out = encoded[size_t(i % kBucketsInFlight)];
-        out.assign(blocks.size(), EncodedBlock{});
-        ParallelFor(int64_t(blocks.size()), 1, [&](int64_t b, int64_t e) {
-          for (int64_t k = b; k < e; ++k) {
-            out[size_t(k)] = EncodeBlock(blocks[size_t(k)]);
-            blocks[size_t(k)] = Block();
-          }
+        std::vector<Block> group;
+        auto encodeGroup = [&] {
+          const size_t at = out.size();
+          out.resize(at + group.size());
+          ParallelFor(int64_t(group.size()), 1, [&](int64_t b, int64_t e) {
+            for (int64_t k = b; k < e; ++k) out[at + size_t(k)] = EncodeBlock(group[size_t(k)]);
+          });
+          group.clear();
+        };
+        PartitionObject(std::move(samples), leaf.object, params.partition, [&](Block&& block) {
+          group.push_back(std::move(block));
+          if (group.size() == 32) encodeGroup();
         });
+        encodeGroup();
       },
       [&](int64_t i) {
         writer.AddEncoded(encoded[size_t(i % kBucketsInFlight)]);
