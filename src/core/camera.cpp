@@ -118,12 +118,12 @@ std::optional<Ray> GenerateRay(const Camera& cam, const Vec2d& pixel) {
   return Ray{cam.Center(), TransformVector(cam.worldFromCamera, *d).normalized()};
 }
 
-void GenerateRowDirections(const Camera& cam, int y, Vec3d* dirs, bool* inside) {
+void GenerateRowDirections(const Camera& cam, int y, int x0, int x1, Vec3d* dirs, bool* inside) {
   if (cam.model != CameraModel::Pinhole) {
-    for (int x = 0; x < cam.width; ++x) {
+    for (int x = x0; x < x1; ++x) {
       const auto ray = GenerateRay(cam, Vec2d(x + 0.5, y + 0.5));
-      inside[x] = ray.has_value();
-      dirs[x] = ray ? ray->direction : Vec3d::Zero();
+      inside[x - x0] = ray.has_value();
+      dirs[x - x0] = ray ? ray->direction : Vec3d::Zero();
     }
     return;
   }
@@ -133,10 +133,10 @@ void GenerateRowDirections(const Camera& cam, int y, Vec3d* dirs, bool* inside) 
   const Mat3d r = cam.worldFromCamera.topLeftCorner<3, 3>();
   const double my = -(y + 0.5 - cam.cy) / cam.fy;
   const Vec3d base = r.col(1) * my - r.col(2);
-  for (int x = 0; x < cam.width; ++x) {
+  for (int x = x0; x < x1; ++x) {
     const double mx = (x + 0.5 - cam.cx) / cam.fx;
-    dirs[x] = (base + r.col(0) * mx).normalized();
-    inside[x] = true;
+    dirs[x - x0] = (base + r.col(0) * mx).normalized();
+    inside[x - x0] = true;
   }
 }
 

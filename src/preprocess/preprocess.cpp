@@ -396,7 +396,7 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   dirs.reserve(W);
   rayPixel.reserve(W);
   for (int y = 0; y < cam.height; ++y) {
-    GenerateRowDirections(cam, y, rowDirs.data(), inside.get());
+    GenerateRowDirections(cam, y, 0, cam.width, rowDirs.data(), inside.get());
     dirs.clear();
     rayPixel.clear();
     for (int x = 0; x < cam.width; ++x) {

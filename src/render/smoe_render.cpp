@@ -38,24 +38,36 @@ std::vector<int> MatchObjects(const std::vector<std::string>& proxyObjects, cons
 }
 
 void CastCamera(const RayCaster& proxy, const Camera& cam, int tileSize,
-                const std::function<void(const Ray&, const Hit&, int)>& onHit) {
+                const std::function<void(const PixelHit&, int)>& onHit) {
   const int W = cam.width;
+  const Vec3d origin = cam.Center();
   ParallelForTiles(cam.width, cam.height, tileSize, [&](int x0, int y0, int x1, int y1) {
-    thread_local std::vector<Ray> rays;
-    thread_local std::vector<int> pix;
-    thread_local std::vector<std::optional<Hit>> hits;
-    rays.clear();
+    thread_local std::vector<Vec3d> row, dirs;
+    thread_local std::vector<int> pix, object;
+    thread_local std::vector<float> distance;
+    thread_local std::unique_ptr<bool[]> inside;
+    thread_local int insideSize = 0;
+    if (insideSize < x1 - x0) inside.reset(new bool[size_t(x1 - x0)]), insideSize = x1 - x0;
+    row.resize(size_t(x1 - x0));
+    dirs.clear();
     pix.clear();
-    for (int y = y0; y < y1; ++y)
-      for (int x = x0; x < x1; ++x) {
-        const auto ray = GenerateRay(cam, Vec2d(x + 0.5, y + 0.5));
-        if (!ray) continue;
-        rays.push_back(*ray);
-        pix.push_back(y * W + x);
-      }
-    proxy.IntersectCoherent(rays, hits);
-    for (size_t i = 0; i < rays.size(); ++i)
-      if (hits[i]) onHit(rays[i], *hits[i], pix[i]);
+    for (int y = y0; y < y1; ++y) {
+      GenerateRowDirections(cam, y, x0, x1, row.data(), inside.get());
+      for (int x = x0; x < x1; ++x)
+        if (inside[size_t(x - x0)]) dirs.push_back(row[size_t(x - x0)]), pix.push_back(y * W + x);
+    }
+    distance.resize(dirs.size());
+    object.resize(dirs.size());
+    proxy.IntersectFromOrigin(origin, dirs.data(), dirs.size(), distance.data(), object.data());
+    PixelHit h;
+    h.origin = origin;
+    for (size_t i = 0; i < dirs.size(); ++i) {
+      if (object[i] < 0) continue;
+      h.direction = dirs[i];
+      h.position = (origin + double(distance[i]) * dirs[i]).cast<float>();
+      h.objectId = object[i];
+      onHit(h, pix[i]);
+    }
   });
 }
 
@@ -72,14 +84,14 @@ RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, con
   std::vector<float> u(static_cast<size_t>(W) * H * 6, 0.f);
   std::vector<char> hit(static_cast<size_t>(W) * H, 0);
   const auto t0 = Clock::now();
-  CastCamera(proxy, cam, T, [&](const Ray& ray, const Hit& h, int px) {
+  CastCamera(proxy, cam, T, [&](const PixelHit& h, int px) {
     hit[px] = 1;
     const int po = h.objectId;
     obj[px] = po >= 0 && po < static_cast<int>(proxyToModel.size()) ? proxyToModel[po] : -1;
     float* up = &u[static_cast<size_t>(px) * 6];
     for (int j = 0; j < 3; ++j) {
       up[j] = h.position[j];
-      up[3 + j] = static_cast<float>(-ray.direction[j]);
+      up[3 + j] = static_cast<float>(-h.direction[j]);
     }
   });
   const auto t1 = Clock::now();

@@ -190,8 +190,8 @@ RenderedImage RenderUlr(const std::vector<TrainingView>& views, const RayCaster&
         }
     });
   } else {
-    CastCamera(proxy, cam, p.tileSize, [&](const Ray& ray, const Hit& h, int px) {
-      hit[px] = 1, hitPos[px] = h.position, origin[px] = ray.origin;
+    CastCamera(proxy, cam, p.tileSize, [&](const PixelHit& h, int px) {
+      hit[px] = 1, hitPos[px] = h.position, origin[px] = h.origin;
     });
   }
   const auto t1 = Clock::now();

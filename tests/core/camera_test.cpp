@@ -67,7 +67,7 @@ TEST_P(CameraModels, RowDirectionsMatchGenerateRay) {
   std::unique_ptr<bool[]> inside(new bool[size_t(cam.width)]);
   int outside = 0;
   for (int y = 0; y < cam.height; ++y) {
-    GenerateRowDirections(cam, y, dirs.data(), inside.get());
+    GenerateRowDirections(cam, y, 0, cam.width, dirs.data(), inside.get());
     for (int x = 0; x < cam.width; ++x) {
       const auto ray = GenerateRay(cam, Vec2d(x + 0.5, y + 0.5));
       ASSERT_EQ(inside[size_t(x)], ray.has_value()) << "pixel " << x << ", " << y;

@@ -48,11 +48,11 @@ std::optional<Vec3d> CameraDirection(const Camera& cam, const Vec2d& pixel);
 /// World-space ray through image point (x, y); nullopt as for CameraDirection.
 std::optional<Ray> GenerateRay(const Camera& cam, const Vec2d& pixel);
 /// Unit world directions of the rays through the pixel centres (x + 0.5, y + 0.5) of row y, for
-/// x in [0, cam.width): dirs[x] and inside[x] (false where a fisheye pixel is outside the field
-/// of view; dirs[x] is then zero). The rays of GenerateRay up to rounding (a pinhole row is one
-/// affine map per pixel and one normalisation); every ray starts at cam.Center(). The cheap
-/// path for reprojecting whole views.
-void GenerateRowDirections(const Camera& cam, int y, Vec3d* dirs, bool* inside);
+/// x in [x0, x1): dirs[x - x0] and inside[x - x0] (false where a fisheye pixel is outside the
+/// field of view; the direction is then zero). The rays of GenerateRay up to rounding (a pinhole
+/// row is one affine map per pixel and one normalisation); every ray starts at cam.Center().
+/// The cheap path for reprojecting whole views and casting render tiles.
+void GenerateRowDirections(const Camera& cam, int y, int x0, int x1, Vec3d* dirs, bool* inside);
 /// Image point of a camera-space direction (need not be unit); nullopt behind a pinhole camera
 /// or beyond a fisheye's field of view.
 std::optional<Vec2d> ProjectDirection(const Camera& cam, const Vec3d& dirCamera);

@@ -45,11 +45,18 @@ struct RenderedImage {
   double KernelsPerPixel() const { return hitPixels > 0 ? double(stats.kernelEvals) / double(hitPixels) : 0.0; }
 };
 
+/// What CastCamera reports for a pixel whose ray hits the proxy.
+struct PixelHit {
+  Vec3d origin, direction;  ///< The pixel's ray (unit direction).
+  Vec3f position;           ///< Closest hit on the proxy.
+  int objectId = -1;        ///< Proxy object hit.
+};
 /// Casts every pixel-centre ray of a camera against the proxy, in tiles (coherent ray streams,
-/// TBB over tiles), and calls onHit(ray, hit, pixel index) for the rays that hit; thread safe
-/// callers only (onHit runs concurrently for different pixels).
+/// TBB over tiles; rows of GenerateRowDirections and RayCaster::IntersectFromOrigin, the lean
+/// query), and calls onHit(hit, pixel index) for the rays that hit; thread safe callers only
+/// (onHit runs concurrently for different pixels).
 void CastCamera(const RayCaster& proxy, const Camera& camera, int tileSize,
-                const std::function<void(const Ray&, const Hit&, int)>& onHit);
+                const std::function<void(const PixelHit&, int)>& onHit);
 
 /// Renders one camera. proxyToModel comes from MatchObjects. Deterministic (pixels independent).
 RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, const std::vector<int>& proxyToModel,
