@@ -5,6 +5,7 @@
 // polynomial is inverted by Newton's method to machine precision.
 #include "smoe/core/camera.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "smoe/core/error.h"
@@ -133,10 +134,22 @@ void GenerateRowDirections(const Camera& cam, int y, int x0, int x1, Vec3d* dirs
   const Mat3d r = cam.worldFromCamera.topLeftCorner<3, 3>();
   const double my = -(y + 0.5 - cam.cy) / cam.fy;
   const Vec3d base = r.col(1) * my - r.col(2);
-  for (int x = x0; x < x1; ++x) {
-    const double mx = (x + 0.5 - cam.cx) / cam.fx;
-    dirs[x - x0] = (base + r.col(0) * mx).normalized();
-    inside[x - x0] = true;
+  const Vec3d step = r.col(0) / cam.fx;
+  const Vec3d start = base + r.col(0) * ((0.5 - cam.cx) / cam.fx);
+  // In chunks of structure-of-arrays, so that the normalisation vectorises.
+  constexpr int kChunk = 64;
+  double dx[kChunk], dy[kChunk], dz[kChunk];
+  for (int c0 = x0; c0 < x1; c0 += kChunk) {
+    const int m = std::min(kChunk, x1 - c0);
+    for (int i = 0; i < m; ++i) {
+      const double x = double(c0 + i);
+      dx[i] = start.x() + step.x() * x, dy[i] = start.y() + step.y() * x, dz[i] = start.z() + step.z() * x;
+    }
+    for (int i = 0; i < m; ++i) {
+      const double inv = 1.0 / std::sqrt(dx[i] * dx[i] + dy[i] * dy[i] + dz[i] * dz[i]);
+      dx[i] *= inv, dy[i] *= inv, dz[i] *= inv;
+    }
+    for (int i = 0; i < m; ++i) dirs[c0 - x0 + i] = Vec3d(dx[i], dy[i], dz[i]), inside[c0 - x0 + i] = true;
   }
 }
 

@@ -267,7 +267,9 @@ float SrgbToLinear(float srgb) {
 uint8_t ToByte(float v) {
   if (!(v > 0.f)) return 0;
   if (v >= 1.f) return 255;
-  return uint8_t(std::lround(v * 255.f));
+  // lround without the libm call (once per pixel and channel): the float product is exact in
+  // double, where adding 0.5 and truncating rounds half up as lround does for values >= 0.
+  return uint8_t(double(v * 255.f) + 0.5);
 }
 
 }  // namespace smoe

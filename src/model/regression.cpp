@@ -672,7 +672,7 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
       for (int l = 0; l < lf.count; ++l) {
         const int k = lf.first + l;
         if (lf.b[l] < maxB - deferHalfR2 && (!lamb || lf.bx[l] < maxBx - deferHalfR2)) {
-          s.candidates.push_back({k, lf.b[l], lf.bx[l], 0.f});
+          s.candidates.push_back({k, lf.b[l], lf.bx[l], 0.f});  // capacity kept across calls
         } else if (!s.ranges.empty() && s.ranges.back().first + s.ranges.back().second == k) {
           ++s.ranges.back().second;
         } else {
@@ -737,8 +737,10 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
         float lb[KernelBvh::kLeafSize], lbx[KernelBvh::kLeafSize];
         LeafLogWeightBounds(obj.bounds, nd.first, box.c, box.h, lb, lbx, totalF - 16.f,
                             lamb ? totalXF - 16.f : std::numeric_limits<float>::infinity());
-        for (int k = nd.first; k < nd.first + nd.count; ++k)
-          s.candidates.push_back({k, lb[k - nd.first], lbx[k - nd.first], 0.f});
+        // One resize per leaf (push_back per kernel did not inline: 3 % of a frame).
+        const size_t at = s.candidates.size();
+        s.candidates.resize(at + size_t(nd.count));
+        for (int l = 0; l < nd.count; ++l) s.candidates[at + size_t(l)] = {nd.first + l, lb[l], lbx[l], 0.f};
       } else {
         stack[sp++] = nd.right, stack[sp++] = ni + 1;
       }
