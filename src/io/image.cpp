@@ -8,6 +8,7 @@
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <limits>
@@ -182,7 +183,20 @@ ImageF ReadImage(const std::string& path) {
   img.height = spec.full_height;
   img.channels = spec.nchannels;
   img.channelNames = ChannelNames(spec);
-  // OIIO converts integer formats to float normalised by the type's maximum (x / 255, x / 65535).
+  // Integer formats become floats normalised by the type's maximum (x / 255, x / 65535). 8-bit
+  // files (every PNG a capture writes) are read as bytes and converted through a table: OIIO's
+  // general conversion to float was 3.5 % of preprocessing's time.
+  if (spec.format == OIIO::TypeDesc::UINT8 && spec.channelformats.empty()) {
+    static const std::array<float, 256> kByteToFloat = [] {
+      std::array<float, 256> t{};
+      for (int i = 0; i < 256; ++i) t[size_t(i)] = float(i) / 255.f;
+      return t;
+    }();
+    const std::vector<uint8_t> bytes = ReadDisplayWindow<uint8_t>(*in, path, 0, spec.nchannels, OIIO::TypeDesc::UINT8);
+    img.pixels.resize(bytes.size());
+    for (size_t i = 0; i < bytes.size(); ++i) img.pixels[i] = kByteToFloat[bytes[i]];
+    return img;
+  }
   img.pixels = ReadDisplayWindow<float>(*in, path, 0, spec.nchannels, OIIO::TypeDesc::FLOAT);
   return img;
 }
