@@ -17,8 +17,8 @@ BENCH_LARGE=${BENCH_LARGE:-1}
 TMP=$(mktemp -d)
 trap 'rm -rf "$TMP"' EXIT
 SMOE="$BUILD/smoe"
-for exe in "$SMOE" "$BUILD/rig_bench" "$BUILD/partition_bench"; do
-  [ -x "$exe" ] || { echo "bench/run.sh: $exe is missing: build the smoe, rig_bench and partition_bench targets first" >&2; exit 1; }
+for exe in "$SMOE" "$BUILD/rig_bench" "$BUILD/partition_bench" "$BUILD/samples_bench"; do
+  [ -x "$exe" ] || { echo "bench/run.sh: $exe is missing: build the smoe, rig_bench, partition_bench and samples_bench targets first" >&2; exit 1; }
 done
 [ -x /usr/bin/time ] || { echo "bench/run.sh: /usr/bin/time (GNU time) is missing: run scripts/install-deps.sh" >&2; exit 1; }
 DATE=$(date -u +%Y-%m-%d)
@@ -125,6 +125,26 @@ partition_section() {
       d[2], n[2], blocks, v[3], v[5], v[4], v[5], v[7] / 1e6 }'
 }
 
+# Sample encoding (bench/samples_bench.cpp): what preprocessing pays per sample for the stored form.
+samples_section() {
+  local args="--benchmark_repetitions=5 --benchmark_report_aggregates_only=true"
+  echo "## Sample encoding (stored 24-byte form), Google Benchmark"
+  echo
+  echo "64k samples per iteration. \"random\": random unit directions (the precise octahedral encoder's four candidates);"
+  echo "\"decoded\": directions read back from SAMPLES (its fast path). Medians of 5 repetitions, 1 thread, $DATE."
+  echo
+  echo "Command: \`$BUILD/samples_bench $args\`"
+  echo
+  echo "| benchmark | directions | median time per sample |"
+  echo "|---|---|---|"
+  # shellcheck disable=SC2086
+  "$BUILD/samples_bench" $args --benchmark_format=json 2>/dev/null | python3 -c "
+import json, sys
+for b in json.load(sys.stdin)['benchmarks']:
+    if b.get('aggregate_name') != 'median': continue
+    print('| %s | %s | %.1f ns |' % (b['run_name'].split('/')[0], b.get('label', '') or '-', 1e9 / b['items_per_second']))"
+}
+
 CPU=$(grep -m1 "model name" /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')
 THREADS=$(nproc)
 {
@@ -158,6 +178,8 @@ THREADS=$(nproc)
   preprocess_section
   echo
   partition_section
+  echo
+  samples_section
   echo
   echo "## Regression kernels (Google Benchmark)"
   echo
