@@ -34,7 +34,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <unordered_map>
 
 #include "smoe/core/error.h"
 #include "smoe/core/parallel.h"
@@ -114,29 +113,6 @@ SplitResult SplitMedian(std::vector<Item<D>>& items, const PartitionNode& node) 
   if (left.end > left.begin) r.children.push_back(left);   // empty only when blockSamples = 1
   r.children.push_back(right);
   return r;
-}
-
-// Median cut of a node small enough for a core's cache, and of its whole subtree down to
-// medianDepth, depth first: a node's split depends only on the items in its range, so this gives
-// exactly the splits (and permutation) of the level-by-level build, which would otherwise sweep
-// the whole item array once per level. Results are keyed by SubtreeKey(depth, begin) (nodes of
-// one depth have disjoint, non-empty ranges).
-uint64_t SubtreeKey(int depth, int64_t begin) { return (uint64_t(depth) << 40) | uint64_t(begin); }
-
-template <int D>
-void SplitMedianSubtree(std::vector<Item<D>>& items, const PartitionNode& node, int depth, int medianDepth,
-                        std::vector<std::pair<uint64_t, SplitResult>>& out) {
-  if (depth >= medianDepth) return;
-  SplitResult r = SplitMedian(items, node);
-  for (const ChildSpec& c : r.children) {
-    PartitionNode child;
-    child.begin = c.begin;
-    child.end = c.end;
-    child.lo = c.lo;
-    child.hi = c.hi;
-    SplitMedianSubtree(items, child, depth + 1, medianDepth, out);
-  }
-  out.emplace_back(SubtreeKey(depth, node.begin), std::move(r));
 }
 
 // Stable scatter of items[begin, end) by octant code into dst[begin, end), in fixed chunks:
@@ -227,35 +203,20 @@ PartitionTree BuildTree(const std::vector<Sample>& samples, const PartitionParam
   }
   std::vector<Item<D>>* buffer[2] = {&items, &scratch};
 
-  // Median cut: splits of the subtrees that were built depth first (kCacheItems).
-  constexpr int64_t kCacheItems = int64_t(1) << 16;
-  std::unordered_map<uint64_t, SplitResult> precomputed;
   std::vector<int64_t> level{0};
   for (int depth = 0; !level.empty(); ++depth) {
     std::vector<SplitResult> splits(level.size());
-    std::vector<std::vector<std::pair<uint64_t, SplitResult>>> subtrees(level.size());
     ParallelFor(int64_t(level.size()), 1, [&](int64_t b, int64_t e) {
       for (int64_t i = b; i < e; ++i) {
         const PartitionNode& node = tree.nodes[size_t(level[size_t(i)])];
         const int64_t m = node.end - node.begin;
         if (median) {
-          if (depth >= medianDepth) continue;
-          const auto pre = precomputed.find(SubtreeKey(depth, node.begin));
-          if (pre != precomputed.end()) {
-            splits[size_t(i)] = pre->second;
-          } else if (m <= kCacheItems) {
-            SplitMedianSubtree(items, node, depth, medianDepth, subtrees[size_t(i)]);
-            splits[size_t(i)] = subtrees[size_t(i)].back().second;
-          } else {
-            splits[size_t(i)] = SplitMedian(items, node);
-          }
+          if (depth < medianDepth) splits[size_t(i)] = SplitMedian(items, node);
         } else if (m > params.blockSamples && depth < params.maxDepth) {
           splits[size_t(i)] = SplitOctree(*buffer[depth & 1], *buffer[(depth + 1) & 1], codes, node);
         }
       }
     });
-    for (auto& list : subtrees)
-      for (auto& [key, split] : list) precomputed.emplace(key, std::move(split));
     // Children are appended in parent order, so node indices do not depend on scheduling.
     std::vector<int64_t> next;
     for (size_t i = 0; i < level.size(); ++i) {
