@@ -43,6 +43,7 @@ struct Builder {
     if (end - begin <= KernelBvh::kLeafSize || depth >= 60) {
       n.first = begin;
       n.count = end - begin;
+      n.leafBegin = leaves, n.leafEnd = leaves + 1;
       nodes[self] = n;
       ++leaves;
       return self;
@@ -57,11 +58,13 @@ struct Builder {
       const float ka = ext[a].mean[axis], kb = ext[b].mean[axis];
       return ka < kb || (ka == kb && a < b);
     });
+    n.leafBegin = leaves;
     nodes[self] = n;
     Build(begin, mid, depth + 1);
     const int right = Build(mid, end, depth + 1);
     nodes[self].right = right;
     nodes[self].first = self + 1;
+    nodes[self].leafEnd = leaves;
     return self;
   }
 };
@@ -77,6 +80,17 @@ KernelBvh KernelBvh::Build(const std::vector<KernelExtent>& extents, std::vector
     Builder b{extents, idx, bvh.nodes};
     b.Build(0, static_cast<int>(extents.size()), 0);
     bvh.leafCount = b.leaves;
+  }
+  KernelBvhLeaves& L = bvh.leaves;
+  for (const KernelBvhNode& n : bvh.nodes) {
+    if (n.count == 0) continue;
+    for (int j = 0; j < 3; ++j) {
+      L.meanMin[j].push_back(n.meanBox.min[j]), L.meanMax[j].push_back(n.meanBox.max[j]);
+      L.dirMin[j].push_back(n.dirBox.min[j]), L.dirMax[j].push_back(n.dirBox.max[j]);
+    }
+    L.peak.push_back(n.logCount + n.maxLogPeak), L.peakX.push_back(n.logCount + n.maxLogPeakX);
+    L.invVarX.push_back(n.invVarX), L.invVarD.push_back(n.invVarD);
+    L.node.push_back(static_cast<int>(&n - bvh.nodes.data()));
   }
   if (order) *order = std::move(idx);
   return bvh;

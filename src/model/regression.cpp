@@ -10,6 +10,7 @@
 #include <limits>
 
 #include "smoe/core/error.h"
+#include "smoe/core/fast_math.h"
 #include "smoe/core/parallel.h"
 
 namespace smoe {
@@ -17,32 +18,6 @@ namespace {
 
 constexpr float kNegInf = -std::numeric_limits<float>::infinity();
 constexpr double kLog2Pi = 1.8378770664093454836;
-
-// exp(x) for float, branch free so loops over points vectorise. Cody-Waite range reduction
-// x = n ln2 + r, |r| <= ln2 / 2, and the minimax polynomial of the Cephes library's expf
-// (S. L. Moshier, Cephes Math Library 2.2, expf.c): e^r = 1 + r + r^2 P(r), relative error about
-// 1e-7 (2 ulp). Inputs are clamped to [-87, 88], so anything below -87 (also -inf) gives
-// e^-87 = 1.6e-38 instead of 0: never a denormal, infinity or NaN. Rounding to the nearest
-// integer uses the 1.5 * 2^23 trick so the function has no branch and loops over it vectorise.
-inline float FastExp(float x) {
-  x = x < -87.0f ? -87.0f : x;
-  x = x > 88.0f ? 88.0f : x;
-  const float t = x * 1.44269504088896341f;
-  const float fn = (t + 12582912.0f) - 12582912.0f;
-  const int n = static_cast<int>(fn);
-  float r = x - fn * 0.693359375f;
-  r = r - fn * -2.12194440e-4f;
-  const float r2 = r * r;
-  float p = 1.9875691500E-4f;
-  p = p * r + 1.3981999507E-3f;
-  p = p * r + 8.3334519073E-3f;
-  p = p * r + 4.1665795894E-2f;
-  p = p * r + 1.6666665459E-1f;
-  p = p * r + 5.0000001201E-1f;
-  const float er = p * r2 + r + 1.0f;
-  const int32_t bits = (n + 127) << 23;
-  return er * __builtin_bit_cast(float, bits);
-}
 
 inline float Clamp01(float v) {
   v = v < 0.0f ? 0.0f : v;
@@ -58,11 +33,21 @@ inline float Clamp01(float v) {
 struct Acc {
   std::vector<float> maxLw, sumW, r, g, b, swc;
   std::vector<float> maxLx, sumWx, rx, gx, bx;
-  void Reset(int n, bool lamb) {
+  // lamb: the position-marginal weights; colours: also the direction-marginalised colours
+  // (only Accumulate's mode 2 reads or rescales them).
+  void Reset(int n, bool lamb, bool colours = false) {
     auto init = [n](std::vector<float>& v, float x) { v.assign(n, x); };
     init(maxLw, kNegInf), init(sumW, 0.f), init(r, 0.f), init(g, 0.f), init(b, 0.f), init(swc, 0.f);
-    if (lamb) init(maxLx, kNegInf), init(sumWx, 0.f), init(rx, 0.f), init(gx, 0.f), init(bx, 0.f);
+    if (lamb) init(maxLx, kNegInf), init(sumWx, 0.f);
+    if (colours) init(rx, 0.f), init(gx, 0.f), init(bx, 0.f);
   }
+};
+
+// A group's 6-D box: position box Q, direction box R, and the same as centre and half extents
+// (h rounded up) for the interval bound.
+struct Box6 {
+  Bounds3f Q, R;
+  float c[6], h[6];
 };
 
 struct Scratch {
@@ -93,6 +78,7 @@ struct Scratch {
     float b[KernelBvh::kLeafSize], bx[KernelBvh::kLeafSize];
   };
   std::vector<LeafBound> leafBounds;  // pass A's leaves and their kernels' bounds
+  std::vector<float> scan;  // LeafScan's outputs
 };
 
 Scratch& ThreadScratch() {
@@ -271,7 +257,8 @@ void Accumulate(const KernelEval* ks, int m, const float* __restrict u, int n, i
     for (int i = 0; i < n; ++i) {
       if (chunkMaxX[i] > maxLx[i]) {
         const float s = maxLx[i] == kNegInf ? 0.f : FastExp(maxLx[i] - chunkMaxX[i]);
-        sumWx[i] *= s, rx[i] *= s, gx[i] *= s, bx[i] *= s;
+        sumWx[i] *= s;
+        if (mode == 2) rx[i] *= s, gx[i] *= s, bx[i] *= s;
         maxLx[i] = chunkMaxX[i];
       }
     }
@@ -347,10 +334,11 @@ bool Finish(const Acc& a, int i, const RegressionParams& p, int mode, const Vec3
   const float inv = 1.f / a.sumW[i];
   float c[3] = {a.r[i] * inv, a.g[i] * inv, a.b[i] * inv};
   if (mode > 0 && a.sumWx[i] > 0.f && a.swc[i] > 0.f) {
-    const double logD = std::log(static_cast<double>(a.swc[i])) + a.maxLw[i] -
-                        std::log(static_cast<double>(a.sumWx[i])) - a.maxLx[i];
-    const double s2 = p.lambertianStart * p.lambertianStart, f2 = p.lambertianFull * p.lambertianFull;
-    const float alpha = static_cast<float>(std::clamp((s2 + 2.0 * logD) / (s2 - f2), 0.0, 1.0));
+    // One logarithm of the ratio (sumWx >= 1: its largest kernel adds exactly 1).
+    const float logD = std::log(a.swc[i] / a.sumWx[i]) + (a.maxLw[i] - a.maxLx[i]);
+    const float s2 = static_cast<float>(p.lambertianStart * p.lambertianStart);
+    const float f2 = static_cast<float>(p.lambertianFull * p.lambertianFull);
+    const float alpha = std::clamp((s2 + 2.f * logD) / (s2 - f2), 0.f, 1.f);
     if (alpha > 0.f) {
       if (mode == 1) return false;
       const float invx = 1.f / a.sumWx[i];
@@ -390,7 +378,7 @@ int64_t FinishAll(Scratch& s, const KernelEval* ks, const std::vector<std::pair<
   GatherPoints(pts, need, s.subL);
   const int m = static_cast<int>(need.size());
   const std::vector<float> sub = s.subL;
-  s.accLamb.Reset(m, true);
+  s.accLamb.Reset(m, true, true);
   const int64_t evals = Stream(s, ks, ranges, sub.data(), m, m, logOffset, 2, s.accLamb);
   for (int t = 0; t < m; ++t) {
     const int o = idx ? (*idx)[need[t]] : need[t];
@@ -431,19 +419,18 @@ __attribute__((always_inline)) inline LeafVec Max(LeafVec a, LeafVec b) { return
 }  // namespace
 
 __attribute__((target_clones("avx512f", "avx2", "default")))
-void LeafLogWeightBounds(const PreparedObject::Bounds& bs, int first, const float* __restrict c,
-                         const float* __restrict h, float* __restrict b, float* __restrict bx, float enough,
-                         float enoughX) {
+bool LeafLogWeightBounds(const PreparedObject::LeafBounds& bs, const float* __restrict c, const float* __restrict h,
+                         float* __restrict b, float* __restrict bx, float enough, float enoughX) {
   const LeafVec zero = Splat(0.f);
   LeafVec ev[6];
-  for (int j = 0; j < 6; ++j) ev[j] = Splat(c[j]) - LoadLeaf(bs.mu[j].data() + first);
+  for (int j = 0; j < 6; ++j) ev[j] = Splat(c[j]) - LoadLeaf(bs.mu[j]);
   LeafVec ox = zero, od = zero;
   for (int j = 0; j < 3; ++j) {
     const LeafVec gx = Max(Abs(ev[j]) - h[j], zero), gd = Max(Abs(ev[3 + j]) - h[3 + j], zero);
     ox += gx * gx, od += gd * gd;
   }
-  const LeafVec kx = ox * LoadLeaf(bs.invVarX.data() + first), kd = od * LoadLeaf(bs.invVarD.data() + first);
-  const LeafVec peak = LoadLeaf(bs.logPeak.data() + first), peakX = LoadLeaf(bs.logPeakX.data() + first);
+  const LeafVec kx = ox * LoadLeaf(bs.invVarX), kd = od * LoadLeaf(bs.invVarD);
+  const LeafVec peak = LoadLeaf(bs.logPeak), peakX = LoadLeaf(bs.logPeakX);
   LeafVec vb = peak - 0.5f * Max(kx, kd), vbx = peakX - 0.5f * kx;
   // When the isotropic bounds alone are low enough for every lane, they are the answer.
   const auto high = (vb >= enough) | (vbx >= enoughX);
@@ -454,7 +441,7 @@ void LeafLogWeightBounds(const PreparedObject::Bounds& bs, int first, const floa
     for (int r = 0, t0 = 0; r < 6; t0 += ++r) {
       LeafVec cen = zero, rad = zero, mag = zero;
       for (int j = 0; j <= r; ++j) {
-        const LeafVec P = LoadLeaf(bs.P[t0 + j].data() + first);
+        const LeafVec P = LoadLeaf(bs.P[t0 + j]);
         const LeafVec pe = P * ev[j];
         cen += pe, rad += Abs(P) * h[j], mag += Abs(pe);
       }
@@ -467,6 +454,7 @@ void LeafLogWeightBounds(const PreparedObject::Bounds& bs, int first, const floa
   }
   std::memcpy(b, &vb, sizeof vb);
   std::memcpy(bx, &vbx, sizeof vbx);
+  return low;
 }
 
 CullMode ParseCullMode(const std::string& s) {
@@ -563,18 +551,19 @@ PreparedObject PrepareObject(const std::vector<Kernel>& kernels, const Regressio
   PreparedObject obj;
   obj.bvh = KernelBvh::Build(ext, &obj.order);
   obj.kernels.resize(K);
-  PreparedObject::Bounds& bs = obj.bounds;
-  const size_t padded = static_cast<size_t>(K) + KernelBvh::kLeafSize;
-  for (auto& v : bs.mu) v.assign(padded, 0.f);
-  for (auto& v : bs.P) v.assign(padded, 0.f);
-  for (auto* v : {&bs.invVarX, &bs.invVarD, &bs.logPeak, &bs.logPeakX}) v->assign(padded, 0.f);
-  for (int i = 0; i < K; ++i) {
-    obj.kernels[i] = evals[obj.order[i]];
-    const KernelExtent& e = ext[obj.order[i]];
-    for (int j = 0; j < 6; ++j) bs.mu[j][i] = obj.kernels[i].mu[j];
-    for (int t = 0; t < 21; ++t) bs.P[t][i] = obj.kernels[i].P[t];
-    bs.invVarX[i] = 1.f / e.varX, bs.invVarD[i] = 1.f / e.varD;
-    bs.logPeak[i] = e.logPeak, bs.logPeakX[i] = e.logPeakX;
+  for (int i = 0; i < K; ++i) obj.kernels[i] = evals[obj.order[i]];
+  obj.bounds.assign(static_cast<size_t>(obj.bvh.leafCount), PreparedObject::LeafBounds{});
+  for (const KernelBvhNode& nd : obj.bvh.nodes) {
+    if (nd.count == 0) continue;
+    PreparedObject::LeafBounds& bs = obj.bounds[static_cast<size_t>(nd.leafBegin)];
+    for (int l = 0; l < nd.count; ++l) {
+      const int i = nd.first + l;
+      const KernelExtent& e = ext[obj.order[i]];
+      for (int j = 0; j < 6; ++j) bs.mu[j][l] = obj.kernels[i].mu[j];
+      for (int t = 0; t < 21; ++t) bs.P[t][l] = obj.kernels[i].P[t];
+      bs.invVarX[l] = 1.f / e.varX, bs.invVarD[l] = 1.f / e.varD;
+      bs.logPeak[l] = e.logPeak, bs.logPeakX[l] = e.logPeakX;
+    }
   }
   return obj;
 }
@@ -602,6 +591,295 @@ PreparedModel PrepareModel(const Model& model, const RegressionParams& params) {
   return pm;
 }
 
+namespace {
+
+Box6 BoxOf(const PointsSoA& p) {
+  Box6 b;
+  for (int j = 0; j < 6; ++j) {
+    const float* __restrict v = p.u + static_cast<size_t>(j) * p.stride;
+    float lo = v[0], hi = v[0];
+    for (int i = 1; i < p.n; ++i) lo = std::min(lo, v[i]), hi = std::max(hi, v[i]);
+    Bounds3f& box = j < 3 ? b.Q : b.R;
+    box.min[j % 3] = lo, box.max[j % 3] = hi;
+  }
+  for (int j = 0; j < 3; ++j) {
+    b.c[j] = 0.5f * (b.Q.min[j] + b.Q.max[j]), b.h[j] = 0.5f * (b.Q.max[j] - b.Q.min[j]);
+    b.c[3 + j] = 0.5f * (b.R.min[j] + b.R.max[j]), b.h[3 + j] = 0.5f * (b.R.max[j] - b.R.min[j]);
+  }
+  for (int j = 0; j < 6; ++j) b.h[j] = b.h[j] * (1.f + 1e-6f) + 1e-7f * std::abs(b.c[j]);
+  return b;
+}
+
+// Lower bounds lb_i <= log W_i = maxLw_i + log sumW_i of every point (kNegInf where nothing was
+// found; sumW >= 1 otherwise, as its largest kernel adds exactly 1) and the budget floor of
+// regression.h from them: max(smallest lb, median - 6 nats), the median taken over at most 15
+// evenly strided points. Any floor is safe (points below it take the exact path); this one is
+// at most 0.06 nats below the one of exact logarithms.
+float BudgetFloor(const std::vector<float>& sum, const std::vector<float>& max, int n, std::vector<float>& lb,
+                  std::vector<float>& sample) {
+  lb.resize(n);
+  float lo = std::numeric_limits<float>::infinity();
+  for (int i = 0; i < n; ++i) {
+    lb[i] = sum[i] > 0 ? max[i] + LogLowerBound(sum[i]) : kNegInf;
+    lo = std::min(lo, lb[i]);
+  }
+  const int m = std::min(n, 15);
+  sample.resize(m);
+  for (int t = 0; t < m; ++t) sample[t] = lb[static_cast<size_t>(t) * n / m];
+  std::nth_element(sample.begin(), sample.begin() + m / 2, sample.end());
+  return std::max(lo, sample[m / 2] - 6.f);
+}
+
+constexpr float kTinyNats = 16.f;  // kernels this far below a budget total are "tiny"
+
+}  // namespace
+
+namespace {
+// Subtrees of at most this many leaves are scanned by LeafScan instead of being descended.
+constexpr int kScanLeaves = 64;
+
+// The node bound of kernel_bvh.h for the leaves [l0, l0 + m), m <= kScanLeaves, at once (one lane per leaf): keep[t]
+// is 1 when leaf t's bound exceeds its budget, else 0 with e[t] (ex[t]) its skipped weight
+// relative to the totals, exp(bound - total), as the node traversal adds it.
+__attribute__((target_clones("avx512f", "avx2", "default")))
+void LeafScan(const KernelBvhLeaves& L, int l0, int m, const Bounds3f& Q, const Bounds3f& R, float budget,
+              float budgetX, float total, float totalX, bool lamb, float* __restrict keep, float* __restrict e,
+              float* __restrict ex) {
+  // Squared box gaps of the mean boxes to Q (g) and of the direction boxes to R (h), axis by axis.
+  float g[kScanLeaves] = {}, h[kScanLeaves] = {};
+  auto addGaps = [m](const float* __restrict lo, const float* __restrict hi, float qlo, float qhi, float* __restrict d) {
+    for (int t = 0; t < m; ++t) {
+      const float a = lo[t] - qhi, b = qlo - hi[t];
+      const float gap = std::max(std::max(a, b), 0.f);
+      d[t] += gap * gap;
+    }
+  };
+  for (int j = 0; j < 3; ++j) {
+    addGaps(L.meanMin[j].data() + l0, L.meanMax[j].data() + l0, Q.min[j], Q.max[j], g);
+    addGaps(L.dirMin[j].data() + l0, L.dirMax[j].data() + l0, R.min[j], R.max[j], h);
+  }
+  const float* __restrict pk = L.peak.data() + l0;
+  const float* __restrict pkx = L.peakX.data() + l0;
+  const float* __restrict ivx = L.invVarX.data() + l0;
+  const float* __restrict ivd = L.invVarD.data() + l0;
+  for (int t = 0; t < m; ++t) {
+    const float dx = g[t] * ivx[t], dd = h[t] * ivd[t];
+    const float b = pk[t] - 0.5f * std::max(dx, dd);
+    const float bx = pkx[t] - 0.5f * dx;
+    const bool skip = b <= budget && (!lamb || bx <= budgetX);
+    keep[t] = skip ? 0.f : 1.f;
+    const float eb = FastExp(b - total), ebx = FastExp(bx - totalX);
+    e[t] = skip ? eb : 0.f;
+    ex[t] = skip && lamb ? ebx : 0.f;
+  }
+}
+}  // namespace
+
+// The kBvh cull of regression.h for one group of points (a tile's pixels of one object).
+void EvaluateObjectBvh(Scratch& s, const PreparedObject& obj, const PointsSoA& pts, const RegressionParams& params,
+                       const Vec3f& fallback, float* rgb, RegressionStats& local) {
+  const bool lamb = params.lambertianFallback;
+  const int mode = lamb ? 1 : 0;
+  const KernelBvh& bvh = obj.bvh;
+  const int K = static_cast<int>(obj.kernels.size());
+  const int n = pts.n;
+  const Box6 G = BoxOf(pts);
+  if (s.stamp.size() < bvh.nodes.size()) s.stamp.assign(bvh.nodes.size(), 0), s.stampValue = 0;
+  if (++s.stampValue == 0) std::fill(s.stamp.begin(), s.stamp.end(), 0), s.stampValue = 1;
+  // Pass A: kernels of the leaves whose box (union of truncated extents) overlaps the group's
+  // positions (stamped, so that pass B skips them), except those whose 6-D interval bound is
+  // firstPassRadius^2 / 2 nats below the largest such bound (typically far out in direction):
+  // these are deferred to pass B's candidates with that bound instead of being evaluated now.
+  const float deferHalfR2 = static_cast<float>(0.5 * params.firstPassRadius * params.firstPassRadius);
+  float maxB = kNegInf, maxBx = kNegInf;
+  {
+    int stack[64], sp = 0;
+    stack[sp++] = 0;
+    while (sp > 0) {
+      const int ni = stack[--sp];
+      const KernelBvhNode& nd = bvh.nodes[ni];
+      if (!KernelBvh::Overlaps(nd.box, G.Q)) continue;
+      if (nd.count > 0) {
+        s.stamp[ni] = s.stampValue;
+        Scratch::LeafBound& lf = s.leafBounds.emplace_back();
+        lf.first = nd.first, lf.count = nd.count;
+        LeafLogWeightBounds(obj.bounds[size_t(nd.leafBegin)], G.c, G.h, lf.b, lf.bx);
+        for (int l = 0; l < nd.count; ++l) maxB = std::max(maxB, lf.b[l]), maxBx = std::max(maxBx, lf.bx[l]);
+      } else {
+        stack[sp++] = nd.right, stack[sp++] = ni + 1;
+      }
+    }
+  }
+  s.ranges.clear();
+  s.candidates.clear();
+  for (const Scratch::LeafBound& lf : s.leafBounds)
+    for (int l = 0; l < lf.count; ++l) {
+      const int k = lf.first + l;
+      if (lf.b[l] < maxB - deferHalfR2 && (!lamb || lf.bx[l] < maxBx - deferHalfR2))
+        s.candidates.push_back({k, lf.b[l], lf.bx[l]});  // capacity kept across calls
+      else if (!s.ranges.empty() && s.ranges.back().first + s.ranges.back().second == k)
+        ++s.ranges.back().second;
+      else
+        s.ranges.push_back({k, 1});
+    }
+  s.leafBounds.clear();
+  Acc& acc = s.acc;
+  acc.Reset(n, lamb);
+  local.kernelEvals += Stream(s, obj.kernels.data(), s.ranges, pts.u, n, pts.stride, 0.f, mode, acc);
+  // Everything skipped must sum to at most tol * W_floor (in 6-D and, with the fallback, for the
+  // position marginals): half of it for the skipped nodes, the rest for single kernels (below).
+  const double logTol = std::log(params.colorTolerance);
+  const double neg = -std::numeric_limits<double>::infinity();
+  const double total = logTol + BudgetFloor(acc.sumW, acc.maxLw, n, s.logW, s.sorted) - std::log(2.0);
+  const double totalX = lamb ? logTol + BudgetFloor(acc.sumWx, acc.maxLx, n, s.logWx, s.sorted) - std::log(2.0) : 0.0;
+  const float totalF = static_cast<float>(total), totalXF = static_cast<float>(totalX);
+  // Pass B: skip nodes whose bound fits their share (the nodes' half of the budget shared
+  // equally by at most leafCount skipped nodes) and collect the kernels of the other leaves not
+  // in pass A. Kernels whose bounds are kTinyNats below the totals in both b and bx are always
+  // skipped and counted as e^-kTinyNats of the totals each (an upper bound that needs no exp;
+  // most kernels the traversal reaches are tiny). Skipped weight is kept relative to the totals
+  // (each term is at most 1); converted back to logs below. Bounds are compared in float; the
+  // 1e-3 margins cover its rounding (|bound| < 1e3, so the float error is below 1e-4 nats).
+  const double logLeaves = std::log(static_cast<double>(bvh.leafCount));
+  const float nodeBudget = static_cast<float>(total - logLeaves - 1e-3);
+  const float nodeBudgetX = static_cast<float>(totalX - logLeaves - 1e-3);
+  const float tinyB = totalF - kTinyNats, tinyBX = lamb ? totalXF - kTinyNats : std::numeric_limits<float>::infinity();
+  double skipRel = 0, skipRelX = 0;
+  int64_t tiny = 0;
+  // A leaf that is not skipped: unless pass A has it, its kernels are tiny or candidates.
+  auto reach = [&](int ni) {
+    if (s.stamp[ni] == s.stampValue) return;
+    const KernelBvhNode& nd = bvh.nodes[ni];
+    float lb[KernelBvh::kLeafSize], lbx[KernelBvh::kLeafSize];
+    if (LeafLogWeightBounds(obj.bounds[size_t(nd.leafBegin)], G.c, G.h, lb, lbx, tinyB, tinyBX)) {
+      tiny += nd.count;
+      return;
+    }
+    for (int l = 0; l < nd.count; ++l) {
+      if (lb[l] < tinyB && lbx[l] < tinyBX) ++tiny;
+      else s.candidates.push_back({nd.first + l, lb[l], lbx[l]});
+    }
+  };
+  // Subtrees of at most kScanLeaves leaves are not descended: their leaves are tested in one
+  // vectorised pass (LeafScan; a leaf's bound is at most its ancestors', under the same per-node
+  // budget), which costs less than the scattered node visits it replaces (BENCHMARKS.md).
+  s.scan.resize(3 * kScanLeaves);
+  {
+    int stack[64], sp = 0;
+    stack[sp++] = 0;
+    while (sp > 0) {
+      const int ni = stack[--sp];
+      const KernelBvhNode& nd = bvh.nodes[ni];
+      const float dx = KernelBvh::Distance2(G.Q, nd.meanBox) * nd.invVarX;
+      const float dd = KernelBvh::Distance2(G.R, nd.dirBox) * nd.invVarD;
+      const float bound = nd.logCount + nd.maxLogPeak - 0.5f * std::max(dx, dd);
+      const float boundX = nd.logCount + nd.maxLogPeakX - 0.5f * dx;
+      if (bound <= nodeBudget && (!lamb || boundX <= nodeBudgetX)) {
+        skipRel += FastExp(bound - totalF);
+        if (lamb) skipRelX += FastExp(boundX - totalXF);
+        continue;
+      }
+      if (nd.count > 0) {
+        reach(ni);
+      } else if (nd.leafEnd - nd.leafBegin <= kScanLeaves) {
+        const int l0 = nd.leafBegin, m = nd.leafEnd - nd.leafBegin;
+        float* keep = s.scan.data();
+        float* e = keep + kScanLeaves;
+        float* ex = e + kScanLeaves;
+        LeafScan(bvh.leaves, l0, m, G.Q, G.R, nodeBudget, nodeBudgetX, totalF, totalXF, lamb, keep, e, ex);
+        for (int t = 0; t < m; ++t) {
+          if (keep[t] != 0.f) reach(bvh.leaves.node[size_t(l0 + t)]);
+          else skipRel += e[t], skipRelX += ex[t];
+        }
+      } else {
+        stack[sp++] = nd.right, stack[sp++] = ni + 1;
+      }
+    }
+  }
+  const double eTiny = std::exp(-static_cast<double>(kTinyNats));
+  skipRel += static_cast<double>(tiny) * eTiny;
+  skipRelX += lamb ? static_cast<double>(tiny) * eTiny : 0.0;
+  // The kernels get what the skipped nodes and tiny kernels left of the budget (2 in units of
+  // exp(total): the nodes used at most 1), spent on the candidates with the smallest bounds, so
+  // that as many kernels as possible are skipped while their summed bounds fit (1e-3 headroom
+  // for the float bounds).
+  const double roomRel = (2.0 - skipRel) / (1 + 1e-3), roomRelX = (2.0 - skipRelX) / (1 + 1e-3);
+  // Candidates that fit at all (key <= 0) are binned by key (half-nat bins over [-40, 0], the
+  // first bin open below); when they do not all fit together, the largest key threshold (a bin
+  // edge) whose candidates below it fit is used, so skipping needs no sort and depends only on
+  // the candidates, not on their order. The rest keep their collection order.
+  constexpr int kBins = 80;
+  double binRel[kBins] = {}, binRelX[kBins] = {};
+  auto binOf = [](float key) { return std::clamp(static_cast<int>((key + 40.f) * 2.f), 0, kBins - 1); };
+  double usedRel = 0, usedRelX = 0;
+  for (Scratch::Candidate& cd : s.candidates) {
+    cd.key = lamb ? std::max(cd.b - totalF, cd.bx - totalXF) : cd.b - totalF;
+    if (cd.key > 0.f) continue;
+    const int bin = binOf(cd.key);
+    const double r = FastExp(cd.b - totalF), rx = lamb ? FastExp(cd.bx - totalXF) : 0.0;
+    binRel[bin] += r, binRelX[bin] += rx;
+    usedRel += r, usedRelX += rx;
+  }
+  int binLimit = kBins;  // candidates with key <= 0 in bins below this are skipped
+  if (usedRel > roomRel || usedRelX > roomRelX) {
+    usedRel = 0, usedRelX = 0;
+    binLimit = 0;
+    while (binLimit < kBins && usedRel + binRel[binLimit] <= roomRel && usedRelX + binRelX[binLimit] <= roomRelX)
+      usedRel += binRel[binLimit], usedRelX += binRelX[binLimit], ++binLimit;
+  }
+  const size_t firstB = s.ranges.size();
+  for (const Scratch::Candidate& cd : s.candidates) {
+    if (cd.key <= 0.f && binOf(cd.key) < binLimit) continue;
+    const int k = cd.k;
+    if (s.ranges.size() > firstB && s.ranges.back().first + s.ranges.back().second == k) ++s.ranges.back().second;
+    else s.ranges.push_back({k, 1});
+  }
+  skipRel += usedRel, skipRelX += usedRelX;
+  if (s.ranges.size() > firstB) {
+    s.more.assign(s.ranges.begin() + firstB, s.ranges.end());
+    local.kernelEvals += Stream(s, obj.kernels.data(), s.more, pts.u, n, pts.stride, 0.f, mode, acc);
+  }
+  // Float bounds (~1e-4 nats, |bound| < 1e3): 1e-3 headroom keeps the sums upper bounds.
+  const double skipped = skipRel > 0 ? total + std::log(skipRel * (1 + 1e-3)) : neg;
+  const double skippedX = skipRelX > 0 ? totalX + std::log(skipRelX * (1 + 1e-3)) : neg;
+  // Points whose included weight is too small for the skipped bound take the exact path.
+  std::vector<char>& exact = s.exact;
+  exact.assign(n, 0);
+  int nExact = 0;
+  if (skipped > neg) {
+    // Weights only grow from pass A on, so a point whose lower bound of its pass-A log W already
+    // covers the skipped bound needs no logarithm (1e-4 nats of margin for the float
+    // conversion, |bound| < 1e3).
+    const float safeAbove = static_cast<float>(skipped - logTol + 1e-4);
+    const float safeAboveX = static_cast<float>(skippedX - logTol + 1e-4);
+    for (int i = 0; i < n; ++i) {
+      if (s.logW[i] >= safeAbove && (!lamb || skippedX == neg || s.logWx[i] >= safeAboveX)) continue;
+      const double lwi = acc.sumW[i] > 0 ? acc.maxLw[i] + std::log(static_cast<double>(acc.sumW[i])) : neg;
+      bool bad = skipped > logTol + lwi;
+      if (lamb && skippedX > neg) {
+        const double lxi = acc.sumWx[i] > 0 ? acc.maxLx[i] + std::log(static_cast<double>(acc.sumWx[i])) : neg;
+        bad = bad || skippedX > logTol + lxi;
+      }
+      if (bad) exact[i] = 1, ++nExact;
+    }
+  }
+  if (nExact > 0) {
+    s.subIdx.clear();
+    for (int i = 0; i < n; ++i)
+      if (exact[i]) s.subIdx.push_back(i);
+    GatherPoints(pts, s.subIdx, s.sub);
+    s.accExact.Reset(nExact, lamb);
+    const std::vector<std::pair<int, int>> all{{0, K}};
+    local.kernelEvals += Stream(s, obj.kernels.data(), all, s.sub.data(), nExact, nExact, 0.f, mode, s.accExact);
+    const std::vector<int> idx = s.subIdx;
+    local.kernelEvals += FinishAll(s, obj.kernels.data(), all, PointsSoA{s.sub.data(), nExact, nExact}, nullptr, 0.f,
+                                   params, fallback, rgb, s.accExact, &local, &idx);
+    local.exactPoints += nExact;
+  }
+  local.kernelEvals += FinishAll(s, obj.kernels.data(), s.ranges, pts, nExact > 0 ? &exact : nullptr, 0.f, params,
+                                 fallback, rgb, acc, &local);
+}
+
 void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const RegressionParams& params,
                     const Vec3f& fallback, float* rgb, RegressionStats* stats) {
   const int n = pts.n;
@@ -615,215 +893,15 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
     return;
   }
   Scratch& s = ThreadScratch();
-  const bool lamb = params.lambertianFallback;
-  const int mode = lamb ? 1 : 0;
-  Acc& acc = s.acc;
-  acc.Reset(n, lamb);
-  s.ranges.clear();
-  std::vector<char>& exact = s.exact;  // filled only on the bvh path
-  exact.clear();
-  const bool useBvh = params.cull == CullMode::kBvh && obj.bvh.leafCount > 1;
-  if (!useBvh) {
-    s.ranges.push_back({0, K});
-    local.kernelEvals += Stream(s, obj.kernels.data(), s.ranges, pts.u, n, pts.stride, 0.f, mode, acc);
+  if (params.cull == CullMode::kBvh && obj.bvh.leafCount > 1) {
+    EvaluateObjectBvh(s, obj, pts, params, fallback, rgb, local);
   } else {
-    Bounds3f Q, R;
-    for (int i = 0; i < n; ++i) {
-      Q.Extend(Vec3f(pts.u[i], pts.u[pts.stride + i], pts.u[2 * pts.stride + i]));
-      R.Extend(Vec3f(pts.u[3 * pts.stride + i], pts.u[4 * pts.stride + i], pts.u[5 * pts.stride + i]));
-    }
-    // The group's 6-D box as centre and half extents (h rounded up), for the interval bound.
-    struct {
-      float c[6], h[6];
-    } box;
-    for (int j = 0; j < 3; ++j) {
-      box.c[j] = 0.5f * (Q.min[j] + Q.max[j]), box.h[j] = 0.5f * (Q.max[j] - Q.min[j]);
-      box.c[3 + j] = 0.5f * (R.min[j] + R.max[j]), box.h[3 + j] = 0.5f * (R.max[j] - R.min[j]);
-    }
-    for (int j = 0; j < 6; ++j) box.h[j] = box.h[j] * (1.f + 1e-6f) + 1e-7f * std::abs(box.c[j]);
-    const KernelBvh& bvh = obj.bvh;
-    if (s.stamp.size() < bvh.nodes.size()) s.stamp.assign(bvh.nodes.size(), 0), s.stampValue = 0;
-    if (++s.stampValue == 0) std::fill(s.stamp.begin(), s.stamp.end(), 0), s.stampValue = 1;
-    // Pass A: kernels whose truncated extent overlaps the group; their leaves are stamped. Of
-    // those, kernels whose 6-D interval bound is firstPassRadius^2 / 2 nats below the largest
-    // such bound (typically far out in direction) are deferred to pass B's candidates with that
-    // bound instead of being evaluated now: they add little to W.
-    const float deferHalfR2 = static_cast<float>(0.5 * params.firstPassRadius * params.firstPassRadius);
-    float maxB = kNegInf, maxBx = kNegInf;
-    {
-      int stack[64], sp = 0;
-      stack[sp++] = 0;
-      while (sp > 0) {
-        const int ni = stack[--sp];
-        const KernelBvhNode& nd = bvh.nodes[ni];
-        if (!KernelBvh::Overlaps(nd.box, Q)) continue;
-        if (nd.count > 0) {
-          s.stamp[ni] = s.stampValue;
-          Scratch::LeafBound& lf = s.leafBounds.emplace_back();
-          lf.first = nd.first, lf.count = nd.count;
-          LeafLogWeightBounds(obj.bounds, nd.first, box.c, box.h, lf.b, lf.bx);
-          for (int l = 0; l < nd.count; ++l) maxB = std::max(maxB, lf.b[l]), maxBx = std::max(maxBx, lf.bx[l]);
-        } else {
-          stack[sp++] = nd.right, stack[sp++] = ni + 1;
-        }
-      }
-    }
-    for (const Scratch::LeafBound& lf : s.leafBounds)
-      for (int l = 0; l < lf.count; ++l) {
-        const int k = lf.first + l;
-        if (lf.b[l] < maxB - deferHalfR2 && (!lamb || lf.bx[l] < maxBx - deferHalfR2)) {
-          s.candidates.push_back({k, lf.b[l], lf.bx[l], 0.f});  // capacity kept across calls
-        } else if (!s.ranges.empty() && s.ranges.back().first + s.ranges.back().second == k) {
-          ++s.ranges.back().second;
-        } else {
-          s.ranges.push_back({k, 1});
-        }
-      }
-    s.leafBounds.clear();
-    local.kernelEvals += Stream(s, obj.kernels.data(), s.ranges, pts.u, n, pts.stride, 0.f, mode, acc);
-    // Budget from the smallest total weight found (a low outlier only sends itself to the exact
-    // path: the floor is the median minus 6 nats).
-    std::vector<float>& logW = s.logW;
-    std::vector<float>& logWx = s.logWx;
-    logW.resize(n);
-    logWx.resize(lamb ? n : 0);
-    for (int i = 0; i < n; ++i) {
-      logW[i] = acc.sumW[i] > 0 ? acc.maxLw[i] + std::log(acc.sumW[i]) : kNegInf;
-      if (lamb) logWx[i] = acc.sumWx[i] > 0 ? acc.maxLx[i] + std::log(acc.sumWx[i]) : kNegInf;
-    }
-    auto floorOf = [n, &s](const std::vector<float>& v) {
-      s.sorted.assign(v.begin(), v.begin() + n);
-      std::nth_element(s.sorted.begin(), s.sorted.begin() + n / 2, s.sorted.end());
-      const float median = s.sorted[n / 2];
-      return std::max(*std::min_element(v.begin(), v.begin() + n), median - 6.f);
-    };
-    const double logTol = std::log(params.colorTolerance);
-    const double logLeaves = std::log(static_cast<double>(bvh.leafCount));
-    const double neg = -std::numeric_limits<double>::infinity();
-    // Everything skipped must sum to at most tol * W_floor. Half of that is shared equally by at
-    // most leafCount skipped nodes; the single kernels the traversal reaches (and pass A's
-    // deferred ones) get the rest (below).
-    const double total = logTol + floorOf(logW) - std::log(2.0);
-    const double totalX = lamb ? logTol + floorOf(logWx) - std::log(2.0) : 0.0;
-    // Bounds are compared in float; the margin covers its rounding (|bound| < 1e3, so the float
-    // error is below 1e-4 nats).
-    const float nodeBudget = static_cast<float>(total - logLeaves - 1e-3);
-    const float nodeBudgetX = static_cast<float>(totalX - logLeaves - 1e-3);
-    // Pass B: skip nodes whose bound fits, collect the kernels of the other leaves not evaluated
-    // in pass A, then skip those whose own bound fits. Skipped weight is kept relative to the
-    // totals (every skipped bound is below them, so each term is at most 1 and one exp per item
-    // suffices); converted back to logs below.
-    double skipRel = 0, skipRelX = 0;
-    const float totalF = static_cast<float>(total), totalXF = static_cast<float>(totalX);
-    const size_t firstB = s.ranges.size();
-    int stack[64], sp = 0;
-    stack[sp++] = 0;
-    while (sp > 0) {
-      const int ni = stack[--sp];
-      const KernelBvhNode& nd = bvh.nodes[ni];
-      const float dx = KernelBvh::Distance2(Q, nd.meanBox) * nd.invVarX;
-      const float dd = KernelBvh::Distance2(R, nd.dirBox) * nd.invVarD;
-      const float bound = nd.logCount + nd.maxLogPeak - 0.5f * std::max(dx, dd);
-      const float boundX = nd.logCount + nd.maxLogPeakX - 0.5f * dx;
-      if (bound <= nodeBudget && (!lamb || boundX <= nodeBudgetX)) {
-        skipRel += FastExp(bound - totalF);
-        if (lamb) skipRelX += FastExp(boundX - totalXF);
-        continue;
-      }
-      if (nd.count > 0) {
-        if (s.stamp[ni] == s.stampValue) continue;  // evaluated (or deferred) in pass A
-        // Kernels far below their share (e^-16 of it each; even 10^4 of them use 1e-3 of the
-        // budget) need no tighter bound than the isotropic one.
-        float lb[KernelBvh::kLeafSize], lbx[KernelBvh::kLeafSize];
-        LeafLogWeightBounds(obj.bounds, nd.first, box.c, box.h, lb, lbx, totalF - 16.f,
-                            lamb ? totalXF - 16.f : std::numeric_limits<float>::infinity());
-        // One resize per leaf (push_back per kernel did not inline: 3 % of a frame).
-        const size_t at = s.candidates.size();
-        s.candidates.resize(at + size_t(nd.count));
-        for (int l = 0; l < nd.count; ++l) s.candidates[at + size_t(l)] = {nd.first + l, lb[l], lbx[l], 0.f};
-      } else {
-        stack[sp++] = nd.right, stack[sp++] = ni + 1;
-      }
-    }
-    // The kernels get what the skipped nodes left of the budget (2 in units of exp(total): the
-    // nodes used at most 1), spent on the candidates with the smallest bounds, so that as many
-    // kernels as possible are skipped while their summed bounds fit. Skipped sums are compared
-    // with 1e-3 headroom for the float bounds.
-    const double roomRel = (2.0 - skipRel) / (1 + 1e-3), roomRelX = (2.0 - skipRelX) / (1 + 1e-3);
-    // Candidates that fit at all (key <= 0) are binned by key (half-nat bins over [-40, 0], the
-    // first bin open below); when they do not all fit together, the largest key threshold (a bin
-    // edge) whose candidates below it fit is used, so skipping needs no sort and depends only on
-    // the candidates, not on their order. The rest keep their collection (traversal) order.
-    constexpr int kBins = 80;
-    double binRel[kBins] = {}, binRelX[kBins] = {};
-    auto binOf = [](float key) { return std::clamp(static_cast<int>((key + 40.f) * 2.f), 0, kBins - 1); };
-    std::vector<Scratch::Candidate>& cands = s.candidates;
-    double usedRel = 0, usedRelX = 0;
-    for (Scratch::Candidate& cd : cands) {
-      cd.key = lamb ? std::max(cd.b - totalF, cd.bx - totalXF) : cd.b - totalF;
-      if (cd.key > 0.f) continue;
-      const int bin = binOf(cd.key);
-      const double r = FastExp(cd.b - totalF), rx = lamb ? FastExp(cd.bx - totalXF) : 0.0;
-      binRel[bin] += r, binRelX[bin] += rx;
-      usedRel += r, usedRelX += rx;
-    }
-    int binLimit = kBins;  // candidates with key <= 0 in bins below this are skipped
-    if (usedRel > roomRel || usedRelX > roomRelX) {
-      usedRel = 0, usedRelX = 0;
-      binLimit = 0;
-      while (binLimit < kBins && usedRel + binRel[binLimit] <= roomRel && usedRelX + binRelX[binLimit] <= roomRelX)
-        usedRel += binRel[binLimit], usedRelX += binRelX[binLimit], ++binLimit;
-    }
-    for (const Scratch::Candidate& cd : cands) {
-      if (cd.key <= 0.f && binOf(cd.key) < binLimit) continue;
-      const int k = cd.k;
-      if (s.ranges.size() > firstB && s.ranges.back().first + s.ranges.back().second == k) ++s.ranges.back().second;
-      else s.ranges.push_back({k, 1});
-    }
-    skipRel += usedRel, skipRelX += usedRelX;
-    s.candidates.clear();
-    if (s.ranges.size() > firstB) {
-      s.more.assign(s.ranges.begin() + firstB, s.ranges.end());
-      local.kernelEvals += Stream(s, obj.kernels.data(), s.more, pts.u, n, pts.stride, 0.f, mode, acc);
-    }
-    // Float bounds (~1e-4 nats, |bound| < 1e3): 1e-3 headroom keeps the sums upper bounds.
-    const double skipped = skipRel > 0 ? total + std::log(skipRel * (1 + 1e-3)) : neg;
-    const double skippedX = skipRelX > 0 ? totalX + std::log(skipRelX * (1 + 1e-3)) : neg;
-    // Points whose included weight is too small for the skipped bound take the exact path.
-    exact.assign(n, 0);
-    int nExact = 0;
-    if (skipped > neg) {
-      // Weights only grow from pass A on, so a point whose pass-A weight already covers the
-      // skipped bound (1e-3 nats of margin for its float log) needs no new logarithm.
-      const float safeAbove = static_cast<float>(skipped - logTol + 1e-3);
-      const float safeAboveX = static_cast<float>(skippedX - logTol + 1e-3);
-      for (int i = 0; i < n; ++i) {
-        if (logW[i] >= safeAbove && (!lamb || skippedX == neg || logWx[i] >= safeAboveX)) continue;
-        const double lwi = acc.sumW[i] > 0 ? acc.maxLw[i] + std::log(static_cast<double>(acc.sumW[i])) : neg;
-        bool bad = skipped > logTol + lwi;
-        if (lamb && skippedX > neg) {
-          const double lxi = acc.sumWx[i] > 0 ? acc.maxLx[i] + std::log(static_cast<double>(acc.sumWx[i])) : neg;
-          bad = bad || skippedX > logTol + lxi;
-        }
-        if (bad) exact[i] = 1, ++nExact;
-      }
-    }
-    if (nExact > 0) {
-      s.subIdx.clear();
-      for (int i = 0; i < n; ++i)
-        if (exact[i]) s.subIdx.push_back(i);
-      GatherPoints(pts, s.subIdx, s.sub);
-      s.accExact.Reset(nExact, lamb);
-      const std::vector<std::pair<int, int>> all{{0, K}};
-      local.kernelEvals += Stream(s, obj.kernels.data(), all, s.sub.data(), nExact, nExact, 0.f, mode, s.accExact);
-      const std::vector<int> idx = s.subIdx;
-      local.kernelEvals += FinishAll(s, obj.kernels.data(), all, PointsSoA{s.sub.data(), nExact, nExact}, nullptr, 0.f,
-                                     params, fallback, rgb, s.accExact, &local, &idx);
-      local.exactPoints += nExact;
-    }
+    const bool lamb = params.lambertianFallback;
+    s.acc.Reset(n, lamb);
+    s.ranges.assign(1, {0, K});
+    local.kernelEvals += Stream(s, obj.kernels.data(), s.ranges, pts.u, n, pts.stride, 0.f, lamb ? 1 : 0, s.acc);
+    local.kernelEvals += FinishAll(s, obj.kernels.data(), s.ranges, pts, nullptr, 0.f, params, fallback, rgb, s.acc, &local);
   }
-  local.kernelEvals += FinishAll(s, obj.kernels.data(), s.ranges, pts, exact.empty() ? nullptr : &exact, 0.f, params,
-                                 fallback, rgb, acc, &local);
   if (stats) stats->Add(local);
 }
 
@@ -858,7 +936,7 @@ void EvaluateGlobal(const PreparedModel& model, const PointsSoA& pts, const Regr
     std::vector<float> sub;
     GatherPoints(pts, need, sub);
     const int m = static_cast<int>(need.size());
-    s.accLamb.Reset(m, true);
+    s.accLamb.Reset(m, true, true);
     streamAll(sub.data(), m, m, 2, s.accLamb);
     for (int t = 0; t < m; ++t) Finish(s.accLamb, t, params, 2, fallback, rgb + 3 * need[t], &local);
   }

@@ -40,6 +40,54 @@ TEST(KernelBvh, OverlapQueryFindsExactlyTheOverlappingKernels) {
   }
 }
 
+// The leaf arrays (KernelBvhLeaves) list the leaves in depth-first order, every node's leaf
+// range is exactly the leaves below it, and the arrays hold the leaves' own bound data.
+TEST(KernelBvh, LeafRangesCoverExactlyTheLeavesBelowEachNode) {
+  Rng rng(8);
+  std::vector<KernelExtent> ext(777);
+  for (auto& e : ext) {
+    e.mean = Vec3f(rng.Uniform(), rng.Uniform(), rng.Uniform()) * 5.f;
+    e.dir = Vec3f(rng.Uniform(), rng.Uniform(), rng.Uniform());
+    e.box.Extend(e.mean);
+    e.logPeak = rng.Uniform(), e.logPeakX = rng.Uniform();
+    e.varX = 0.1f + rng.Uniform(), e.varD = 0.1f + rng.Uniform();
+  }
+  std::vector<int> order;
+  const KernelBvh bvh = KernelBvh::Build(ext, &order);
+  const KernelBvhLeaves& L = bvh.leaves;
+  ASSERT_EQ(L.node.size(), size_t(bvh.leafCount));
+  ASSERT_EQ(L.peak.size(), size_t(bvh.leafCount));
+  int kernels = 0;
+  for (int l = 0; l < bvh.leafCount; ++l) {
+    const KernelBvhNode& n = bvh.nodes[size_t(L.node[size_t(l)])];
+    ASSERT_GT(n.count, 0);
+    EXPECT_EQ(n.leafBegin, l);
+    EXPECT_EQ(n.leafEnd, l + 1);
+    EXPECT_EQ(n.first, kernels) << "leaves in depth-first order hold consecutive kernels";
+    kernels += n.count;
+    for (int j = 0; j < 3; ++j) {
+      EXPECT_EQ(L.meanMin[j][size_t(l)], n.meanBox.min[j]);
+      EXPECT_EQ(L.dirMax[j][size_t(l)], n.dirBox.max[j]);
+    }
+    EXPECT_EQ(L.peak[size_t(l)], n.logCount + n.maxLogPeak);
+    EXPECT_EQ(L.invVarD[size_t(l)], n.invVarD);
+  }
+  EXPECT_EQ(kernels, 777);
+  // Inner nodes: the range of the left child followed by the right child's.
+  for (size_t i = 0; i < bvh.nodes.size(); ++i) {
+    const KernelBvhNode& n = bvh.nodes[i];
+    if (n.count > 0) continue;
+    const KernelBvhNode& left = bvh.nodes[i + 1];
+    const KernelBvhNode& right = bvh.nodes[size_t(n.right)];
+    EXPECT_EQ(n.leafBegin, left.leafBegin);
+    EXPECT_EQ(left.leafEnd, right.leafBegin);
+    EXPECT_EQ(n.leafEnd, right.leafEnd);
+    int below = 0;
+    for (int l = n.leafBegin; l < n.leafEnd; ++l) below += bvh.nodes[size_t(L.node[size_t(l)])].count;
+    EXPECT_EQ(below, n.kernels);
+  }
+}
+
 TEST(KernelBvh, EmptyAndDeterministic) {
   std::vector<int> order;
   EXPECT_TRUE(KernelBvh::Build({}, &order).nodes.empty());

@@ -145,14 +145,19 @@ TEST(Regression, LeafBoundsNeverUnderestimateTheLogWeight) {
     const Vec6f centre = RandomPoint(rng, 2.0);
     float c[6], h[6];
     for (int j = 0; j < 6; ++j) c[j] = centre[j], h[j] = static_cast<float>((j < 3 ? 0.1 : 0.3) * rng.UniformDouble());
-    const int first = KernelBvh::kLeafSize * static_cast<int>(rng.UniformInt(64 / KernelBvh::kLeafSize));
+    // 64 kernels in median splits: 8 full leaves.
+    ASSERT_EQ(obj.bvh.leafCount, 64 / KernelBvh::kLeafSize);
+    const KernelBvhNode& leaf = obj.bvh.nodes[size_t(obj.bvh.leaves.node[rng.UniformInt(obj.bvh.leafCount)])];
+    ASSERT_EQ(leaf.count, KernelBvh::kLeafSize);
+    const int first = leaf.first;
+    const PreparedObject::LeafBounds& lb = obj.bounds[size_t(leaf.leafBegin)];
     float b[KernelBvh::kLeafSize], bx[KernelBvh::kLeafSize];
-    LeafLogWeightBounds(obj.bounds, first, c, h, b, bx);
+    LeafLogWeightBounds(lb, c, h, b, bx);
     // The early exit (isotropic bounds when they are low enough) must give upper bounds too,
     // never below the interval ones.
     float ib[KernelBvh::kLeafSize], ibx[KernelBvh::kLeafSize];
     const float inf = std::numeric_limits<float>::infinity();
-    LeafLogWeightBounds(obj.bounds, first, c, h, ib, ibx, inf, inf);
+    LeafLogWeightBounds(lb, c, h, ib, ibx, inf, inf);
     for (int l = 0; l < KernelBvh::kLeafSize; ++l) {
       EXPECT_GE(ib[l], b[l] - 1e-4f) << "trial " << trial << " lane " << l;
       EXPECT_GE(ibx[l], bx[l] - 1e-4f) << "trial " << trial << " lane " << l;

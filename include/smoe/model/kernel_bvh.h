@@ -31,6 +31,16 @@ struct KernelBvhNode {
   int right = -1;  ///< Inner: index of the right child.
   int kernels = 0; ///< Kernels below this node.
   float logCount = 0.f;  ///< log(kernels).
+  int leafBegin = 0, leafEnd = 0;  ///< The leaves below, as a range of KernelBvh::leaves (DFS order).
+};
+
+/// Every leaf's bound data (KernelBvhNode's meanBox, dirBox, logCount + maxLogPeak(X), invVarX,
+/// invVarD) in structure-of-arrays form, in depth-first order, so that the leaves of any subtree
+/// are a contiguous range that a vectorised loop can test at once.
+struct KernelBvhLeaves {
+  std::vector<float> meanMin[3], meanMax[3], dirMin[3], dirMax[3];
+  std::vector<float> peak, peakX, invVarX, invVarD;
+  std::vector<int> node;  ///< Index into KernelBvh::nodes.
 };
 
 /// What the BVH needs to know of one kernel.
@@ -45,6 +55,7 @@ struct KernelExtent {
 struct KernelBvh {
   static constexpr int kLeafSize = 8;
   std::vector<KernelBvhNode> nodes;  ///< nodes[0] is the root (empty when there are no kernels).
+  KernelBvhLeaves leaves;
   int leafCount = 0;
 
   /// Builds over extents; writes into order the kernel permutation (order[i] = original index of

@@ -22,15 +22,19 @@
 ///            deviations along each axis) overlaps the group's position box, except those whose
 ///            6-D interval bound (LeafLogWeightBounds) over the group's 6-D box is more than
 ///            firstPassRadius^2 / 2 nats below the largest of these bounds: these are deferred
-///            to the candidates below. Let W_min be the smallest total weight this first pass finds at
-///            the group's points (a floor: at least their median minus 6 nats). A second BVH
+///            to the candidates below. Let W_min be a floor of the total weights this first pass
+///            finds at the group's points (the smallest of their lower bounds, but at least the
+///            median of 15 of them minus 6 nats; any floor is safe, see below). A second BVH
 ///            traversal skips a node only when an upper bound on the summed gate weight of all
 ///            its kernels (KernelBvh's bound, both position and direction) is below
 ///            colorTolerance * W_min / (2 leafCount), so skipped nodes sum to at most
-///            colorTolerance * W_min / 2. The kernels of the leaves it reaches that the first
-///            pass did not evaluate, and the deferred ones, are candidates with their own bound
-///            (LeafLogWeightBounds: an interval bound through each kernel's whitening); they are
-///            skipped smallest bounds first (by half-nat bins of the bound) while their summed
+///            colorTolerance * W_min / 2 (subtrees of up to 64 leaves are tested leaf by leaf in
+///            one vectorised pass instead of being descended: a leaf's bound is at most its
+///            ancestors'). The kernels of the leaves it reaches that the first pass did not
+///            evaluate, and the deferred ones, are candidates with their own bound
+///            (LeafLogWeightBounds: an interval bound through each kernel's whitening); those
+///            16 nats below their share are counted as e^-16 of it each and skipped, the others
+///            are skipped smallest bounds first (by half-nat bins of the bound) while their summed
 ///            bounds fit in what the nodes left of colorTolerance * W_min; everything else is
 ///            evaluated. So the skipped weight S is at most colorTolerance * W_min.
 ///            Skipping kernels of total weight S changes the colour by at most
@@ -97,14 +101,16 @@ static_assert(sizeof(KernelEval) == 64 * sizeof(float), "KernelEval is 64 floats
 
 struct PreparedObject {
   std::vector<KernelEval> kernels;  ///< In BVH order.
-  /// In BVH order: per-kernel culling data in structure-of-arrays form (component c of kernel k at
-  /// c[k]; every array padded by one leaf so a leaf's lanes can always be read as a full vector).
-  struct Bounds {
-    std::vector<float> mu[6];     ///< Position and direction means.
-    std::vector<float> P[21];     ///< L^-1 packed by rows, as KernelEval::P.
-    std::vector<float> invVarX, invVarD;  ///< 1 / largest eigenvalue of Sigma_xx, Sigma_dd.
-    std::vector<float> logPeak, logPeakX;
-  } bounds;
+  /// Per BVH leaf (index KernelBvhNode::leafBegin of the leaf node, depth-first order): the
+  /// culling data of its kernels, lane l for kernel first + l (lanes past count are zero), each
+  /// leaf contiguous (992 bytes) so that LeafLogWeightBounds reads it as one sequential block.
+  struct alignas(32) LeafBounds {
+    float mu[6][KernelBvh::kLeafSize];   ///< Position and direction means.
+    float P[21][KernelBvh::kLeafSize];   ///< L^-1 packed by rows, as KernelEval::P.
+    float invVarX[KernelBvh::kLeafSize], invVarD[KernelBvh::kLeafSize];  ///< 1 / largest eigenvalue of Sigma_xx, Sigma_dd.
+    float logPeak[KernelBvh::kLeafSize], logPeakX[KernelBvh::kLeafSize];
+  };
+  std::vector<LeafBounds> bounds;
   std::vector<int> order;           ///< kernels[i] is the object's kernel order[i].
   KernelBvh bvh;
   double logShare = 0.0;            ///< log(object samples / all samples) (kNone).
@@ -138,14 +144,15 @@ struct PointsSoA {
 };
 
 /// Upper bounds on the log gate weight log pi_k + log N(u; mu_k, Sigma_k) (b) and on its
-/// position marginal (bx) of the kernels [first, first + KernelBvh::kLeafSize) of an object's
-/// bounds, for every u in the box with centre c and half extents h (6 values each). Lanes past
-/// the object's last kernel are padding (their values are meaningless). Used by the bvh cull's
-/// per-kernel test; the derivation is at the definition. When the cheap isotropic bounds of
-/// every lane are already below `enough` (b) and `enoughX` (bx), those are returned instead of
-/// the tighter interval bounds (still upper bounds; the caller needs no better).
-void LeafLogWeightBounds(const PreparedObject::Bounds& bounds, int first, const float* c, const float* h, float* b,
-                         float* bx, float enough = -std::numeric_limits<float>::infinity(),
+/// position marginal (bx) of the kernels of one BVH leaf (lane l: the leaf's kernel l; lanes past
+/// its count are padding, their values meaningless), for every u in the box with centre c and
+/// half extents h (6 values each). Used by the bvh cull's per-kernel test; the derivation is at
+/// the definition. When the cheap isotropic bounds of every lane are already below `enough` (b)
+/// and `enoughX` (bx), those are returned instead of the tighter interval bounds (still upper
+/// bounds; the caller needs no better) and the function returns true (every lane, padding
+/// included, is then below both thresholds).
+bool LeafLogWeightBounds(const PreparedObject::LeafBounds& leaf, const float* c, const float* h, float* b, float* bx,
+                         float enough = -std::numeric_limits<float>::infinity(),
                          float enoughX = -std::numeric_limits<float>::infinity());
 
 /// Evaluates the regression of one object at a group of points (best when they are close
