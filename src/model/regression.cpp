@@ -90,7 +90,7 @@ Scratch& ThreadScratch() {
 // the loop over points vectorises; target_clones lets it use AVX2 where the CPU has it.
 __attribute__((target_clones("avx512f", "avx2", "default")))
 void LogWeights(const KernelEval* ks, int m, const float* __restrict u, int n, int stride, float logOffset,
-                float* __restrict lw, float* __restrict lwx) {
+                float* __restrict lw, float* __restrict lwx, int ld) {
   const float* __restrict u0 = u;
   const float* __restrict u1 = u + stride;
   const float* __restrict u2 = u + 2 * stride;
@@ -102,8 +102,8 @@ void LogWeights(const KernelEval* ks, int m, const float* __restrict u, int n, i
     float P[21];
     for (int t = 0; t < 21; ++t) P[t] = k.P[t];
     const float m0 = k.mu[0], m1 = k.mu[1], m2 = k.mu[2], m3 = k.mu[3], m4 = k.mu[4], m5 = k.mu[5];
-    float* __restrict out = lw + static_cast<size_t>(j) * n;
-    float* __restrict outx = lwx + static_cast<size_t>(j) * n;
+    float* __restrict out = lw + static_cast<size_t>(j) * ld;
+    float* __restrict outx = lwx + static_cast<size_t>(j) * ld;
     const float ln = k.logNorm + logOffset, lnx = k.logNormX + logOffset;
     for (int i = 0; i < n; ++i) {
       const float e0 = u0[i] - m0, e1 = u1[i] - m1, e2 = u2[i] - m2;
@@ -178,7 +178,7 @@ void LambertianRow(const KernelEval& k, int n, const float* __restrict rowx, con
 // kernel costs one load of its log-weight row instead of a pass over every accumulator.
 constexpr int kBlock = 16;
 __attribute__((target_clones("avx512f", "avx2", "default")))
-void AccumulateBlock(const KernelEval* ks, int m, int i0, int n, const float* __restrict lw, const float* __restrict lwx,
+void AccumulateBlock(const KernelEval* ks, int m, int i0, int ld, const float* __restrict lw, const float* __restrict lwx,
                      bool lamb, const float* __restrict u0, const float* __restrict u1, const float* __restrict u2,
                      const float* __restrict u3, const float* __restrict u4, const float* __restrict u5,
                      const float* __restrict maxLw, const float* __restrict maxLx, float* __restrict sumW,
@@ -196,7 +196,7 @@ void AccumulateBlock(const KernelEval* ks, int m, int i0, int n, const float* __
   }
   for (int j = 0; j < m; ++j) {
     const KernelEval& k = ks[j];
-    const float* __restrict row = lw + static_cast<size_t>(j) * n + i0;
+    const float* __restrict row = lw + static_cast<size_t>(j) * ld + i0;
     const float W0 = k.W[0], W1 = k.W[1], W2 = k.W[2], W3 = k.W[3], W4 = k.W[4], W5 = k.W[5];
     const float W6 = k.W[6], W7 = k.W[7], W8 = k.W[8], W9 = k.W[9], W10 = k.W[10], W11 = k.W[11];
     const float W12 = k.W[12], W13 = k.W[13], W14 = k.W[14], W15 = k.W[15], W16 = k.W[16], W17 = k.W[17];
@@ -209,7 +209,7 @@ void AccumulateBlock(const KernelEval* ks, int m, int i0, int n, const float* __
       sw[l] += w, r[l] += w * mr, g[l] += w * mg, b[l] += w * mb, sc[l] += w * ec;
     }
     if (lamb) {
-      const float* __restrict rowx = lwx + static_cast<size_t>(j) * n + i0;
+      const float* __restrict rowx = lwx + static_cast<size_t>(j) * ld + i0;
       for (int l = 0; l < B; ++l) swx[l] += FastExp(rowx[l] - mx[l]);
     }
   }
@@ -226,7 +226,7 @@ __attribute__((target_clones("avx512f", "avx2", "default")))
 // mode 0: 6-D only; 1: also the position-marginal weights (direction support); 2: also the
 // direction-marginalised colours.
 void Accumulate(const KernelEval* ks, int m, const float* __restrict u, int n, int stride, int mode,
-                const float* __restrict lw, const float* __restrict lwx, float* __restrict chunkMax,
+                const float* __restrict lw, const float* __restrict lwx, int ld, float* __restrict chunkMax,
                 float* __restrict chunkMaxX, Acc& a) {
   const bool lamb = mode > 0;
   float* __restrict maxLw = a.maxLw.data();
@@ -242,7 +242,7 @@ void Accumulate(const KernelEval* ks, int m, const float* __restrict u, int n, i
   float* __restrict swc = a.swc.data();
   for (int i = 0; i < n; ++i) chunkMax[i] = maxLw[i];
   for (int j = 0; j < m; ++j)
-    for (int i = 0; i < n; ++i) chunkMax[i] = std::max(chunkMax[i], lw[static_cast<size_t>(j) * n + i]);
+    for (int i = 0; i < n; ++i) chunkMax[i] = std::max(chunkMax[i], lw[static_cast<size_t>(j) * ld + i]);
   for (int i = 0; i < n; ++i) {
     if (chunkMax[i] > maxLw[i]) {
       const float s = maxLw[i] == kNegInf ? 0.f : FastExp(maxLw[i] - chunkMax[i]);
@@ -253,7 +253,7 @@ void Accumulate(const KernelEval* ks, int m, const float* __restrict u, int n, i
   if (lamb) {
     for (int i = 0; i < n; ++i) chunkMaxX[i] = maxLx[i];
     for (int j = 0; j < m; ++j)
-      for (int i = 0; i < n; ++i) chunkMaxX[i] = std::max(chunkMaxX[i], lwx[static_cast<size_t>(j) * n + i]);
+      for (int i = 0; i < n; ++i) chunkMaxX[i] = std::max(chunkMaxX[i], lwx[static_cast<size_t>(j) * ld + i]);
     for (int i = 0; i < n; ++i) {
       if (chunkMaxX[i] > maxLx[i]) {
         const float s = maxLx[i] == kNegInf ? 0.f : FastExp(maxLx[i] - chunkMaxX[i]);
@@ -274,12 +274,12 @@ void Accumulate(const KernelEval* ks, int m, const float* __restrict u, int n, i
   // (mode 2, the rare second pass) go kernel by kernel.
   const int full = mode == 2 ? 0 : n / kBlock * kBlock;
   for (int i0 = 0; i0 < full; i0 += kBlock)
-    AccumulateBlock(ks, m, i0, n, lw, lwx, mode == 1, u0, u1, u2, u3, u4, u5, maxLw, maxLx, sumW, ar, ag, ab, swc, sumWx);
+    AccumulateBlock(ks, m, i0, ld, lw, lwx, mode == 1, u0, u1, u2, u3, u4, u5, maxLw, maxLx, sumW, ar, ag, ab, swc, sumWx);
   if (full == n) return;
   const int rest = n - full;
   for (int j = 0; j < m; ++j) {
     const KernelEval& k = ks[j];
-    const size_t row = static_cast<size_t>(j) * n + full;
+    const size_t row = static_cast<size_t>(j) * ld + full;
     ExpertRow(k, rest, lw + row, maxLw + full, u0 + full, u1 + full, u2 + full, u3 + full, u4 + full, u5 + full,
               sumW + full, ar + full, ag + full, ab + full, swc + full);
     if (mode == 1)
@@ -296,14 +296,23 @@ void Accumulate(const KernelEval* ks, int m, const float* __restrict u, int n, i
 // points) is full. Returns kernel-point evaluations.
 int64_t Stream(Scratch& s, const KernelEval* ks, const std::vector<std::pair<int, int>>& ranges, const float* u, int n,
                int stride, float logOffset, int mode, Acc& acc) {
-  const size_t need = static_cast<size_t>(Scratch::kChunk) * n;
+  // Rows of log weights start on 64-byte boundaries (ld a multiple of 16 floats), so each block
+  // of 16 points reads one cache line per kernel.
+  const int ld = (n + 15) / 16 * 16;
+  const size_t need = static_cast<size_t>(Scratch::kChunk) * ld + 16;
   if (s.lw.size() < need) s.lw.resize(need), s.lwx.resize(need);
+  auto aligned = [](std::vector<float>& v) {
+    const uintptr_t p = reinterpret_cast<uintptr_t>(v.data());
+    return v.data() + ((64 - p % 64) % 64) / sizeof(float);
+  };
+  float* const lw = aligned(s.lw);
+  float* const lwx = aligned(s.lwx);
   if (s.chunkMax.size() < static_cast<size_t>(n)) s.chunkMax.resize(n), s.chunkMaxX.resize(n);
   s.gather.resize(Scratch::kChunk);
   int64_t evals = 0;
   auto run = [&](const KernelEval* chunk, int m) {
-    LogWeights(chunk, m, u, n, stride, logOffset, s.lw.data(), s.lwx.data());
-    Accumulate(chunk, m, u, n, stride, mode, s.lw.data(), s.lwx.data(), s.chunkMax.data(), s.chunkMaxX.data(), acc);
+    LogWeights(chunk, m, u, n, stride, logOffset, lw, lwx, ld);
+    Accumulate(chunk, m, u, n, stride, mode, lw, lwx, ld, s.chunkMax.data(), s.chunkMaxX.data(), acc);
     evals += static_cast<int64_t>(m) * n;
   };
   int pending = 0;
