@@ -471,7 +471,13 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   const int64_t bytesPerSample = int64_t(sizeof(Sample)) * 2 + kSampleBytes + 16;
   // What the process holds before any work (code and the shared libraries it maps, about
   // 130 MiB with OpenImageIO's dependencies; the proxy and Embree's BVH are built by now) counts
-  // towards peak RSS, so the working set gets the rest of --memory, less 32 MiB of allocator slack.
+  // towards peak RSS. The partition's plan (bucket grid, leaf sizes, in memory or not) shapes the
+  // blocks, so it must not depend on what this run happens to measure (the same input and
+  // --memory must give the same bytes): it assumes kPlanBaseBytes for that part. The measured
+  // value (plus 32 MiB of allocator slack) only sizes what does not change the output: the views
+  // in flight and when bucket bytes are flushed.
+  constexpr int64_t kPlanBaseBytes = int64_t(176) << 20;
+  const int64_t planBudget = std::max<int64_t>(params.memoryBytes - kPlanBaseBytes, params.memoryBytes / 4);
   const int64_t startRss = ResidentBytes();
   const int64_t baseBytes = std::max<int64_t>(int64_t(48) << 20, startRss + (int64_t(32) << 20));
   if (baseBytes + params.memoryBytes / 4 > params.memoryBytes)
@@ -479,10 +485,15 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
                "preprocess: warning: --memory {} MiB leaves little beside the {} MiB the process holds before any work; "
                "the working set is held to {} MiB and peak RSS may exceed the bound\n",
                params.memoryBytes >> 20, startRss >> 20, std::max(params.memoryBytes - baseBytes, params.memoryBytes / 4) >> 20);
-  const int64_t budget = std::max<int64_t>(params.memoryBytes - baseBytes, params.memoryBytes / 4);
+  else if (baseBytes > kPlanBaseBytes && planBudget < params.memoryBytes / 2)
+    fmt::print(stderr,
+               "preprocess: warning: the process holds {} MiB before any work, {} MiB more than the partition plan assumes; "
+               "peak RSS may exceed --memory by up to that much\n",
+               startRss >> 20, (baseBytes - kPlanBaseBytes) >> 20);
+  const int64_t budget = std::min(planBudget, std::max<int64_t>(params.memoryBytes - baseBytes, params.memoryBytes / 4));
   // Reprojection holds the views in flight (up to 5/8 of the budget) and the pending bucket
   // bytes (flushed past a quarter); partitioning, which comes after, holds a bucket (half).
-  const int64_t planCapacity = std::max<int64_t>(params.partition.blockSamples, budget / 2 / bytesPerSample);
+  const int64_t planCapacity = std::max<int64_t>(params.partition.blockSamples, planBudget / 2 / bytesPerSample);
   const int64_t bucketCapacity = params.maxBucketSamples > 0 ? params.maxBucketSamples : planCapacity;
   const bool inMemory = !params.forceOutOfCore && totalPixels <= bucketCapacity;
   // Out of core, two buckets are partitioned at a time (ParallelOrdered below): each gets half.

@@ -10,6 +10,7 @@
 #include "smoe/capture/capture.h"
 #include "smoe/capture/rig.h"
 #include "smoe/core/error.h"
+#include "smoe/core/memory.h"
 #include "smoe/core/parallel.h"
 #include "smoe/io/image.h"
 #include "smoe/scene/mesh_gen.h"
@@ -48,19 +49,25 @@ Scene PlaneAndSphere() {
 }
 
 // A small captured data set of the scene (cached per camera model for the whole test run).
+// An inward sphere rig around the plane-and-sphere scene.
+RigParams InwardSphere(int count, int width, int height) {
+  RigParams rig;
+  rig.type = RigType::Sphere;
+  rig.count = count;
+  rig.inward = true;
+  rig.radius = 1.6;
+  rig.center = Vec3d(0, 0.2, 0);
+  rig.width = width, rig.height_px = height;
+  return rig;
+}
+
 const Dataset& Captured(CameraModel model) {
   static std::map<CameraModel, Dataset> cache;
   auto it = cache.find(model);
   if (it != cache.end()) return it->second;
   static const Scene scene = PlaneAndSphere();
-  RigParams rig;
-  rig.type = RigType::Sphere;
-  rig.count = 8;
-  rig.inward = true;
-  rig.radius = 1.6;
-  rig.center = Vec3d(0, 0.2, 0);
+  RigParams rig = InwardSphere(8, 48, 48);
   rig.camera = model;
-  rig.width = rig.height_px = 48;
   rig.rotationDeg = Vec3d(20, 0, 0);
   const Dataset r = MakeRig(rig, scene.Bounds());
   CaptureParams cp;
@@ -225,6 +232,33 @@ TEST(Preprocess, SameBytesForAnyThreadCount) {
     for (const BlockInfo& b : idx.blocks) sums[t - 1].push_back(b.checksum);
   }
   EXPECT_EQ(sums[0], sums[1]);
+}
+
+// The partition plan (in memory or not, bucket grid, leaf sizes) shapes the blocks, so it may
+// depend on --memory but not on what the process happens to hold when the run starts: here the
+// second run starts with 64 MiB more resident memory. --memory is set from the measured resident
+// memory so that a plan taken from it would change between the runs (about 300k and 460k samples
+// of capacity for the 380k pixels), which is how the bug this guards against was found.
+TEST(Preprocess, SameBytesWhateverTheResidentMemoryAtStart) {
+  const Scene scene = PlaneAndSphere();
+  const RigParams rig = InwardSphere(6, 256, 248);
+  CaptureParams cp;
+  cp.spp = 1;
+  cp.environmentTop = cp.environmentBottom = Vec3f::Zero();
+  const std::string dir = test::TempDir() + "/rss";
+  CaptureViews(scene, MakeRig(rig, scene.Bounds()), cp, dir);
+  const Dataset ds = ReadDataset(dir);
+  PreprocessParams p;
+  p.partition.blockSamples = 1024;
+  p.memoryBytes = ResidentBytes() + (int64_t(128) << 20);
+  const SamplesIndex a = Preprocess(ds, scene, p, test::TempDir() + "/rss-a");
+  std::vector<char> ballast(size_t(64) << 20);
+  for (size_t i = 0; i < ballast.size(); i += 4096) ballast[i] = char(i);  // resident, not just reserved
+  const SamplesIndex b = Preprocess(ds, scene, p, test::TempDir() + "/rss-b");
+  EXPECT_GT(int(ballast[4096]), -129);
+  EXPECT_EQ(a.params["out_of_core"], b.params["out_of_core"]);
+  ASSERT_EQ(a.blocks.size(), b.blocks.size());
+  for (size_t i = 0; i < a.blocks.size(); ++i) EXPECT_EQ(a.blocks[i].checksum, b.blocks[i].checksum) << "block " << i;
 }
 
 TEST(Preprocess, MaskedAndInvalidDepthPixelsAreSkippedAndCounted) {
