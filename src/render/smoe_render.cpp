@@ -37,40 +37,6 @@ std::vector<int> MatchObjects(const std::vector<std::string>& proxyObjects, cons
   return map;
 }
 
-void CastCamera(const RayCaster& proxy, const Camera& cam, int tileSize,
-                const std::function<void(const PixelHit&, int)>& onHit) {
-  const int W = cam.width;
-  const Vec3d origin = cam.Center();
-  ParallelForTiles(cam.width, cam.height, tileSize, [&](int x0, int y0, int x1, int y1) {
-    thread_local std::vector<Vec3d> row, dirs;
-    thread_local std::vector<int> pix, object;
-    thread_local std::vector<float> distance;
-    thread_local std::unique_ptr<bool[]> inside;
-    thread_local int insideSize = 0;
-    if (insideSize < x1 - x0) inside.reset(new bool[size_t(x1 - x0)]), insideSize = x1 - x0;
-    row.resize(size_t(x1 - x0));
-    dirs.clear();
-    pix.clear();
-    for (int y = y0; y < y1; ++y) {
-      GenerateRowDirections(cam, y, x0, x1, row.data(), inside.get());
-      for (int x = x0; x < x1; ++x)
-        if (inside[size_t(x - x0)]) dirs.push_back(row[size_t(x - x0)]), pix.push_back(y * W + x);
-    }
-    distance.resize(dirs.size());
-    object.resize(dirs.size());
-    proxy.IntersectFromOrigin(origin, dirs.data(), dirs.size(), distance.data(), object.data());
-    PixelHit h;
-    h.origin = origin;
-    for (size_t i = 0; i < dirs.size(); ++i) {
-      if (object[i] < 0) continue;
-      h.direction = dirs[i];
-      h.position = (origin + double(distance[i]) * dirs[i]).cast<float>();
-      h.objectId = object[i];
-      onHit(h, pix[i]);
-    }
-  });
-}
-
 RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, const std::vector<int>& proxyToModel,
                          const Camera& cam, const SmoeRenderParams& p) {
   p.Validate();
