@@ -52,7 +52,7 @@ struct Box6 {
 
 struct Scratch {
   static constexpr int kChunk = 64;  // kernels evaluated per streaming step
-  std::vector<float> lw, lwx;        // kChunk x n
+  std::vector<float> lw, lwx;        // kChunk rows of ld >= n (Stream), 64-byte aligned inside
   std::vector<float> chunkMax, chunkMaxX;
   Acc acc, accExact;
   std::vector<std::pair<int, int>> ranges;
@@ -72,7 +72,7 @@ struct Scratch {
     float b, bx;
     float key = 0.f;  // largest of the bounds relative to their budgets (binned for skipping)
   };
-  std::vector<Candidate> candidates;  // pass B: kernels reached, with their bounds
+  std::vector<Candidate> candidates;  // pass A's deferred and pass B's reached kernels, with their bounds
   struct LeafBound {
     int first, count;
     float b[KernelBvh::kLeafSize], bx[KernelBvh::kLeafSize];
@@ -86,7 +86,7 @@ Scratch& ThreadScratch() {
   return s;
 }
 
-// Log weights of kernels [k0, k0 + m) at all points (rows of n). The body is written so that
+// Log weights of kernels [0, m) at all n points (rows of ld floats). The body is written so that
 // the loop over points vectorises; target_clones lets it use AVX2 where the CPU has it.
 __attribute__((target_clones("avx512f", "avx2", "default")))
 void LogWeights(const KernelEval* ks, int m, const float* __restrict u, int n, int stride, float logOffset,
