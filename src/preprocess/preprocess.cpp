@@ -480,17 +480,18 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   const int64_t planBudget = std::max<int64_t>(params.memoryBytes - kPlanBaseBytes, params.memoryBytes / 4);
   const int64_t startRss = ResidentBytes();
   const int64_t baseBytes = std::max<int64_t>(int64_t(48) << 20, startRss + (int64_t(32) << 20));
+  const int64_t measuredBudget = std::max<int64_t>(params.memoryBytes - baseBytes, params.memoryBytes / 4);
   if (baseBytes + params.memoryBytes / 4 > params.memoryBytes)
     fmt::print(stderr,
                "preprocess: warning: --memory {} MiB leaves little beside the {} MiB the process holds before any work; "
                "the working set is held to {} MiB and peak RSS may exceed the bound\n",
-               params.memoryBytes >> 20, startRss >> 20, std::max(params.memoryBytes - baseBytes, params.memoryBytes / 4) >> 20);
+               params.memoryBytes >> 20, startRss >> 20, measuredBudget >> 20);
   else if (baseBytes > kPlanBaseBytes && planBudget < params.memoryBytes / 2)
     fmt::print(stderr,
                "preprocess: warning: the process holds {} MiB before any work, {} MiB more than the partition plan assumes; "
                "peak RSS may exceed --memory by up to that much\n",
                startRss >> 20, (baseBytes - kPlanBaseBytes) >> 20);
-  const int64_t budget = std::min(planBudget, std::max<int64_t>(params.memoryBytes - baseBytes, params.memoryBytes / 4));
+  const int64_t budget = std::min(planBudget, measuredBudget);
   // Reprojection holds the views in flight (up to 5/8 of the budget) and the pending bucket
   // bytes (flushed past a quarter); partitioning, which comes after, holds a bucket (half).
   const int64_t planCapacity = std::max<int64_t>(params.partition.blockSamples, planBudget / 2 / bytesPerSample);
