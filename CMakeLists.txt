@@ -16,6 +16,10 @@ option(SMOE_BUILD_BENCH "Build the Google Benchmark micro benchmarks" ON)
 set(SMOE_ASSETS_DIR "${CMAKE_SOURCE_DIR}/../shared/assets" CACHE PATH "Real glTF models and data sets used by asset tests")
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# No errno from math functions: std::sqrt then compiles to the sqrt instruction, so loops that
+# normalise vectors (ray directions, preprocess) vectorise. Results are unchanged (sqrt is
+# correctly rounded either way); nothing in smoe reads errno after a math call.
+add_compile_options(-fno-math-errno)
 if(SMOE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)

@@ -152,5 +152,18 @@ done
 read -r tot ray sh kpp <<< "$(render_row 512x512 views --dataset "$L/ds" --split test --res 512x512 --cull bvh)"
 echo "| 512x512, 10 held-out views | bvh | $tot ms | $ray ms | $sh ms | $kpp | | |"
 echo
+# The table's "vs none" divides two renders minutes apart, and this shared machine's speed
+# drifts by up to 25 % between minutes: the 100x target is also measured paired, bvh and none
+# right after each other, 3 rounds, median of the per-round ratios.
+ratios=()
+for i in 1 2 3; do
+  cams=(--eye 1.2,1.0,1.6 --look-at 0,0,0 --fov 40 --res 512x512)
+  read -r b _ <<< "$(render_row 512x512 "paired bvh $i" "${cams[@]}" --cull bvh --repeat 5)"
+  read -r n _ <<< "$(render_row 512x512 "paired none $i" "${cams[@]}" --cull none)"
+  ratios+=("$(python3 -c "print('%.1f' % ($n / $b))")")
+done
+med=$(python3 -c "import statistics, sys; print('%.1f' % statistics.median(map(float, sys.argv[1:])))" "${ratios[@]}")
+echo "Paired (512x512, same camera; bvh \`--repeat 5\` then none, 3 rounds): none / bvh = ${ratios[*]}; median ${med}x."
+echo
 echo "Targets (issue 5): bvh >= 100x faster than none; 512x512 < 50 ms; 1920x1080 < 250 ms; bvh <= 2x the ray cast."
 echo

@@ -6,6 +6,10 @@
 #include <limits>
 #include <numeric>
 
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
+
 #include "smoe/core/error.h"
 
 namespace smoe {
@@ -84,6 +88,33 @@ KernelBvh KernelBvh::Build(const std::vector<KernelExtent>& extents, std::vector
   KernelBvhLeaves& L = bvh.leaves;
   for (const KernelBvhNode& n : bvh.nodes) {
     if (n.count == 0) continue;
+    // The leaf's whitened bound (kernel_bvh.h), in double; alpha is shrunk by 1e-4 so that
+    // float rounding never makes the bound unsafe (as the variances of the node bounds).
+    Mat3d S = Mat3d::Zero();
+    for (int i = n.first; i < n.first + n.count; ++i) S += extents[idx[i]].covX.cast<double>();
+    S /= n.count;
+    Eigen::LLT<Mat3d> llt(S);
+    Mat3d W = Mat3d::Zero();
+    if (llt.info() == Eigen::Success) {
+      const Mat3d Linv = Mat3d(llt.matrixL()).inverse();
+      double lmax = 0;
+      for (int i = n.first; i < n.first + n.count; ++i) {
+        const Mat3d A = Linv * extents[idx[i]].covX.cast<double>() * Linv.transpose();
+        Eigen::SelfAdjointEigenSolver<Mat3d> es;
+        es.computeDirect(0.5 * (A + A.transpose()), Eigen::EigenvaluesOnly);
+        lmax = std::max(lmax, es.eigenvalues().maxCoeff());
+      }
+      if (lmax > 0 && std::isfinite(lmax) && Linv.allFinite()) W = std::sqrt((1 - 1e-4) / lmax) * Linv;
+    }
+    for (int r = 0; r < 3; ++r) {
+      double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+      for (int i = n.first; i < n.first + n.count; ++i) {
+        const double p = W.row(r).dot(extents[idx[i]].mean.cast<double>());
+        lo = std::min(lo, p), hi = std::max(hi, p);
+      }
+      for (int j = 0; j < 3; ++j) L.white[3 * r + j].push_back(static_cast<float>(W(r, j)));
+      L.whiteMin[r].push_back(static_cast<float>(lo)), L.whiteMax[r].push_back(static_cast<float>(hi));
+    }
     for (int j = 0; j < 3; ++j) {
       L.meanMin[j].push_back(n.meanBox.min[j]), L.meanMax[j].push_back(n.meanBox.max[j]);
       L.dirMin[j].push_back(n.dirBox.min[j]), L.dirMax[j].push_back(n.dirBox.max[j]);
@@ -91,6 +122,14 @@ KernelBvh KernelBvh::Build(const std::vector<KernelExtent>& extents, std::vector
     L.peak.push_back(n.logCount + n.maxLogPeak), L.peakX.push_back(n.logCount + n.maxLogPeakX);
     L.invVarX.push_back(n.invVarX), L.invVarD.push_back(n.invVarD);
     L.node.push_back(static_cast<int>(&n - bvh.nodes.data()));
+  }
+  for (int t = 0; t < KernelBvhLeaves::kPad; ++t) {
+    for (int j = 0; j < 3; ++j) {
+      L.meanMin[j].push_back(0.f), L.meanMax[j].push_back(0.f), L.dirMin[j].push_back(0.f), L.dirMax[j].push_back(0.f);
+      L.whiteMin[j].push_back(0.f), L.whiteMax[j].push_back(0.f);
+    }
+    for (int j = 0; j < 9; ++j) L.white[j].push_back(0.f);
+    L.peak.push_back(0.f), L.peakX.push_back(0.f), L.invVarX.push_back(0.f), L.invVarD.push_back(0.f);
   }
   if (order) *order = std::move(idx);
   return bvh;

@@ -78,7 +78,6 @@ struct Scratch {
     float b[KernelBvh::kLeafSize], bx[KernelBvh::kLeafSize];
   };
   std::vector<LeafBound> leafBounds;  // pass A's leaves and their kernels' bounds
-  std::vector<float> scan;  // LeafScan's outputs
 };
 
 Scratch& ThreadScratch() {
@@ -342,10 +341,16 @@ bool Finish(const Acc& a, int i, const RegressionParams& p, int mode, const Vec3
   }
   const float inv = 1.f / a.sumW[i];
   float c[3] = {a.r[i] * inv, a.g[i] * inv, a.b[i] * inv};
-  if (mode > 0 && a.sumWx[i] > 0.f && a.swc[i] > 0.f) {
+  const float s2 = static_cast<float>(p.lambertianStart * p.lambertianStart);
+  // alpha > 0 only when log D < -s2 / 2. LogLowerBound(ratio) <= the float log(ratio) (and the
+  // float sums are monotone), so where that lower bound already gives log D >= -s2 / 2, alpha
+  // is exactly 0 and most points need no logarithm; the same bytes either way.
+  auto blend = [&](float ratio, float shift) {
+    return !(ratio >= std::numeric_limits<float>::min() && LogLowerBound(ratio) + shift >= -0.5f * s2);
+  };
+  if (mode > 0 && a.sumWx[i] > 0.f && a.swc[i] > 0.f && blend(a.swc[i] / a.sumWx[i], a.maxLw[i] - a.maxLx[i])) {
     // One logarithm of the ratio (sumWx >= 1: its largest kernel adds exactly 1).
     const float logD = std::log(a.swc[i] / a.sumWx[i]) + (a.maxLw[i] - a.maxLx[i]);
-    const float s2 = static_cast<float>(p.lambertianStart * p.lambertianStart);
     const float f2 = static_cast<float>(p.lambertianFull * p.lambertianFull);
     const float alpha = std::clamp((s2 + 2.f * logD) / (s2 - f2), 0.f, 1.f);
     if (alpha > 0.f) {
@@ -556,6 +561,7 @@ PreparedObject PrepareObject(const std::vector<Kernel>& kernels, const Regressio
     // Slightly enlarged so float rounding never makes the bound unsafe.
     x.varX = static_cast<float>(ex.eigenvalues().maxCoeff() * (1 + 1e-4));
     x.varD = static_cast<float>(ed.eigenvalues().maxCoeff() * (1 + 1e-4));
+    x.covX = Sxx.cast<float>();
   }
   PreparedObject obj;
   obj.bvh = KernelBvh::Build(ext, &obj.order);
@@ -647,40 +653,77 @@ namespace {
 // Subtrees of at most this many leaves are scanned by LeafScan instead of being descended.
 constexpr int kScanLeaves = 64;
 
-// The node bound of kernel_bvh.h for the leaves [l0, l0 + m), m <= kScanLeaves, at once (one lane per leaf): keep[t]
-// is 1 when leaf t's bound exceeds its budget, else 0 with e[t] (ex[t]) its skipped weight
-// relative to the totals, exp(bound - total), as the node traversal adds it.
+// The node bound of kernel_bvh.h for the leaves [l0, l0 + m), m <= kScanLeaves, at once (one lane
+// per leaf): writes the leaves whose bound exceeds their budget to reached (leaf indices; returns
+// their count) and adds the skipped ones' weights relative to the totals, exp(bound - total), to
+// sums[0] (6-D) and sums[1] (position marginals), as the node traversal adds them. Whole blocks
+// of kPad leaves (KernelBvhLeaves is padded past its end) in GCC vectors, and the skipped
+// weights summed in registers: plain loops of m iterations ran mostly in their scalar
+// remainders, and per-leaf results passed through memory stalled on store forwarding (a wide
+// store read back as scalars).
+typedef float ScanVec __attribute__((vector_size(KernelBvhLeaves::kPad * sizeof(float))));
+__attribute__((always_inline)) inline ScanVec LoadScan(const float* p) {
+  ScanVec v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+__attribute__((always_inline)) inline ScanVec MaxScan(ScanVec a, ScanVec b) { return a > b ? a : b; }
+__attribute__((always_inline)) inline ScanVec AbsScan(ScanVec v) { return v < 0 ? -v : v; }
+typedef int ScanInt __attribute__((vector_size(KernelBvhLeaves::kPad * sizeof(int))));
+__attribute__((always_inline)) inline ScanVec FastExpScan(ScanVec x) { return FastExpLanes<ScanVec, ScanInt>(x); }
+
 __attribute__((target_clones("avx512f", "avx2", "default")))
-void LeafScan(const KernelBvhLeaves& L, int l0, int m, const Bounds3f& Q, const Bounds3f& R, float budget,
-              float budgetX, float total, float totalX, bool lamb, float* __restrict keep, float* __restrict e,
-              float* __restrict ex) {
-  // Squared box gaps of the mean boxes to Q (g) and of the direction boxes to R (h), axis by axis.
-  float g[kScanLeaves] = {}, h[kScanLeaves] = {};
-  auto addGaps = [m](const float* __restrict lo, const float* __restrict hi, float qlo, float qhi, float* __restrict d) {
-    for (int t = 0; t < m; ++t) {
-      const float a = lo[t] - qhi, b = qlo - hi[t];
-      const float gap = std::max(std::max(a, b), 0.f);
-      d[t] += gap * gap;
+int LeafScan(const KernelBvhLeaves& L, int l0, int m, const Bounds3f& Q, const Bounds3f& R, float budget,
+             float budgetX, float total, float totalX, bool lamb, int* __restrict reached, double* sums) {
+  constexpr int B = KernelBvhLeaves::kPad;
+  const ScanVec zero = ScanVec{} + 0.f;
+  ScanInt lane;
+  for (int l = 0; l < B; ++l) lane[l] = l;
+  ScanVec sumE = zero, sumEx = zero;
+  int count = 0;
+  // The whitened bound of kernel_bvh.h needs Q as centre qc and half extents qh.
+  float qc[3], qh[3];
+  for (int j = 0; j < 3; ++j) qc[j] = 0.5f * (Q.min[j] + Q.max[j]), qh[j] = 0.5f * (Q.max[j] - Q.min[j]);
+  for (int t0 = 0; t0 < m; t0 += B) {
+    const size_t o = size_t(l0 + t0);
+    // Squared box gaps of the mean boxes to Q (g) and of the direction boxes to R (h).
+    ScanVec g = zero, h = zero, wb = zero;
+    for (int j = 0; j < 3; ++j) {
+      const ScanVec gx = MaxScan(MaxScan(LoadScan(&L.meanMin[j][o]) - Q.max[j], Q.min[j] - LoadScan(&L.meanMax[j][o])), zero);
+      const ScanVec gd = MaxScan(MaxScan(LoadScan(&L.dirMin[j][o]) - R.max[j], R.min[j] - LoadScan(&L.dirMax[j][o])), zero);
+      g += gx * gx, h += gd * gd;
     }
-  };
-  for (int j = 0; j < 3; ++j) {
-    addGaps(L.meanMin[j].data() + l0, L.meanMax[j].data() + l0, Q.min[j], Q.max[j], g);
-    addGaps(L.dirMin[j].data() + l0, L.dirMax[j].data() + l0, R.min[j], R.max[j], h);
+    // Per whitened coordinate r: W_r Q is W_r qc +- sum_j |W_rj| qh_j; its gap to the means'
+    // interval, shrunk by 1e-5 of the magnitudes involved (far more than float rounding). The
+    // squared gaps sum to a lower bound of every kernel's position Mahalanobis distance.
+    for (int r = 0; r < 3; ++r) {
+      const ScanVec w0 = LoadScan(&L.white[3 * r][o]), w1 = LoadScan(&L.white[3 * r + 1][o]);
+      const ScanVec w2 = LoadScan(&L.white[3 * r + 2][o]);
+      const ScanVec lo = LoadScan(&L.whiteMin[r][o]), hi = LoadScan(&L.whiteMax[r][o]);
+      const ScanVec c0 = w0 * qc[0], c1 = w1 * qc[1], c2 = w2 * qc[2];
+      const ScanVec pc = c0 + c1 + c2;
+      const ScanVec pr = AbsScan(w0) * qh[0] + AbsScan(w1) * qh[1] + AbsScan(w2) * qh[2];
+      const ScanVec mag = AbsScan(c0) + AbsScan(c1) + AbsScan(c2) + pr + MaxScan(AbsScan(lo), AbsScan(hi));
+      const ScanVec gap = MaxScan(MaxScan(lo - (pc + pr), (pc - pr) - hi) - 1e-5f * mag, zero);
+      wb += gap * gap;
+    }
+    const ScanVec dx = MaxScan(g * LoadScan(&L.invVarX[o]), wb), dd = h * LoadScan(&L.invVarD[o]);
+    const ScanVec b = LoadScan(&L.peak[o]) - 0.5f * MaxScan(dx, dd);
+    const ScanVec bx = LoadScan(&L.peakX[o]) - 0.5f * dx;
+    const ScanInt live = lane < m - t0;  // lanes past m are padding
+    const ScanInt skip = (b <= budget) & ((bx <= budgetX) | (lamb ? 0 : -1)) & live;
+    sumE += skip ? FastExpScan(b - total) : zero;
+    if (lamb) sumEx += skip ? FastExpScan(bx - totalX) : zero;
+    const ScanInt keep = ~skip & live;
+    for (int l = 0; l < B; ++l)
+      if (keep[l]) reached[count++] = int(o) + l;
   }
-  const float* __restrict pk = L.peak.data() + l0;
-  const float* __restrict pkx = L.peakX.data() + l0;
-  const float* __restrict ivx = L.invVarX.data() + l0;
-  const float* __restrict ivd = L.invVarD.data() + l0;
-  for (int t = 0; t < m; ++t) {
-    const float dx = g[t] * ivx[t], dd = h[t] * ivd[t];
-    const float b = pk[t] - 0.5f * std::max(dx, dd);
-    const float bx = pkx[t] - 0.5f * dx;
-    const bool skip = b <= budget && (!lamb || bx <= budgetX);
-    keep[t] = skip ? 0.f : 1.f;
-    const float eb = FastExp(b - total), ebx = FastExp(bx - totalX);
-    e[t] = skip ? eb : 0.f;
-    ex[t] = skip && lamb ? ebx : 0.f;
-  }
+  // Lane sums in a fixed order; at most 64 terms of at most 1 each (float rounding < 4e-6
+  // relative, far inside the caller's 1e-3 headroom).
+  double se = 0, sex = 0;
+  for (int l = 0; l < B; ++l) se += sumE[l], sex += sumEx[l];
+  sums[0] += se, sums[1] += sex;
+  return count;
 }
 }  // namespace
 
@@ -772,7 +815,6 @@ void EvaluateObjectBvh(Scratch& s, const PreparedObject& obj, const PointsSoA& p
   // Subtrees of at most kScanLeaves leaves are not descended: their leaves are tested in one
   // vectorised pass (LeafScan; a leaf's bound is at most its ancestors', under the same per-node
   // budget), which costs less than the scattered node visits it replaces (BENCHMARKS.md).
-  s.scan.resize(3 * kScanLeaves);
   {
     int stack[64], sp = 0;
     stack[sp++] = 0;
@@ -792,14 +834,11 @@ void EvaluateObjectBvh(Scratch& s, const PreparedObject& obj, const PointsSoA& p
         reach(ni);
       } else if (nd.leafEnd - nd.leafBegin <= kScanLeaves) {
         const int l0 = nd.leafBegin, m = nd.leafEnd - nd.leafBegin;
-        float* keep = s.scan.data();
-        float* e = keep + kScanLeaves;
-        float* ex = e + kScanLeaves;
-        LeafScan(bvh.leaves, l0, m, G.Q, G.R, nodeBudget, nodeBudgetX, totalF, totalXF, lamb, keep, e, ex);
-        for (int t = 0; t < m; ++t) {
-          if (keep[t] != 0.f) reach(bvh.leaves.node[size_t(l0 + t)]);
-          else skipRel += e[t], skipRelX += ex[t];
-        }
+        int reached[kScanLeaves];
+        double sums[2] = {skipRel, skipRelX};
+        const int r = LeafScan(bvh.leaves, l0, m, G.Q, G.R, nodeBudget, nodeBudgetX, totalF, totalXF, lamb, reached, sums);
+        skipRel = sums[0], skipRelX = sums[1];
+        for (int t = 0; t < r; ++t) reach(bvh.leaves.node[size_t(reached[t])]);
       } else {
         stack[sp++] = nd.right, stack[sp++] = ni + 1;
       }

@@ -109,7 +109,7 @@ TEST(FitRenderCli, RendersTestViewsWithTiming) {
   EXPECT_EQ(ReadFile(p.dir + "/rep/camera.png"), ReadFile(p.dir + "/single/camera.png"));
   EXPECT_EQ(nlohmann::json::parse(ReadFile(p.dir + "/rep/timing.json"))["repeat"], 3);
   const std::string cam = " --eye 0.6,0.5,0.6 --look-at 0,0,0 --res 40x30 --out " + p.dir + "/rep2";
-  for (const std::string bad : {" " + p.dir + "/m.smoe --proxy " + p.dir + "/proxy.glb --repeat 0" + cam,
+  for (const std::string& bad : {" " + p.dir + "/m.smoe --proxy " + p.dir + "/proxy.glb --repeat 0" + cam,
                                 " --method nearest --proxy " + p.dir + "/proxy.glb --dataset " + p.dir + "/ds --repeat 2" + cam}) {
     EXPECT_NE(test::Run(test::SmoeBinary() + " render" + bad, &log), 0) << bad;
     EXPECT_NE(log.find("--repeat"), std::string::npos) << log;

@@ -25,6 +25,24 @@ TEST(FastMath, FastExpIsAccurateAndNeverOverflows) {
   EXPECT_GE(FastExp(-1000.f), std::numeric_limits<float>::min());  // never a denormal
 }
 
+// The vector form (GCC vectors of 16 lanes, as the renderer's leaf scan uses) gives every lane
+// exactly FastExp of that lane, also for clamped and infinite inputs.
+// (GCC warns that 64-byte vectors change the call ABI without AVX-512; FastExpLanes is always
+// inlined, so no call ever passes one.)
+#pragma GCC diagnostic ignored "-Wpsabi"
+TEST(FastMath, FastExpLanesEqualsFastExpInEveryLane) {
+  typedef float F16 __attribute__((vector_size(64)));
+  typedef int32_t I16 __attribute__((vector_size(64)));
+  Rng rng(5);
+  for (int trial = 0; trial < 2000; ++trial) {
+    F16 x;
+    for (int l = 0; l < 16; ++l) x[l] = static_cast<float>(-120.0 + 240.0 * rng.UniformDouble());
+    if (trial == 0) x[3] = -std::numeric_limits<float>::infinity(), x[4] = 0.f, x[5] = 88.f;
+    const F16 y = FastExpLanes<F16, I16>(x);
+    for (int l = 0; l < 16; ++l) ASSERT_EQ(y[l], FastExp(x[l])) << "x = " << x[l];
+  }
+}
+
 // LogLowerBound never exceeds log x and stays within its stated 0.06 nats, over every binade of
 // the positive normal floats (random mantissas) and at the binade edges.
 TEST(FastMath, LogLowerBoundIsALowerBoundWithinItsGap) {

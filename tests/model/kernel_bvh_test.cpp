@@ -2,6 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <limits>
 #include <set>
 
 #include "smoe/core/rng.h"
@@ -56,7 +61,9 @@ TEST(KernelBvh, LeafRangesCoverExactlyTheLeavesBelowEachNode) {
   const KernelBvh bvh = KernelBvh::Build(ext, &order);
   const KernelBvhLeaves& L = bvh.leaves;
   ASSERT_EQ(L.node.size(), size_t(bvh.leafCount));
-  ASSERT_EQ(L.peak.size(), size_t(bvh.leafCount));
+  // The float arrays are padded past the last leaf for whole-block vector loops.
+  ASSERT_EQ(L.peak.size(), size_t(bvh.leafCount + KernelBvhLeaves::kPad));
+  ASSERT_EQ(L.white[8].size(), size_t(bvh.leafCount + KernelBvhLeaves::kPad));
   int kernels = 0;
   for (int l = 0; l < bvh.leafCount; ++l) {
     const KernelBvhNode& n = bvh.nodes[size_t(L.node[size_t(l)])];
@@ -86,6 +93,64 @@ TEST(KernelBvh, LeafRangesCoverExactlyTheLeavesBelowEachNode) {
     for (int l = n.leafBegin; l < n.leafEnd; ++l) below += bvh.nodes[size_t(L.node[size_t(l)])].count;
     EXPECT_EQ(below, n.kernels);
   }
+}
+
+// The leaves' whitened bound (kernel_bvh.h): at any point x, the squared distances of the
+// whitened coordinates W_r x to the intervals of the leaf's whitened means never exceed the
+// position Mahalanobis distance of any kernel of the leaf; and for flat kernels on tilted planes
+// (surfaces) it is far tighter than the isotropic |x - mu|^2 / lambda_max at points off the plane.
+TEST(KernelBvh, WhitenedLeafBoundNeverExceedsTheMahalanobisDistance) {
+  Rng rng(12);
+  const int K = 400;
+  std::vector<KernelExtent> ext(K);
+  std::vector<Mat3d> cov(K);
+  for (int k = 0; k < K; ++k) {
+    // Four tilted planes; kernels flat along each plane's normal, with varied sizes.
+    const int plane = k % 4;
+    const Mat3d R = Eigen::AngleAxisd(0.3 + 0.7 * plane, Vec3d(1, 2, plane).normalized()).toRotationMatrix();
+    const double s = 0.05 + 0.1 * rng.UniformDouble();
+    const Vec3d sd(s, s * (0.5 + rng.UniformDouble()), s * 0.02);
+    cov[k] = R * sd.cwiseAbs2().asDiagonal() * R.transpose();
+    const Vec3d mu = R * Vec3d(rng.UniformDouble() * 2, rng.UniformDouble() * 2, 0.01 * rng.Normal()) + Vec3d(plane, 0, 0);
+    KernelExtent& e = ext[k];
+    e.mean = mu.cast<float>();
+    e.box.Extend(e.mean);
+    e.covX = cov[k].cast<float>();
+    e.varX = static_cast<float>(Eigen::SelfAdjointEigenSolver<Mat3d>(cov[k]).eigenvalues().maxCoeff());
+  }
+  std::vector<int> order;
+  const KernelBvh bvh = KernelBvh::Build(ext, &order);
+  const KernelBvhLeaves& L = bvh.leaves;
+  int checked = 0, tighter = 0, informative = 0;
+  for (int l = 0; l < bvh.leafCount; ++l) {
+    const KernelBvhNode& n = bvh.nodes[size_t(L.node[size_t(l)])];
+    for (int trial = 0; trial < 40; ++trial) {
+      // Points near the leaf's first kernel, off its plane by up to 10 of its normal deviations.
+      const Vec3d c = ext[order[n.first]].mean.cast<double>();
+      const Vec3d x = c + 0.2 * Vec3d(rng.Normal(), rng.Normal(), rng.Normal());
+      double white = 0;
+      for (int r = 0; r < 3; ++r) {
+        double p = 0;
+        for (int j = 0; j < 3; ++j) p += double(L.white[3 * r + j][size_t(l)]) * x[j];
+        const double gap = std::max({double(L.whiteMin[r][size_t(l)]) - p, p - double(L.whiteMax[r][size_t(l)]), 0.0});
+        white += gap * gap;
+      }
+      informative += white > 1.0;
+      double isotropic = std::numeric_limits<double>::infinity();
+      for (int i = n.first; i < n.first + n.count; ++i) {
+        const int k = order[i];
+        const Vec3d e = x - ext[k].mean.cast<double>();
+        const double maha = e.dot(cov[k].ldlt().solve(e));
+        EXPECT_LE(white, maha * (1 + 1e-6) + 1e-9) << "leaf " << l << " kernel " << k;
+        isotropic = std::min(isotropic, e.squaredNorm() / double(ext[k].varX));
+        ++checked;
+      }
+      tighter += white > 2 * isotropic + 1;
+    }
+  }
+  EXPECT_GT(checked, 1000);
+  EXPECT_GT(informative, bvh.leafCount * 40 / 3) << "the whitened bound is rarely above 1: W is (nearly) zero";
+  EXPECT_GT(tighter, bvh.leafCount * 40 / 4) << "the whitened bound is seldom tighter than the isotropic one";
 }
 
 TEST(KernelBvh, EmptyAndDeterministic) {

@@ -387,7 +387,7 @@ TEST(Proxy, BoxOfAnAxisAlignedBoxIsItself) {
 }
 
 TEST(Proxy, RotatedBoxesAreRecoveredAsOriented) {
-  for (const Vec3f size : {Vec3f(2, 1, 0.5f), Vec3f(1, 1, 1)}) {  // The cube has an isotropic covariance.
+  for (const Vec3f& size : {Vec3f(2, 1, 0.5f), Vec3f(1, 1, 1)}) {  // The cube has an isotropic covariance.
     TriangleMesh box = MakeBox(size, 2);
     TransformMesh(box, TranslationMatrix(Vec3d(0.3, 0.2, -1)) * RotationMatrix(Vec3d(1, 2, 3), 0.7));
     ProxyParams params;

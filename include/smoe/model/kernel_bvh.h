@@ -14,6 +14,15 @@
 /// because the Mahalanobis distance in 6-D is at least the one of either marginal (the marginal
 /// quadratic form minimises the joint one over the other variables) and a quadratic form is at
 /// least |e|^2 / lambda_max.
+///
+/// Leaves also keep a whitened bound, which follows the flat, anisotropic kernels of surfaces
+/// (a query box just in front of or behind a leaf's surface is close in Euclidean distance but
+/// far in Mahalanobis terms). With S the mean of the leaf's Sigma_xx,k, S = L L^T, and
+/// alpha = min_k 1 / lambda_max(L^-1 Sigma_xx,k L^-T), every kernel satisfies Sigma_xx,k <= S / alpha,
+/// so e^T Sigma_xx,k^-1 e >= |W e|^2 with W = sqrt(alpha) L^-1. Over x in Q and the leaf's means,
+/// each coordinate r of W (x - mu_k) lies in (W_r Q) - [min_k W_r mu_k, max_k W_r mu_k], so
+///   dist_Mahalanobis^2 >= sum_r gap(W_r Q, [min_k W_r mu_k, max_k W_r mu_k])^2
+/// (interval arithmetic: W_r Q is W_r c +- sum_j |W_rj| h_j for Q's centre c and half extents h).
 #include <cstdint>
 #include <vector>
 
@@ -36,10 +45,15 @@ struct KernelBvhNode {
 
 /// Every leaf's bound data (KernelBvhNode's meanBox, dirBox, logCount + maxLogPeak(X), invVarX,
 /// invVarD) in structure-of-arrays form, in depth-first order, so that the leaves of any subtree
-/// are a contiguous range that a vectorised loop can test at once.
+/// are a contiguous range that a vectorised loop can test at once. The float arrays have kPad
+/// entries (zeros) past the last leaf, so such a loop may read whole blocks of kPad leaves.
 struct KernelBvhLeaves {
+  static constexpr int kPad = 16;
   std::vector<float> meanMin[3], meanMax[3], dirMin[3], dirMax[3];
   std::vector<float> peak, peakX, invVarX, invVarD;
+  /// The whitened bound (above): W row-major (white[3 r + j] = W_rj; all 0: no bound) and the
+  /// intervals of the means' whitened coordinates.
+  std::vector<float> white[9], whiteMin[3], whiteMax[3];
   std::vector<int> node;  ///< Index into KernelBvh::nodes.
 };
 
@@ -50,6 +64,7 @@ struct KernelExtent {
   float logPeak = 0.f;   ///< log pi + log N(mu; mu, Sigma_uu).
   float logPeakX = 0.f;  ///< log pi + log N(mu_x; mu_x, Sigma_xx).
   float varX = 0.f, varD = 0.f;  ///< Largest eigenvalues of Sigma_xx and Sigma_dd.
+  Mat3f covX = Mat3f::Zero();    ///< Sigma_xx (the leaves' whitened bound).
 };
 
 struct KernelBvh {

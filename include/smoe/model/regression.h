@@ -30,8 +30,9 @@
 ///            colorTolerance * W_min / (2 leafCount), so skipped nodes sum to at most
 ///            colorTolerance * W_min / 2 (subtrees of up to 64 leaves are tested leaf by leaf in
 ///            one vectorised pass instead of being descended: a leaf's bound is at most its
-///            ancestors'). The kernels of the leaves it reaches that the first pass did not
-///            evaluate, and the deferred ones, are candidates with their own bound
+///            ancestors', and leaves add kernel_bvh.h's whitened position bound, which follows
+///            the flat kernels of surfaces). The kernels of the leaves it reaches that the
+///            first pass did not evaluate, and the deferred ones, are candidates with their own bound
 ///            (LeafLogWeightBounds: an interval bound through each kernel's whitening); those
 ///            16 nats below their share are counted as e^-16 of it each and skipped, the others
 ///            are skipped smallest bounds first (by half-nat bins of the bound) while their summed
