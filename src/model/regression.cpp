@@ -341,18 +341,16 @@ bool Finish(const Acc& a, int i, const RegressionParams& p, int mode, const Vec3
   }
   const float inv = 1.f / a.sumW[i];
   float c[3] = {a.r[i] * inv, a.g[i] * inv, a.b[i] * inv};
-  const float s2 = static_cast<float>(p.lambertianStart * p.lambertianStart);
-  // alpha > 0 only when log D < -s2 / 2. LogLowerBound(ratio) <= the float log(ratio) (and the
-  // float sums are monotone), so where that lower bound already gives log D >= -s2 / 2, alpha
-  // is exactly 0 and most points need no logarithm; the same bytes either way.
-  auto blend = [&](float ratio, float shift) {
-    return !(ratio >= std::numeric_limits<float>::min() && LogLowerBound(ratio) + shift >= -0.5f * s2);
-  };
-  if (mode > 0 && a.sumWx[i] > 0.f && a.swc[i] > 0.f && blend(a.swc[i] / a.sumWx[i], a.maxLw[i] - a.maxLx[i])) {
-    // One logarithm of the ratio (sumWx >= 1: its largest kernel adds exactly 1).
-    const float logD = std::log(a.swc[i] / a.sumWx[i]) + (a.maxLw[i] - a.maxLx[i]);
+  if (mode > 0 && a.sumWx[i] > 0.f && a.swc[i] > 0.f) {
+    // log D = log(ratio) + shift (sumWx >= 1: its largest kernel adds exactly 1).
+    const float ratio = a.swc[i] / a.sumWx[i], shift = a.maxLw[i] - a.maxLx[i];
+    const float s2 = static_cast<float>(p.lambertianStart * p.lambertianStart);
     const float f2 = static_cast<float>(p.lambertianFull * p.lambertianFull);
-    const float alpha = std::clamp((s2 + 2.f * logD) / (s2 - f2), 0.f, 1.f);
+    // alpha > 0 only when log D < -s2 / 2. LogLowerBound(ratio) <= the float log(ratio) (and the
+    // float sums are monotone), so where that lower bound already gives log D >= -s2 / 2, alpha
+    // is exactly 0 and most points need no logarithm; the same bytes either way.
+    const bool settled = ratio >= std::numeric_limits<float>::min() && LogLowerBound(ratio) + shift >= -0.5f * s2;
+    const float alpha = settled ? 0.f : std::clamp((s2 + 2.f * (std::log(ratio) + shift)) / (s2 - f2), 0.f, 1.f);
     if (alpha > 0.f) {
       if (mode == 1) return false;
       const float invx = 1.f / a.sumWx[i];
