@@ -104,7 +104,12 @@ void RenderSmoeViews(const Model& model, const std::vector<std::pair<std::string
     timing["views"].push_back({{"name", name}, {"raycast_ms", img.raycastMs}, {"shade_ms", img.shadeMs},
                                {"total_ms", img.raycastMs + img.shadeMs}, {"kernels_per_pixel", img.KernelsPerPixel()},
                                {"hit_pixels", img.hitPixels}, {"exact_pixels", img.stats.exactPoints},
-                               {"lambertian_pixels", img.stats.lambertianPoints}});
+                               {"lambertian_pixels", img.stats.lambertianPoints},
+                               // share of the kernel-pixel evaluations whose expert was skipped as
+                               // negligible (regression.h): only their log weights were computed
+                               {"experts_skipped", img.stats.kernelEvals > 0
+                                                       ? double(RegressionStats::kBlockPoints * img.stats.negligibleBlocks) / double(img.stats.kernelEvals)
+                                                       : 0.0}});
     progress.Add();
   }
   progress.Done();

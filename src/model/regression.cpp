@@ -175,10 +175,37 @@ void LambertianRow(const KernelEval& k, int n, const float* __restrict rowx, con
 // (and LambertianRow<false> when lamb) in the same kernel order, but with the block's
 // accumulators and coordinates in local arrays the compiler keeps in vector registers, so each
 // kernel costs one load of its log-weight row instead of a pass over every accumulator.
-constexpr int kBlock = 16;
+// A kernel whose log weights (6-D, and position-marginal when lamb) are more than `negligible`
+// nats below the block's running maxima at all kBlock points adds nothing that matters and is
+// skipped (+inf: never; the bvh cull's accounting of this is in EvaluateObjectBvh).
+constexpr int kBlock = RegressionStats::kBlockPoints;
+// max_l max(row[l] - mw[l], lamb ? rowx[l] - mx[l] : -inf) over a block, in GCC vectors with a
+// shuffle tree (the auto-vectoriser reduced through the stack, which stalled on store forwarding).
+// This and the other vector helpers below are always inlined into each target clone, so the
+// vector ABI of a call (what -Wpsabi warns about, also for the clones' resolver at the end of
+// this file) never arises.
+#pragma GCC diagnostic ignored "-Wpsabi"
+typedef float BlockVec __attribute__((vector_size(kBlock * sizeof(float))));
+typedef int BlockIdx __attribute__((vector_size(kBlock * sizeof(int))));
+__attribute__((always_inline)) inline BlockVec LoadBlock(const float* p) {
+  BlockVec v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+__attribute__((always_inline)) inline BlockVec MaxBlock(BlockVec a, BlockVec b) { return a > b ? a : b; }
+__attribute__((always_inline)) inline float BlockMax(const float* row, const float* mw, const float* rowx,
+                                                     const float* mx, bool lamb) {
+  BlockVec t = LoadBlock(row) - LoadBlock(mw);
+  if (lamb) t = MaxBlock(t, LoadBlock(rowx) - LoadBlock(mx));
+  t = MaxBlock(t, __builtin_shuffle(t, BlockIdx{8, 9, 10, 11, 12, 13, 14, 15, 0, 1, 2, 3, 4, 5, 6, 7}));
+  t = MaxBlock(t, __builtin_shuffle(t, BlockIdx{4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3}));
+  t = MaxBlock(t, __builtin_shuffle(t, BlockIdx{2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1}));
+  t = MaxBlock(t, __builtin_shuffle(t, BlockIdx{1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0}));
+  return t[0];
+}
 __attribute__((target_clones("avx512f", "avx2", "default")))
-void AccumulateBlock(const KernelEval* ks, int m, int i0, int ld, const float* __restrict lw, const float* __restrict lwx,
-                     bool lamb, const float* __restrict u0, const float* __restrict u1, const float* __restrict u2,
+int AccumulateBlock(const KernelEval* ks, int m, int i0, int ld, const float* __restrict lw, const float* __restrict lwx,
+                     bool lamb, float negligible, const float* __restrict u0, const float* __restrict u1, const float* __restrict u2,
                      const float* __restrict u3, const float* __restrict u4, const float* __restrict u5,
                      const float* __restrict maxLw, const float* __restrict maxLx, float* __restrict sumW,
                      float* __restrict ar, float* __restrict ag, float* __restrict ab, float* __restrict swc,
@@ -193,9 +220,25 @@ void AccumulateBlock(const KernelEval* ks, int m, int i0, int ld, const float* _
     sw[l] = sumW[i0 + l], r[l] = ar[i0 + l], g[l] = ag[i0 + l], b[l] = ab[i0 + l], sc[l] = swc[i0 + l];
     swx[l] = lamb ? sumWx[i0 + l] : 0.f;
   }
-  for (int j = 0; j < m; ++j) {
+  // The kernels to add: all, or (skips) the live ones, listed without a branch per kernel (a
+  // skip branch mispredicted too often to pay off).
+  int live[Scratch::kChunk];
+  int nLive = 0;
+  if (negligible < std::numeric_limits<float>::infinity()) {
+    for (int j = 0; j < m; ++j) {
+      live[nLive] = j;
+      const size_t o = static_cast<size_t>(j) * ld + i0;
+      nLive += BlockMax(lw + o, mw, lwx + o, mx, lamb) >= -negligible;
+    }
+  } else {
+    for (int j = 0; j < m; ++j) live[j] = j;
+    nLive = m;
+  }
+  for (int t = 0; t < nLive; ++t) {
+    const int j = live[t];
     const KernelEval& k = ks[j];
     const float* __restrict row = lw + static_cast<size_t>(j) * ld + i0;
+    const float* __restrict rowx = lwx + static_cast<size_t>(j) * ld + i0;
     const float W0 = k.W[0], W1 = k.W[1], W2 = k.W[2], W3 = k.W[3], W4 = k.W[4], W5 = k.W[5];
     const float W6 = k.W[6], W7 = k.W[7], W8 = k.W[8], W9 = k.W[9], W10 = k.W[10], W11 = k.W[11];
     const float W12 = k.W[12], W13 = k.W[13], W14 = k.W[14], W15 = k.W[15], W16 = k.W[16], W17 = k.W[17];
@@ -207,15 +250,14 @@ void AccumulateBlock(const KernelEval* ks, int m, int i0, int ld, const float* _
       const float mb = Clamp01(b2 + W12 * x0[l] + W13 * x1[l] + W14 * x2[l] + W15 * x3[l] + W16 * x4[l] + W17 * x5[l]);
       sw[l] += w, r[l] += w * mr, g[l] += w * mg, b[l] += w * mb, sc[l] += w * ec;
     }
-    if (lamb) {
-      const float* __restrict rowx = lwx + static_cast<size_t>(j) * ld + i0;
+    if (lamb)
       for (int l = 0; l < B; ++l) swx[l] += FastExp(rowx[l] - mx[l]);
-    }
   }
   for (int l = 0; l < B; ++l) {
     sumW[i0 + l] = sw[l], ar[i0 + l] = r[l], ag[i0 + l] = g[l], ab[i0 + l] = b[l], swc[i0 + l] = sc[l];
     if (lamb) sumWx[i0 + l] = swx[l];
   }
+  return m - nLive;
 }
 
 // Adds rows of log weights into the accumulators (rescaling where a new maximum appears).
@@ -224,7 +266,8 @@ void AccumulateBlock(const KernelEval* ks, int m, int i0, int ld, const float* _
 __attribute__((target_clones("avx512f", "avx2", "default")))
 // mode 0: 6-D only; 1: also the position-marginal weights (direction support); 2: also the
 // direction-marginalised colours.
-void Accumulate(const KernelEval* ks, int m, const float* __restrict u, int n, int stride, int mode,
+// Returns the kernel-block pairs AccumulateBlock skipped as negligible.
+int64_t Accumulate(const KernelEval* ks, int m, const float* __restrict u, int n, int stride, int mode, float negligible,
                 const float* __restrict lw, const float* __restrict lwx, int ld, float* __restrict chunkMax,
                 float* __restrict chunkMaxX, Acc& a) {
   const bool lamb = mode > 0;
@@ -272,9 +315,11 @@ void Accumulate(const KernelEval* ks, int m, const float* __restrict u, int n, i
   // registers (AccumulateBlock); the remaining points and the direction-marginalised colours
   // (mode 2, the rare second pass) go kernel by kernel.
   const int full = mode == 2 ? 0 : n / kBlock * kBlock;
+  int64_t skipped = 0;
   for (int i0 = 0; i0 < full; i0 += kBlock)
-    AccumulateBlock(ks, m, i0, ld, lw, lwx, mode == 1, u0, u1, u2, u3, u4, u5, maxLw, maxLx, sumW, ar, ag, ab, swc, sumWx);
-  if (full == n) return;
+    skipped += AccumulateBlock(ks, m, i0, ld, lw, lwx, mode == 1, negligible, u0, u1, u2, u3, u4, u5, maxLw, maxLx, sumW,
+                               ar, ag, ab, swc, sumWx);
+  if (full == n) return skipped;
   const int rest = n - full;
   for (int j = 0; j < m; ++j) {
     const KernelEval& k = ks[j];
@@ -288,13 +333,16 @@ void Accumulate(const KernelEval* ks, int m, const float* __restrict u, int n, i
       LambertianRow<true>(k, rest, lwx + row, maxLx + full, u0 + full, u1 + full, u2 + full, sumWx + full, rx + full,
                           gx + full, bx + full);
   }
+  return skipped;
 }
 
 // Streams kernel ranges through the accumulators in chunks of kChunk kernels; fragmented ranges
 // are gathered into a contiguous copy first, so every chunk (and its max/rescale pass over the
-// points) is full. Returns kernel-point evaluations.
+// points) is full. Returns kernel-point evaluations (log weights computed; a block's negligible
+// kernels, see AccumulateBlock, count as evaluated; they are added to *skipped).
 int64_t Stream(Scratch& s, const KernelEval* ks, const std::vector<std::pair<int, int>>& ranges, const float* u, int n,
-               int stride, float logOffset, int mode, Acc& acc) {
+               int stride, float logOffset, int mode, Acc& acc,
+               float negligible = std::numeric_limits<float>::infinity(), int64_t* skipped = nullptr) {
   // Rows of log weights start on 64-byte boundaries (ld a multiple of 16 floats), so each block
   // of 16 points reads one cache line per kernel.
   const int ld = (n + 15) / 16 * 16;
@@ -311,7 +359,9 @@ int64_t Stream(Scratch& s, const KernelEval* ks, const std::vector<std::pair<int
   int64_t evals = 0;
   auto run = [&](const KernelEval* chunk, int m) {
     LogWeights(chunk, m, u, n, stride, logOffset, lw, lwx, ld);
-    Accumulate(chunk, m, u, n, stride, mode, lw, lwx, ld, s.chunkMax.data(), s.chunkMaxX.data(), acc);
+    const int64_t sk =
+        Accumulate(chunk, m, u, n, stride, mode, negligible, lw, lwx, ld, s.chunkMax.data(), s.chunkMaxX.data(), acc);
+    if (skipped) *skipped += sk;
     evals += static_cast<int64_t>(m) * n;
   };
   int pending = 0;
@@ -413,10 +463,7 @@ int64_t FinishAll(Scratch& s, const KernelEval* ks, const std::vector<std::pair<
 //     surfaces produce.
 // Float rounding is covered by shrinking each |z_r| bound by 1e-5 of the magnitudes summed.
 // Written with GCC vector extensions (one vector per leaf row): the auto-vectoriser left these
-// loops scalar. The helpers are always inlined into each target clone, so the vector ABI of a
-// call (what -Wpsabi warns about, also for the clones' resolver at the end of this file) never
-// arises.
-#pragma GCC diagnostic ignored "-Wpsabi"
+// loops scalar. (-Wpsabi is silenced above BlockMax, see there.)
 namespace {
 constexpr int kLanes = KernelBvh::kLeafSize;
 typedef float LeafVec __attribute__((vector_size(kLanes * sizeof(float))));
@@ -498,6 +545,7 @@ void RegressionStats::Add(const RegressionStats& o) {
   points += o.points;
   kernelEvals += o.kernelEvals;
   exactPoints += o.exactPoints;
+  negligibleBlocks += o.negligibleBlocks;
   lambertianPoints += o.lambertianPoints;
 }
 
@@ -773,12 +821,20 @@ void EvaluateObjectBvh(Scratch& s, const PreparedObject& obj, const PointsSoA& p
         s.ranges.push_back({k, 1});
     }
   s.leafBounds.clear();
+  // A share kBlockShare of the tolerance goes to the kernels that AccumulateBlock skips where
+  // they are negligible at all 16 points of a block: such a kernel's weight at point i is below
+  // e^-negligible e^maxLw_i <= e^-negligible W_i (the running maximum only grows, and W_i >=
+  // e^maxLw_i), and at most K kernels are streamed for a point, so these skips sum to at most
+  // K e^-negligible W_i = kBlockShare * tol * W_i. The culling below gets the rest.
+  constexpr double kBlockShare = 1.0 / 16;
+  const float negligible = static_cast<float>(std::log(K / (kBlockShare * params.colorTolerance)));
   Acc& acc = s.acc;
   acc.Reset(n, lamb);
-  local.kernelEvals += Stream(s, obj.kernels.data(), s.ranges, pts.u, n, pts.stride, 0.f, mode, acc);
+  local.kernelEvals += Stream(s, obj.kernels.data(), s.ranges, pts.u, n, pts.stride, 0.f, mode, acc, negligible,
+                              &local.negligibleBlocks);
   // Everything skipped must sum to at most tol * W_floor (in 6-D and, with the fallback, for the
   // position marginals): half of it for the skipped nodes, the rest for single kernels (below).
-  const double logTol = std::log(params.colorTolerance);
+  const double logTol = std::log(params.colorTolerance * (1 - kBlockShare));
   const double neg = -std::numeric_limits<double>::infinity();
   const double total = logTol + BudgetFloor(acc.sumW, acc.maxLw, n, s.logW, s.sorted) - std::log(2.0);
   const double totalX = lamb ? logTol + BudgetFloor(acc.sumWx, acc.maxLx, n, s.logWx, s.sorted) - std::log(2.0) : 0.0;
@@ -883,7 +939,8 @@ void EvaluateObjectBvh(Scratch& s, const PreparedObject& obj, const PointsSoA& p
   skipRel += usedRel, skipRelX += usedRelX;
   if (s.ranges.size() > firstB) {
     s.more.assign(s.ranges.begin() + firstB, s.ranges.end());
-    local.kernelEvals += Stream(s, obj.kernels.data(), s.more, pts.u, n, pts.stride, 0.f, mode, acc);
+    local.kernelEvals += Stream(s, obj.kernels.data(), s.more, pts.u, n, pts.stride, 0.f, mode, acc, negligible,
+                                &local.negligibleBlocks);
   }
   // Float bounds (~1e-4 nats, |bound| < 1e3): 1e-3 headroom keeps the sums upper bounds.
   const double skipped = skipRel > 0 ? total + std::log(skipRel * (1 + 1e-3)) : neg;

@@ -134,6 +134,68 @@ TEST(Regression, BvhMatchesObjectWithinTolerance) {
   }
 }
 
+// Kernels negligible at a whole block of 16 points skip their experts only while all of them
+// together stay within their share of the tolerance: 2000 weak kernels of colour 1, each e^-10
+// of a dominant kernel of colour 0 at the same place, together move the colour by 0.08. Each
+// alone is below tolerance / 16 (e^-9), so a threshold that ignored their count would drop
+// them all.
+TEST(Regression, NegligibleKernelsAreSkippedOnlyWithinTheirShare) {
+  Mat6d S = Mat6d::Identity() * 0.01;
+  const Vec6d mu = (Vec6d() << 0, 0, 0, 0, 0, 1).finished();
+  const Eigen::Matrix<double, 3, 6> A = Eigen::Matrix<double, 3, 6>::Zero();
+  std::vector<Kernel> ks{LinearKernel(mu, S, A, Vec3d::Zero(), 1.0)};
+  for (int k = 0; k < 2000; ++k) ks.push_back(LinearKernel(mu, S, A, Vec3d::Ones(), std::exp(-10.0)));
+  RegressionParams po, pb;
+  po.cull = CullMode::kObject;
+  const PreparedObject obj = PrepareObject(ks, pb);
+  const int n = 32;
+  std::vector<float> soa(6 * n);
+  Rng rng(5);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < 6; ++j) soa[j * n + i] = static_cast<float>(mu[j] + 0.02 * (rng.UniformDouble() - 0.5));
+  std::vector<float> a(3 * n), b(3 * n);
+  EvaluateObject(obj, PointsSoA{soa.data(), n, n}, po, Vec3f::Zero(), a.data());
+  EvaluateObject(obj, PointsSoA{soa.data(), n, n}, pb, Vec3f::Zero(), b.data());
+  const double weak = 2000 * std::exp(-10.0) / (1 + 2000 * std::exp(-10.0));
+  for (int i = 0; i < 3 * n; ++i) {
+    EXPECT_NEAR(a[i], weak, 1e-3) << i;
+    EXPECT_LE(std::abs(a[i] - b[i]), pb.colorTolerance) << i;
+  }
+}
+
+// One group of two clusters of 16 points far apart: the kernels of each cluster are found for
+// the whole group but are negligible at the other cluster's block, where they are skipped.
+TEST(Regression, KernelsNegligibleAtABlockAreSkippedThere) {
+  for (bool lamb : {false, true}) {
+    Rng rng(9);
+    std::vector<Kernel> ks;
+    for (int c = 0; c < 2; ++c)
+      for (int k = 0; k < 40; ++k) {
+        Kernel kr = RandomKernel(rng, 0.3);
+        kr.mean[0] += c == 0 ? -1.0 : 1.0;
+        ks.push_back(kr);
+      }
+    for (Kernel& k : ks) k.prior /= 80;
+    RegressionParams po, pb;
+    po.cull = CullMode::kObject;
+    po.lambertianFallback = pb.lambertianFallback = lamb;
+    const PreparedObject obj = PrepareObject(ks, pb);
+    const int n = 32;
+    std::vector<float> soa(6 * n);
+    for (int i = 0; i < n; ++i) {
+      const Vec6f u = RandomPoint(rng, 0.2);
+      for (int j = 0; j < 6; ++j) soa[j * n + i] = u[j] + (j == 0 ? (i < 16 ? -1.f : 1.f) : 0.f);
+    }
+    std::vector<float> a(3 * n), b(3 * n);
+    RegressionStats st;
+    EvaluateObject(obj, PointsSoA{soa.data(), n, n}, po, Vec3f::Zero(), a.data());
+    EvaluateObject(obj, PointsSoA{soa.data(), n, n}, pb, Vec3f::Zero(), b.data(), &st);
+    EXPECT_GT(st.negligibleBlocks, 0) << "lambertian " << lamb;
+    for (int i = 0; i < 3 * n; ++i)
+      EXPECT_LE(std::abs(a[i] - b[i]), (lamb ? 2 : 1) * pb.colorTolerance + 1e-5) << i << " lambertian " << lamb;
+  }
+}
+
 // The per-kernel culling bounds are upper bounds of the log gate weight at every point of the
 // box, and the interval bound is tighter than the isotropic one for anisotropic kernels.
 TEST(Regression, LeafBoundsNeverUnderestimateTheLogWeight) {

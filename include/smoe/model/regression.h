@@ -37,7 +37,13 @@
 ///            16 nats below their share are counted as e^-16 of it each and skipped, the others
 ///            are skipped smallest bounds first (by half-nat bins of the bound) while their summed
 ///            bounds fit in what the nodes left of colorTolerance * W_min; everything else is
-///            evaluated. So the skipped weight S is at most colorTolerance * W_min.
+///            evaluated, except that a kernel whose log weights at all 16 points of a block are
+///            more than log(16 K / colorTolerance) nats below the points' running maxima skips
+///            its expert there (K kernels of the object; each such kernel is below
+///            colorTolerance / (16 K) of the point's total W_i, so together below
+///            colorTolerance / 16 of it). The budgets above are 15/16 of colorTolerance *
+///            W_min, so at a point with W_incl >= W_min the skipped weight S is at most
+///            colorTolerance * W_incl.
 ///            Skipping kernels of total weight S changes the colour by at most
 ///              |c_all - c_incl| = |sum_S w (m - c_incl)| / (W_incl + S) <= S / W_incl
 ///            per channel (|m - c_incl| <= 1 with clamped experts), so with S <= tolerance *
@@ -133,6 +139,11 @@ struct RegressionStats {
   int64_t points = 0;             ///< Points evaluated.
   int64_t kernelEvals = 0;        ///< Kernel-point evaluations.
   int64_t exactPoints = 0;        ///< Points that needed every kernel of the object (kBvh).
+  static constexpr int kBlockPoints = 16;  ///< Points per block of the evaluation.
+  /// Kernel-block pairs (a kernel at a block of kBlockPoints points) whose log weights were
+  /// computed but found negligible at every point, so their experts were not (kBvh; counted in
+  /// kernelEvals).
+  int64_t negligibleBlocks = 0;
   int64_t lambertianPoints = 0;   ///< Points with a blend weight a > 0.
   void Add(const RegressionStats& o);
 };
