@@ -116,16 +116,19 @@ echo "from timing.json (loading, BVH building and writing excluded), mean over t
 echo "Single-camera rows of raycast and bvh are the median of 5 renders of that camera (\`--repeat 5\`)."
 echo "Every mode renders the same camera (\`--eye 1.2,1.0,1.6 --look-at 0,0,0 --fov 40\`) at both resolutions; the"
 echo "last rows are bvh over the 10 held-out views (\`--split test --res 512x512\`). \`raycast\` is \`--raycast-only\`:"
-echo "the Embree floor (same ray casting, no shading)."
+echo "the Embree floor (same ray casting, no shading). \"experts skipped\": the share of the kernel-pixel pairs counted in"
+echo "kernels / pixel whose gate weight was computed but was negligible at all 16 pixels of a block, so that their"
+echo "expert was not (\`experts_skipped\` of timing.json; bvh only)."
 echo
-echo "| resolution | mode | frame time | ray cast | shade | kernels / pixel | vs none | vs raycast |"
-echo "|---|---|---|---|---|---|---|---|"
+echo "| resolution | mode | frame time | ray cast | shade | kernels / pixel | experts skipped | vs none | vs raycast |"
+echo "|---|---|---|---|---|---|---|---|---|"
 render_row() {  # res label args...
   local res=$1 label=$2; shift 2
   log "render $res $label"
   "$SMOE" render "$M" --proxy "$L/proxy.glb" "$@" --out "$WORK/r" >/dev/null 2>&1
-  json "$WORK/r/timing.json" "'%.2f %.2f %.2f %.1f' % (d['mean']['total_ms'], d['mean']['raycast_ms'], d['mean']['shade_ms'], d['mean']['kernels_per_pixel'])"
+  json "$WORK/r/timing.json" "'%.2f %.2f %.2f %.1f %.0f' % (d['mean']['total_ms'], d['mean']['raycast_ms'], d['mean']['shade_ms'], d['mean']['kernels_per_pixel'], 100 * sum(v['experts_skipped'] for v in d['views']) / len(d['views']))"
 }
+declare -A bvh_ms=() bvh_vsray=() bvh_kpp=()
 for res in 512x512 1920x1080; do
   cams=(--eye 1.2,1.0,1.6 --look-at 0,0,0 --fov 40 --res $res)
   declare -A r=()
@@ -140,17 +143,19 @@ for res in 512x512 1920x1080; do
   [ "$res" = 512x512 ] && r[none]=$(render_row $res none "${cams[@]}" --cull none)
   for mode in raycast bvh bvh_nolamb object none; do
     [ -n "${r[$mode]}" ] || continue
-    read -r tot ray sh kpp <<< "${r[$mode]}"
+    read -r tot ray sh kpp skip <<< "${r[$mode]}"
     vsnone=""; vsray=""
     if [ -n "${r[none]}" ]; then read -r ntot _ <<< "${r[none]}"; vsnone=$(python3 -c "print('%.0fx faster' % ($ntot / $tot))"); fi
     read -r rtot _ <<< "${r[raycast]}"; vsray=$(python3 -c "print('%.1fx' % ($tot / $rtot))")
     label=$mode; [ $mode = bvh_nolamb ] && label="bvh, --no-lambertian"
-    echo "| $res | $label | $tot ms | $ray ms | $sh ms | $kpp | $vsnone | $vsray |"
+    skip="$skip %"; [[ $mode == bvh* ]] || skip=""
+    echo "| $res | $label | $tot ms | $ray ms | $sh ms | $kpp | $skip | $vsnone | $vsray |"
+    [ $mode = bvh ] && bvh_ms[$res]=$tot && bvh_vsray[$res]=$vsray && bvh_kpp[$res]=$kpp
   done
   unset r
 done
-read -r tot ray sh kpp <<< "$(render_row 512x512 views --dataset "$L/ds" --split test --res 512x512 --cull bvh)"
-echo "| 512x512, 10 held-out views | bvh | $tot ms | $ray ms | $sh ms | $kpp | | |"
+read -r tot ray sh kpp skip <<< "$(render_row 512x512 views --dataset "$L/ds" --split test --res 512x512 --cull bvh)"
+echo "| 512x512, 10 held-out views | bvh | $tot ms | $ray ms | $sh ms | $kpp | $skip % | | |"
 echo
 # The table's "vs none" divides two renders minutes apart, and this shared machine's speed
 # drifts by up to 25 % between minutes: the 100x target is also measured paired, bvh and none
@@ -166,4 +171,11 @@ med=$(python3 -c "import statistics, sys; print('%.1f' % statistics.median(map(f
 echo "Paired (512x512, same camera; bvh \`--repeat 5\` then none, 3 rounds): none / bvh = ${ratios[*]}; median ${med}x."
 echo
 echo "Targets (issue 5): bvh >= 100x faster than none; 512x512 < 50 ms; 1920x1080 < 250 ms; bvh <= 2x the ray cast."
+verdict() { python3 -c "import sys; print('met' if eval(sys.argv[1]) else 'missed')" "$1"; }
+echo "Here: ${med}x paired ($(verdict "$med >= 100")); ${bvh_ms[512x512]} ms ($(verdict "${bvh_ms[512x512]} < 50"));"
+echo "${bvh_ms[1920x1080]} ms ($(verdict "${bvh_ms[1920x1080]} < 250")); ${bvh_vsray[512x512]} and ${bvh_vsray[1920x1080]} the ray cast"
+echo "($(verdict "${bvh_vsray[512x512]%x} <= 2 and ${bvh_vsray[1920x1080]%x} <= 2")). The last goal needs the shading of"
+echo "${bvh_kpp[512x512]} (512x512) and ${bvh_kpp[1920x1080]} (1080p) kernels per pixel to cost no more than one Embree ray: each"
+echo "kernel-pixel pair costs a 6-D Mahalanobis distance, an exp and a 3x6 expert, and the culling (BVH traversal,"
+echo "bounds) adds a fixed cost per 16x16 tile."
 echo
