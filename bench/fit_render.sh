@@ -118,7 +118,8 @@ echo "Every mode renders the same camera (\`--eye 1.2,1.0,1.6 --look-at 0,0,0 --
 echo "last rows are bvh over the 10 held-out views (\`--split test --res 512x512\`). \`raycast\` is \`--raycast-only\`:"
 echo "the Embree floor (same ray casting, no shading). \"experts skipped\": the share of the kernel-pixel pairs counted in"
 echo "kernels / pixel whose gate weight was computed but was negligible at all 16 pixels of a block, so that their"
-echo "expert was not (\`experts_skipped\` of timing.json; bvh only)."
+echo "expert was not (\`experts_skipped\` of timing.json; bvh only). \`none\` is the classic global SMoE: it computes"
+echo "every kernel's expert at every pixel, and so does \`object\` (the exact reference)."
 echo
 echo "| resolution | mode | frame time | ray cast | shade | kernels / pixel | experts skipped | vs none | vs raycast |"
 echo "|---|---|---|---|---|---|---|---|---|"

@@ -101,15 +101,14 @@ void RenderSmoeViews(const Model& model, const std::vector<std::pair<std::string
     writeMs += MsSince(w0);
     sumRay += img.raycastMs, sumShade += img.shadeMs, sumKpp += img.KernelsPerPixel();
     total.Add(img.stats);
+    // Share of the kernel-pixel evaluations whose expert was skipped as negligible
+    // (regression.h): only their log weights were computed.
+    const double skippedPairs = double(RegressionStats::kBlockPoints) * double(img.stats.negligibleBlocks);
+    const double expertsSkipped = img.stats.kernelEvals > 0 ? skippedPairs / double(img.stats.kernelEvals) : 0.0;
     timing["views"].push_back({{"name", name}, {"raycast_ms", img.raycastMs}, {"shade_ms", img.shadeMs},
                                {"total_ms", img.raycastMs + img.shadeMs}, {"kernels_per_pixel", img.KernelsPerPixel()},
                                {"hit_pixels", img.hitPixels}, {"exact_pixels", img.stats.exactPoints},
-                               {"lambertian_pixels", img.stats.lambertianPoints},
-                               // share of the kernel-pixel evaluations whose expert was skipped as
-                               // negligible (regression.h): only their log weights were computed
-                               {"experts_skipped", img.stats.kernelEvals > 0
-                                                       ? double(RegressionStats::kBlockPoints * img.stats.negligibleBlocks) / double(img.stats.kernelEvals)
-                                                       : 0.0}});
+                               {"lambertian_pixels", img.stats.lambertianPoints}, {"experts_skipped", expertsSkipped}});
     progress.Add();
   }
   progress.Done();

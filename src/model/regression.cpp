@@ -205,11 +205,11 @@ __attribute__((always_inline)) inline float BlockMax(const float* row, const flo
 }
 __attribute__((target_clones("avx512f", "avx2", "default")))
 int AccumulateBlock(const KernelEval* ks, int m, int i0, int ld, const float* __restrict lw, const float* __restrict lwx,
-                     bool lamb, float negligible, const float* __restrict u0, const float* __restrict u1, const float* __restrict u2,
-                     const float* __restrict u3, const float* __restrict u4, const float* __restrict u5,
-                     const float* __restrict maxLw, const float* __restrict maxLx, float* __restrict sumW,
-                     float* __restrict ar, float* __restrict ag, float* __restrict ab, float* __restrict swc,
-                     float* __restrict sumWx) {
+                    bool lamb, float negligible, const float* __restrict u0, const float* __restrict u1,
+                    const float* __restrict u2, const float* __restrict u3, const float* __restrict u4,
+                    const float* __restrict u5, const float* __restrict maxLw, const float* __restrict maxLx,
+                    float* __restrict sumW, float* __restrict ar, float* __restrict ag, float* __restrict ab,
+                    float* __restrict swc, float* __restrict sumWx) {
   constexpr int B = kBlock;
   float x0[B], x1[B], x2[B], x3[B], x4[B], x5[B], mw[B], mx[B];
   float sw[B], r[B], g[B], b[B], sc[B], swx[B];
@@ -267,9 +267,9 @@ __attribute__((target_clones("avx512f", "avx2", "default")))
 // mode 0: 6-D only; 1: also the position-marginal weights (direction support); 2: also the
 // direction-marginalised colours.
 // Returns the kernel-block pairs AccumulateBlock skipped as negligible.
-int64_t Accumulate(const KernelEval* ks, int m, const float* __restrict u, int n, int stride, int mode, float negligible,
-                const float* __restrict lw, const float* __restrict lwx, int ld, float* __restrict chunkMax,
-                float* __restrict chunkMaxX, Acc& a) {
+int64_t Accumulate(const KernelEval* ks, int m, const float* __restrict u, int n, int stride, int mode,
+                   float negligible, const float* __restrict lw, const float* __restrict lwx, int ld,
+                   float* __restrict chunkMax, float* __restrict chunkMaxX, Acc& a) {
   const bool lamb = mode > 0;
   float* __restrict maxLw = a.maxLw.data();
   float* __restrict sumW = a.sumW.data();
@@ -825,9 +825,10 @@ void EvaluateObjectBvh(Scratch& s, const PreparedObject& obj, const PointsSoA& p
   // they are negligible at all 16 points of a block: such a kernel's weight at point i is below
   // e^-negligible e^maxLw_i <= e^-negligible W_i (the running maximum only grows, and W_i >=
   // e^maxLw_i), and at most K kernels are streamed for a point, so these skips sum to at most
-  // K e^-negligible W_i = kBlockShare * tol * W_i. The culling below gets the rest.
+  // K e^-negligible W_i = kBlockShare * tol * W_i. The culling below gets the rest. (1e-3 nats
+  // more cover the float rounding of the log weights' differences, |log weight| < 1e3.)
   constexpr double kBlockShare = 1.0 / 16;
-  const float negligible = static_cast<float>(std::log(K / (kBlockShare * params.colorTolerance)));
+  const float negligible = static_cast<float>(std::log(K / (kBlockShare * params.colorTolerance)) + 1e-3);
   Acc& acc = s.acc;
   acc.Reset(n, lamb);
   local.kernelEvals += Stream(s, obj.kernels.data(), s.ranges, pts.u, n, pts.stride, 0.f, mode, acc, negligible,
