@@ -316,9 +316,17 @@ int64_t Accumulate(const KernelEval* ks, int m, const float* __restrict u, int n
   // (mode 2, the rare second pass) go kernel by kernel.
   const int full = mode == 2 ? 0 : n / kBlock * kBlock;
   int64_t skipped = 0;
-  for (int i0 = 0; i0 < full; i0 += kBlock)
-    skipped += AccumulateBlock(ks, m, i0, ld, lw, lwx, mode == 1, negligible, u0, u1, u2, u3, u4, u5, maxLw, maxLx, sumW,
-                               ar, ag, ab, swc, sumWx);
+  // Testing for negligible kernels costs about a quarter of accumulating them, so a block is
+  // tested only where the block before it (the neighbouring pixels) skipped some, and every
+  // fourth block regardless, to find where skipping starts.
+  const float inf = std::numeric_limits<float>::infinity();
+  int last = 1;
+  for (int i0 = 0, q = 0; i0 < full; i0 += kBlock, ++q) {
+    const bool test = negligible < inf && (last > 0 || q % 4 == 0);
+    last = AccumulateBlock(ks, m, i0, ld, lw, lwx, mode == 1, test ? negligible : inf, u0, u1, u2, u3, u4, u5, maxLw,
+                           maxLx, sumW, ar, ag, ab, swc, sumWx);
+    skipped += last;
+  }
   if (full == n) return skipped;
   const int rest = n - full;
   for (int j = 0; j < m; ++j) {
