@@ -38,8 +38,9 @@
 ///            are skipped smallest bounds first (by half-nat bins of the bound) while their summed
 ///            bounds fit in what the nodes left of colorTolerance * W_min; everything else is
 ///            evaluated, except that a kernel whose log weights at all 16 points of a block are
-///            more than log(16 K / colorTolerance) nats below the points' running maxima skips
-///            its expert there (K kernels of the object; each such kernel is below
+///            more than log(16 K / colorTolerance) nats below the points' running maxima may skip
+///            its expert there (blocks are tested where the block before skipped some, and every
+///            fourth block; K kernels of the object; each such kernel is below
 ///            colorTolerance / (16 K) of the point's total W_i, so together below
 ///            colorTolerance / 16 of it). The budgets above are 15/16 of colorTolerance *
 ///            W_min, so at a point with W_incl >= W_min the skipped weight S is at most
