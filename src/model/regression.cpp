@@ -187,20 +187,29 @@ constexpr int kBlock = RegressionStats::kBlockPoints;
 #pragma GCC diagnostic ignored "-Wpsabi"
 typedef float BlockVec __attribute__((vector_size(kBlock * sizeof(float))));
 typedef int BlockIdx __attribute__((vector_size(kBlock * sizeof(int))));
-__attribute__((always_inline)) inline BlockVec LoadBlock(const float* p) {
-  BlockVec v;
+// Lane-wise helpers for every GCC vector type of this file.
+template <typename V>
+__attribute__((always_inline)) inline V LoadVec(const float* p) {
+  V v;
   std::memcpy(&v, p, sizeof v);
   return v;
 }
-__attribute__((always_inline)) inline BlockVec MaxBlock(BlockVec a, BlockVec b) { return a > b ? a : b; }
+template <typename V>
+__attribute__((always_inline)) inline V MaxVec(V a, V b) {
+  return a > b ? a : b;
+}
+template <typename V>
+__attribute__((always_inline)) inline V AbsVec(V v) {
+  return v < 0 ? -v : v;
+}
 __attribute__((always_inline)) inline float BlockMax(const float* row, const float* mw, const float* rowx,
                                                      const float* mx, bool lamb) {
-  BlockVec t = LoadBlock(row) - LoadBlock(mw);
-  if (lamb) t = MaxBlock(t, LoadBlock(rowx) - LoadBlock(mx));
-  t = MaxBlock(t, __builtin_shuffle(t, BlockIdx{8, 9, 10, 11, 12, 13, 14, 15, 0, 1, 2, 3, 4, 5, 6, 7}));
-  t = MaxBlock(t, __builtin_shuffle(t, BlockIdx{4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3}));
-  t = MaxBlock(t, __builtin_shuffle(t, BlockIdx{2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1}));
-  t = MaxBlock(t, __builtin_shuffle(t, BlockIdx{1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0}));
+  BlockVec t = LoadVec<BlockVec>(row) - LoadVec<BlockVec>(mw);
+  if (lamb) t = MaxVec(t, LoadVec<BlockVec>(rowx) - LoadVec<BlockVec>(mx));
+  t = MaxVec(t, __builtin_shuffle(t, BlockIdx{8, 9, 10, 11, 12, 13, 14, 15, 0, 1, 2, 3, 4, 5, 6, 7}));
+  t = MaxVec(t, __builtin_shuffle(t, BlockIdx{4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3}));
+  t = MaxVec(t, __builtin_shuffle(t, BlockIdx{2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1}));
+  t = MaxVec(t, __builtin_shuffle(t, BlockIdx{1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0}));
   return t[0];
 }
 __attribute__((target_clones("avx512f", "avx2", "default")))
@@ -475,14 +484,7 @@ int64_t FinishAll(Scratch& s, const KernelEval* ks, const std::vector<std::pair<
 namespace {
 constexpr int kLanes = KernelBvh::kLeafSize;
 typedef float LeafVec __attribute__((vector_size(kLanes * sizeof(float))));
-__attribute__((always_inline)) inline LeafVec LoadLeaf(const float* p) {
-  LeafVec v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
 __attribute__((always_inline)) inline LeafVec Splat(float x) { return LeafVec{} + x; }
-__attribute__((always_inline)) inline LeafVec Abs(LeafVec v) { return v < 0 ? -v : v; }
-__attribute__((always_inline)) inline LeafVec Max(LeafVec a, LeafVec b) { return a > b ? a : b; }
 }  // namespace
 
 __attribute__((target_clones("avx512f", "avx2", "default")))
@@ -490,15 +492,15 @@ bool LeafLogWeightBounds(const PreparedObject::LeafBounds& bs, const float* __re
                          float* __restrict b, float* __restrict bx, float enough, float enoughX) {
   const LeafVec zero = Splat(0.f);
   LeafVec ev[6];
-  for (int j = 0; j < 6; ++j) ev[j] = Splat(c[j]) - LoadLeaf(bs.mu[j]);
+  for (int j = 0; j < 6; ++j) ev[j] = Splat(c[j]) - LoadVec<LeafVec>(bs.mu[j]);
   LeafVec ox = zero, od = zero;
   for (int j = 0; j < 3; ++j) {
-    const LeafVec gx = Max(Abs(ev[j]) - h[j], zero), gd = Max(Abs(ev[3 + j]) - h[3 + j], zero);
+    const LeafVec gx = MaxVec(AbsVec(ev[j]) - h[j], zero), gd = MaxVec(AbsVec(ev[3 + j]) - h[3 + j], zero);
     ox += gx * gx, od += gd * gd;
   }
-  const LeafVec kx = ox * LoadLeaf(bs.invVarX), kd = od * LoadLeaf(bs.invVarD);
-  const LeafVec peak = LoadLeaf(bs.logPeak), peakX = LoadLeaf(bs.logPeakX);
-  LeafVec vb = peak - 0.5f * Max(kx, kd), vbx = peakX - 0.5f * kx;
+  const LeafVec kx = ox * LoadVec<LeafVec>(bs.invVarX), kd = od * LoadVec<LeafVec>(bs.invVarD);
+  const LeafVec peak = LoadVec<LeafVec>(bs.logPeak), peakX = LoadVec<LeafVec>(bs.logPeakX);
+  LeafVec vb = peak - 0.5f * MaxVec(kx, kd), vbx = peakX - 0.5f * kx;
   // When the isotropic bounds alone are low enough for every lane, they are the answer.
   const auto high = (vb >= enough) | (vbx >= enoughX);
   bool low = true;
@@ -508,16 +510,16 @@ bool LeafLogWeightBounds(const PreparedObject::LeafBounds& bs, const float* __re
     for (int r = 0, t0 = 0; r < 6; t0 += ++r) {
       LeafVec cen = zero, rad = zero, mag = zero;
       for (int j = 0; j <= r; ++j) {
-        const LeafVec P = LoadLeaf(bs.P[t0 + j]);
+        const LeafVec P = LoadVec<LeafVec>(bs.P[t0 + j]);
         const LeafVec pe = P * ev[j];
-        cen += pe, rad += Abs(P) * h[j], mag += Abs(pe);
+        cen += pe, rad += AbsVec(P) * h[j], mag += AbsVec(pe);
       }
-      const LeafVec g = Max(zero, Abs(cen) - rad * (1.f + 1e-5f) - 1e-5f * mag);
+      const LeafVec g = MaxVec(zero, AbsVec(cen) - rad * (1.f + 1e-5f) - 1e-5f * mag);
       m6 += g * g;
       if (r == 2) m3 = m6;
     }
-    vb = peak - 0.5f * Max(Max(kx, kd), m6 * (1.f - 1e-5f));
-    vbx = peakX - 0.5f * Max(kx, m3 * (1.f - 1e-5f));
+    vb = peak - 0.5f * MaxVec(MaxVec(kx, kd), m6 * (1.f - 1e-5f));
+    vbx = peakX - 0.5f * MaxVec(kx, m3 * (1.f - 1e-5f));
   }
   std::memcpy(b, &vb, sizeof vb);
   std::memcpy(bx, &vbx, sizeof vbx);
@@ -716,13 +718,6 @@ constexpr int kScanLeaves = 64;
 // remainders, and per-leaf results passed through memory stalled on store forwarding (a wide
 // store read back as scalars).
 typedef float ScanVec __attribute__((vector_size(KernelBvhLeaves::kPad * sizeof(float))));
-__attribute__((always_inline)) inline ScanVec LoadScan(const float* p) {
-  ScanVec v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-__attribute__((always_inline)) inline ScanVec MaxScan(ScanVec a, ScanVec b) { return a > b ? a : b; }
-__attribute__((always_inline)) inline ScanVec AbsScan(ScanVec v) { return v < 0 ? -v : v; }
 typedef int ScanInt __attribute__((vector_size(KernelBvhLeaves::kPad * sizeof(int))));
 __attribute__((always_inline)) inline ScanVec FastExpScan(ScanVec x) { return FastExpLanes<ScanVec, ScanInt>(x); }
 
@@ -743,27 +738,27 @@ int LeafScan(const KernelBvhLeaves& L, int l0, int m, const Bounds3f& Q, const B
     // Squared box gaps of the mean boxes to Q (g) and of the direction boxes to R (h).
     ScanVec g = zero, h = zero, wb = zero;
     for (int j = 0; j < 3; ++j) {
-      const ScanVec gx = MaxScan(MaxScan(LoadScan(&L.meanMin[j][o]) - Q.max[j], Q.min[j] - LoadScan(&L.meanMax[j][o])), zero);
-      const ScanVec gd = MaxScan(MaxScan(LoadScan(&L.dirMin[j][o]) - R.max[j], R.min[j] - LoadScan(&L.dirMax[j][o])), zero);
+      const ScanVec gx = MaxVec(MaxVec(LoadVec<ScanVec>(&L.meanMin[j][o]) - Q.max[j], Q.min[j] - LoadVec<ScanVec>(&L.meanMax[j][o])), zero);
+      const ScanVec gd = MaxVec(MaxVec(LoadVec<ScanVec>(&L.dirMin[j][o]) - R.max[j], R.min[j] - LoadVec<ScanVec>(&L.dirMax[j][o])), zero);
       g += gx * gx, h += gd * gd;
     }
     // Per whitened coordinate r: W_r Q is W_r qc +- sum_j |W_rj| qh_j; its gap to the means'
     // interval, shrunk by 1e-5 of the magnitudes involved (far more than float rounding). The
     // squared gaps sum to a lower bound of every kernel's position Mahalanobis distance.
     for (int r = 0; r < 3; ++r) {
-      const ScanVec w0 = LoadScan(&L.white[3 * r][o]), w1 = LoadScan(&L.white[3 * r + 1][o]);
-      const ScanVec w2 = LoadScan(&L.white[3 * r + 2][o]);
-      const ScanVec lo = LoadScan(&L.whiteMin[r][o]), hi = LoadScan(&L.whiteMax[r][o]);
+      const ScanVec w0 = LoadVec<ScanVec>(&L.white[3 * r][o]), w1 = LoadVec<ScanVec>(&L.white[3 * r + 1][o]);
+      const ScanVec w2 = LoadVec<ScanVec>(&L.white[3 * r + 2][o]);
+      const ScanVec lo = LoadVec<ScanVec>(&L.whiteMin[r][o]), hi = LoadVec<ScanVec>(&L.whiteMax[r][o]);
       const ScanVec c0 = w0 * qc[0], c1 = w1 * qc[1], c2 = w2 * qc[2];
       const ScanVec pc = c0 + c1 + c2;
-      const ScanVec pr = AbsScan(w0) * qh[0] + AbsScan(w1) * qh[1] + AbsScan(w2) * qh[2];
-      const ScanVec mag = AbsScan(c0) + AbsScan(c1) + AbsScan(c2) + pr + MaxScan(AbsScan(lo), AbsScan(hi));
-      const ScanVec gap = MaxScan(MaxScan(lo - (pc + pr), (pc - pr) - hi) - 1e-5f * mag, zero);
+      const ScanVec pr = AbsVec(w0) * qh[0] + AbsVec(w1) * qh[1] + AbsVec(w2) * qh[2];
+      const ScanVec mag = AbsVec(c0) + AbsVec(c1) + AbsVec(c2) + pr + MaxVec(AbsVec(lo), AbsVec(hi));
+      const ScanVec gap = MaxVec(MaxVec(lo - (pc + pr), (pc - pr) - hi) - 1e-5f * mag, zero);
       wb += gap * gap;
     }
-    const ScanVec dx = MaxScan(g * LoadScan(&L.invVarX[o]), wb), dd = h * LoadScan(&L.invVarD[o]);
-    const ScanVec b = LoadScan(&L.peak[o]) - 0.5f * MaxScan(dx, dd);
-    const ScanVec bx = LoadScan(&L.peakX[o]) - 0.5f * dx;
+    const ScanVec dx = MaxVec(g * LoadVec<ScanVec>(&L.invVarX[o]), wb), dd = h * LoadVec<ScanVec>(&L.invVarD[o]);
+    const ScanVec b = LoadVec<ScanVec>(&L.peak[o]) - 0.5f * MaxVec(dx, dd);
+    const ScanVec bx = LoadVec<ScanVec>(&L.peakX[o]) - 0.5f * dx;
     const ScanInt live = lane < m - t0;  // lanes past m are padding
     const ScanInt skip = (b <= budget) & ((bx <= budgetX) | (lamb ? 0 : -1)) & live;
     sumE += skip ? FastExpScan(b - total) : zero;
