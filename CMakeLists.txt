@@ -44,6 +44,7 @@ find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(OpenMesh REQUIRED)
+find_package(PNG REQUIRED)  # libpng-dev: decodes PNG views faster than OpenImageIO (src/io/png.h)
 
 # One static library per stage (PIPELINE.md layout); a stage links only the stages below it.
 function(smoe_stage name)
@@ -59,7 +60,7 @@ find_path(XXHASH_INCLUDE_DIR xxhash.h REQUIRED)
 find_library(XXHASH_LIBRARY xxhash REQUIRED)
 smoe_stage(core DEPS Eigen3::Eigen fmt::fmt PRIVATE_DEPS TBB::tbb ${XXHASH_LIBRARY})
 target_include_directories(smoe_core PRIVATE ${XXHASH_INCLUDE_DIR})
-smoe_stage(io DEPS smoe_core nlohmann_json::nlohmann_json PRIVATE_DEPS OpenImageIO::OpenImageIO)
+smoe_stage(io DEPS smoe_core nlohmann_json::nlohmann_json PRIVATE_DEPS OpenImageIO::OpenImageIO PNG::PNG)
 smoe_stage(scene DEPS smoe_core smoe_io PRIVATE_DEPS TinyGLTF::TinyGLTF embree)
 smoe_stage(capture DEPS smoe_scene smoe_io smoe_core)
 smoe_stage(preprocess DEPS smoe_scene smoe_io smoe_core PRIVATE_DEPS OpenMeshCore OpenMeshTools)
@@ -97,6 +98,10 @@ if(SMOE_BUILD_TESTS)
         SMOE_ASSETS_DIR="${SMOE_ASSETS_DIR}" SMOE_HAVE_ASSETS=${SMOE_HAVE_ASSETS}
         SMOE_SOURCE_DIR="${CMAKE_SOURCE_DIR}" SMOE_BINARY="$<TARGET_FILE:smoe>")
       add_dependencies(smoe_${stage}_tests smoe)
+      # tests/io/png_test.cpp writes its PNG fixtures with zlib (found by find_package(PNG)).
+      if(stage STREQUAL "io")
+        target_link_libraries(smoe_io_tests PRIVATE ZLIB::ZLIB)
+      endif()
       # Asset tests are named Asset* and skipped from registration without the assets.
       if(SMOE_HAVE_ASSETS)
         gtest_discover_tests(smoe_${stage}_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

@@ -649,13 +649,21 @@ FrameImages LoadFrame(const Dataset& d, int index, bool depth, bool ids, bool ma
   out.height = cam.height;
   const size_t nPix = size_t(cam.width) * cam.height;
 
-  const ImageF img = InFrame(where, [&] { return ReadImage(f.imagePath); });
+  ImageF img = InFrame(where, [&] { return ReadImage(f.imagePath); });
   CheckFrameSize(where, "image", f.imagePath, img.width, img.height, cam);
   const ColourChannels ch = PickColour(img);
   const Vec3f bg = d.background.value_or(Vec3f(1, 1, 1));
   const bool linear = Extension(f.imagePath) == ".exr" || Extension(f.imagePath) == ".hdr";
-  out.rgb.resize(nPix * 3);
-  for (size_t p = 0; p < nPix; ++p) {
+  // Opaque display-space RGB (every PNG a capture writes): the composite below would give
+  // clamp(c * 1 + bg * 0) = c for c in [0, 1], so the pixels are the colours as read.
+  const bool asRead = !linear && ch.a < 0 && img.channels == 3 && ch.r == 0 && ch.g == 1 && ch.b == 2 &&
+                      f.depthPath != f.imagePath &&
+                      std::all_of(img.pixels.begin(), img.pixels.end(), [](float v) { return v >= 0 && v <= 1; });
+  if (asRead)
+    out.rgb = std::move(img.pixels);
+  else
+    out.rgb.resize(nPix * 3);
+  for (size_t p = 0; !asRead && p < nPix; ++p) {
     const float* px = &img.pixels[p * size_t(img.channels)];
     const float a = ch.a >= 0 ? std::clamp(px[ch.a], 0.f, 1.f) : 1.f;
     const float c[3] = {px[ch.r], px[ch.g], px[ch.b]};

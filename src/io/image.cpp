@@ -2,7 +2,8 @@
 // reads (EXR layers such as Blender's R, G, B, Z), atomic PNG and EXR writers, and the sRGB
 // transfer functions of IEC 61966-2-1:1999 (section 5.2, equations for the encoding and its
 // inverse with the 0.0031308 / 0.04045 break points).
-// This is the only file of smoe that includes OpenImageIO (STYLE.md rule 5).
+// This is the only file of smoe that includes OpenImageIO (STYLE.md rule 5); PNG pixels are
+// decoded by libpng behind png.cpp (faster for the training views preprocessing decodes).
 #include "smoe/io/image.h"
 
 #include <OpenImageIO/imageio.h>
@@ -15,6 +16,7 @@
 
 #include "smoe/core/error.h"
 #include "smoe/core/fs.h"
+#include "png.h"
 
 namespace smoe {
 namespace {
@@ -37,12 +39,16 @@ std::string InputError(OIIO::ImageInput& in, const std::string& fallback) {
   return e.empty() ? LastOiioError(fallback) : e;
 }
 
-// Opens path for reading, or throws naming the file. Alpha is returned as stored: OIIO
-// would otherwise premultiply PNG colours on read, which breaks "straight alpha" compositing.
-std::unique_ptr<OIIO::ImageInput> OpenInput(const std::string& path) {
+void CheckReadable(const std::string& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw Error("cannot read image '{}': no such file", path);
   if (fs::is_directory(path, ec)) throw Error("cannot read image '{}': is a folder", path);
+}
+
+// Opens path for reading, or throws naming the file. Alpha is returned as stored: OIIO
+// would otherwise premultiply PNG colours on read, which breaks "straight alpha" compositing.
+std::unique_ptr<OIIO::ImageInput> OpenInput(const std::string& path) {
+  CheckReadable(path);
   OIIO::ImageSpec config;
   config.attribute("oiio:UnassociatedAlpha", 1);
   auto in = OIIO::ImageInput::open(path, &config);
@@ -175,7 +181,34 @@ ImageInfo ReadImageInfo(const std::string& path) {
   return info;
 }
 
+static const std::array<float, 256>& ByteToFloat() {
+  static const std::array<float, 256> table = [] {
+    std::array<float, 256> t{};
+    for (int i = 0; i < 256; ++i) t[size_t(i)] = float(i) / 255.f;
+    return t;
+  }();
+  return table;
+}
+
 ImageF ReadImage(const std::string& path) {
+  CheckReadable(path);
+  if (IsPngFile(path)) {
+    PngPixels png = ReadPng(path, kMaxPixels);
+    ImageF img;
+    img.width = png.width;
+    img.height = png.height;
+    img.channels = png.channels;
+    img.channelNames = DefaultChannelNames(png.channels);
+    if (png.bits == 8) {
+      const std::array<float, 256>& t = ByteToFloat();
+      img.pixels.resize(png.data8.size());
+      for (size_t i = 0; i < png.data8.size(); ++i) img.pixels[i] = t[png.data8[i]];
+    } else {
+      img.pixels.resize(png.data16.size());
+      for (size_t i = 0; i < png.data16.size(); ++i) img.pixels[i] = float(png.data16[i]) / 65535.f;
+    }
+    return img;
+  }
   auto in = OpenInput(path);
   const OIIO::ImageSpec& spec = in->spec();
   ImageF img;
@@ -184,17 +217,13 @@ ImageF ReadImage(const std::string& path) {
   img.channels = spec.nchannels;
   img.channelNames = ChannelNames(spec);
   // Integer formats become floats normalised by the type's maximum (x / 255, x / 65535). 8-bit
-  // files (every PNG a capture writes) are read as bytes and converted through a table: OIIO's
-  // general conversion to float was 3.5 % of preprocessing's time.
+  // files are read as bytes and converted through a table: OIIO's general conversion to float
+  // was 3.5 % of preprocessing's time.
   if (spec.format == OIIO::TypeDesc::UINT8 && spec.channelformats.empty()) {
-    static const std::array<float, 256> kByteToFloat = [] {
-      std::array<float, 256> t{};
-      for (int i = 0; i < 256; ++i) t[size_t(i)] = float(i) / 255.f;
-      return t;
-    }();
+    const std::array<float, 256>& t = ByteToFloat();
     const std::vector<uint8_t> bytes = ReadDisplayWindow<uint8_t>(*in, path, 0, spec.nchannels, OIIO::TypeDesc::UINT8);
     img.pixels.resize(bytes.size());
-    for (size_t i = 0; i < bytes.size(); ++i) img.pixels[i] = kByteToFloat[bytes[i]];
+    for (size_t i = 0; i < bytes.size(); ++i) img.pixels[i] = t[bytes[i]];
     return img;
   }
   img.pixels = ReadDisplayWindow<float>(*in, path, 0, spec.nchannels, OIIO::TypeDesc::FLOAT);
@@ -202,6 +231,19 @@ ImageF ReadImage(const std::string& path) {
 }
 
 std::vector<uint16_t> ReadImageU16(const std::string& path, int& width, int& height) {
+  CheckReadable(path);
+  if (IsPngFile(path)) {
+    PngPixels png = ReadPng(path, kMaxPixels);
+    // Same rule as below: 8-bit values are never rescaled to 16 bits.
+    if (png.bits != 16)
+      throw Error("cannot read image '{}': expected 16-bit integer pixels, got uint{}", path, png.bits);
+    width = png.width;
+    height = png.height;
+    if (png.channels == 1) return std::move(png.data16);
+    std::vector<uint16_t> first(size_t(width) * height);
+    for (size_t p = 0; p < first.size(); ++p) first[p] = png.data16[p * size_t(png.channels)];
+    return first;
+  }
   auto in = OpenInput(path);
   const OIIO::ImageSpec& spec = in->spec();
   const OIIO::TypeDesc f = spec.channelformats.empty() ? spec.format : spec.channelformats[0];

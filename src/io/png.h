@@ -1,0 +1,28 @@
+#pragma once
+// PNG decoding through libpng, private to the io stage: image.cpp reads PNG files here because
+// OpenImageIO's PNG reader took 4.7-5.5 ms per 512x512 RGB image against 2.7-3.1 ms for libpng
+// itself (preprocessing decodes every training view; BENCHMARKS.md). src/io/png.cpp is the only
+// file that includes libpng.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace smoe {
+
+/// A decoded PNG as stored: palette expanded to RGB, tRNS to an alpha channel, 1/2/4-bit grey
+/// scaled to 8 bits; no gamma or alpha conversion (alpha stays straight, as PNG stores it).
+struct PngPixels {
+  int width = 0, height = 0;
+  int channels = 0;  ///< 1 grey, 2 grey + alpha, 3 RGB, 4 RGBA.
+  int bits = 8;      ///< 8 or 16.
+  std::vector<uint8_t> data8;    ///< bits == 8: width * height * channels, rows top to bottom.
+  std::vector<uint16_t> data16;  ///< bits == 16: same layout, native byte order.
+};
+
+/// True when the file begins with the 8-byte PNG signature (false when it cannot be opened).
+bool IsPngFile(const std::string& path);
+/// Decodes the whole file; throws smoe::Error naming the file (and libpng's reason) when it is
+/// missing, truncated, corrupt (a critical chunk's CRC) or larger than maxPixels.
+PngPixels ReadPng(const std::string& path, int64_t maxPixels);
+
+}  // namespace smoe

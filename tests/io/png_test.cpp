@@ -1,0 +1,199 @@
+// The libpng reader behind ReadImage / ReadImageU16 (src/io/png.cpp). The files are written
+// here chunk by chunk (PNG specification, ISO/IEC 15948: signature, IHDR, PLTE, tRNS, IDAT with
+// filter byte 0 per row, IEND; CRC-32 and zlib from zlib) so that the layouts smoe's own writer
+// never produces (palette, colour-key transparency, 2-bit grey, 16-bit grey + alpha) are
+// covered, and each is compared with the values it was built from and with OpenImageIO's reader
+// (ReadImageChannels still reads PNGs through OpenImageIO).
+#include <gtest/gtest.h>
+#include <zlib.h>
+
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "smoe/core/error.h"
+#include "smoe/io/image.h"
+#include "test_util.h"
+
+namespace smoe {
+namespace {
+
+using Bytes = std::vector<uint8_t>;
+
+void Put32(Bytes& b, uint32_t v) {
+  for (int s = 24; s >= 0; s -= 8) b.push_back(uint8_t(v >> s));
+}
+
+void Chunk(Bytes& out, const char* type, const Bytes& data) {
+  Put32(out, uint32_t(data.size()));
+  Bytes td(type, type + 4);
+  td.insert(td.end(), data.begin(), data.end());
+  out.insert(out.end(), td.begin(), td.end());
+  Put32(out, uint32_t(crc32(0, td.data(), uInt(td.size()))));
+}
+
+// rows: the packed samples of each row, without the filter byte.
+Bytes MakePng(int w, int h, int depth, int colourType, const std::vector<Bytes>& rows,
+              const std::vector<std::pair<const char*, Bytes>>& extra = {}) {
+  Bytes out = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  Bytes ihdr;
+  Put32(ihdr, uint32_t(w));
+  Put32(ihdr, uint32_t(h));
+  ihdr.insert(ihdr.end(), {uint8_t(depth), uint8_t(colourType), 0, 0, 0});
+  Chunk(out, "IHDR", ihdr);
+  for (const auto& [type, data] : extra) Chunk(out, type, data);
+  Bytes raw;
+  for (const Bytes& r : rows) {
+    raw.push_back(0);  // filter type None
+    raw.insert(raw.end(), r.begin(), r.end());
+  }
+  uLongf n = compressBound(uLong(raw.size()));
+  Bytes z(n);
+  EXPECT_EQ(compress(z.data(), &n, raw.data(), uLong(raw.size())), Z_OK);
+  z.resize(n);
+  Chunk(out, "IDAT", z);
+  Chunk(out, "IEND", {});
+  return out;
+}
+
+std::string Save(const std::string& path, const Bytes& b) {
+  std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(b.data()), std::streamsize(b.size()));
+  return path;
+}
+
+std::string ErrorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// ReadImage (libpng) against OpenImageIO's reader of the same file, value for value. OIIO's
+// float conversion may differ from x / 255 in the last bit; 1e-6 is far below one 16-bit step.
+void ExpectSameAsOiio(const std::string& path, const ImageF& img) {
+  const ImageF ref = ReadImageChannels(path, img.channelNames);
+  ASSERT_EQ(ref.width, img.width);
+  ASSERT_EQ(ref.height, img.height);
+  ASSERT_EQ(ref.pixels.size(), img.pixels.size());
+  for (size_t i = 0; i < img.pixels.size(); ++i) ASSERT_NEAR(img.pixels[i], ref.pixels[i], 1e-6f) << path << " value " << i;
+}
+
+constexpr int W = 5, H = 3;
+
+TEST(Png, PaletteWithTransparencyBecomesRgba) {
+  const Bytes plte = {255, 0, 0, 0, 255, 0, 0, 0, 255, 10, 20, 30};
+  const Bytes trns = {255, 128, 0};  // entry 3 has no alpha entry: opaque
+  std::vector<Bytes> rows(H);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) rows[size_t(y)].push_back(uint8_t((x + y) % 4));
+  const std::string path =
+      Save(test::TempDir() + "/palette.png", MakePng(W, H, 8, 3, rows, {{"PLTE", plte}, {"tRNS", trns}}));
+  const ImageF img = ReadImage(path);
+  ASSERT_EQ(img.channels, 4);
+  EXPECT_EQ(img.channelNames, (std::vector<std::string>{"R", "G", "B", "A"}));
+  const int alpha[4] = {255, 128, 0, 255};
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const int i = (x + y) % 4;
+      for (int c = 0; c < 3; ++c) EXPECT_EQ(img.at(x, y, c), plte[size_t(i * 3 + c)] / 255.f);
+      EXPECT_EQ(img.at(x, y, 3), alpha[i] / 255.f) << x << "," << y;
+    }
+  ExpectSameAsOiio(path, img);
+}
+
+TEST(Png, TwoBitGreyIsScaledToFullRange) {
+  std::vector<Bytes> rows(H);
+  std::vector<int> v(size_t(W * H));
+  for (int y = 0; y < H; ++y) {
+    int packed = 0, n = 0;
+    for (int x = 0; x < W; ++x) {
+      v[size_t(y * W + x)] = (2 * x + y) % 4;
+      packed = packed << 2 | v[size_t(y * W + x)];
+      if (++n == 4 || x == W - 1) {
+        rows[size_t(y)].push_back(uint8_t(packed << 2 * (4 - n)));
+        packed = n = 0;
+      }
+    }
+  }
+  const std::string path = Save(test::TempDir() + "/grey2.png", MakePng(W, H, 2, 0, rows));
+  const ImageF img = ReadImage(path);
+  ASSERT_EQ(img.channels, 1);
+  EXPECT_EQ(img.channelNames, std::vector<std::string>{"Y"});
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) EXPECT_EQ(img.at(x, y, 0), float(v[size_t(y * W + x)] * 85) / 255.f);
+  ExpectSameAsOiio(path, img);
+}
+
+TEST(Png, SixteenBitGreyAlphaKeepsEveryValue) {
+  std::vector<Bytes> rows(H);
+  auto grey = [](int x, int y) { return 1000 * x + 7 * y + 256; };
+  auto alpha = [](int x, int y) { return 65535 - 300 * x - y; };
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x)
+      for (int v : {grey(x, y), alpha(x, y)}) rows[size_t(y)].insert(rows[size_t(y)].end(), {uint8_t(v >> 8), uint8_t(v)});
+  const std::string path = Save(test::TempDir() + "/ga16.png", MakePng(W, H, 16, 4, rows));
+  const ImageF img = ReadImage(path);
+  ASSERT_EQ(img.channels, 2);
+  EXPECT_EQ(img.channelNames, (std::vector<std::string>{"Y", "A"}));
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      EXPECT_EQ(img.at(x, y, 0), float(grey(x, y)) / 65535.f);
+      EXPECT_EQ(img.at(x, y, 1), float(alpha(x, y)) / 65535.f);
+    }
+  ExpectSameAsOiio(path, img);
+  // The raw 16-bit reader returns the first channel exactly (object IDs and depth).
+  int w = 0, h = 0;
+  const std::vector<uint16_t> raw = ReadImageU16(path, w, h);
+  ASSERT_EQ(w, W);
+  ASSERT_EQ(h, H);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) EXPECT_EQ(raw[size_t(y * W + x)], grey(x, y));
+}
+
+TEST(Png, ColourKeyBecomesAlpha) {
+  std::vector<Bytes> rows(H);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x)
+      rows[size_t(y)].insert(rows[size_t(y)].end(), {uint8_t(x * 50), uint8_t(y * 80), uint8_t((x + y) * 30)});
+  const Bytes key = {0, 0, 0, 0, 0, 0};  // RGB (0, 0, 0) is transparent: pixel (0, 0)
+  const std::string path = Save(test::TempDir() + "/key.png", MakePng(W, H, 8, 2, rows, {{"tRNS", key}}));
+  const ImageF img = ReadImage(path);
+  ASSERT_EQ(img.channels, 4);
+  EXPECT_EQ(img.at(0, 0, 3), 0.f);
+  EXPECT_EQ(img.at(1, 0, 3), 1.f);
+  EXPECT_EQ(img.at(2, 1, 0), 100 / 255.f);
+  ExpectSameAsOiio(path, img);
+}
+
+TEST(Png, TruncatedOrCorruptFilesNameTheFile) {
+  const std::string dir = test::TempDir();
+  std::vector<Bytes> rows(64, Bytes(64 * 3));
+  for (size_t y = 0; y < rows.size(); ++y)
+    for (size_t i = 0; i < rows[y].size(); ++i) rows[y][i] = uint8_t((y * 7919 + i * 104729) % 251);
+  const Bytes whole = MakePng(64, 64, 8, 2, rows);
+  ASSERT_NO_THROW(ReadImage(Save(dir + "/whole.png", whole)));
+  // Cut inside the image data, and cut before IEND: both are interrupted copies.
+  for (size_t keep : {whole.size() / 2, whole.size() - 6}) {
+    const std::string cut = Save(dir + "/cut" + std::to_string(keep) + ".png", Bytes(whole.begin(), whole.begin() + long(keep)));
+    const std::string e = ErrorOf([&] { ReadImage(cut); });
+    EXPECT_NE(e.find(cut), std::string::npos) << e;
+    EXPECT_NE(e.find("truncated"), std::string::npos) << e;
+  }
+  // A flipped byte in the header fails its CRC; one in the image data breaks the deflate stream.
+  for (size_t at : {size_t(16), whole.size() / 2}) {
+    Bytes flipped = whole;
+    flipped[at] ^= 0xff;
+    const std::string bad = Save(dir + "/flipped" + std::to_string(at) + ".png", flipped);
+    const std::string e = ErrorOf([&] { ReadImage(bad); });
+    EXPECT_NE(e.find(bad), std::string::npos) << e;
+    if (at == 16) EXPECT_NE(e.find("CRC"), std::string::npos) << e;
+  }
+  // Only the signature: no header.
+  const std::string sig = Save(dir + "/sig.png", Bytes(whole.begin(), whole.begin() + 8));
+  EXPECT_NE(ErrorOf([&] { ReadImage(sig); }).find("sig.png"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace smoe
