@@ -33,6 +33,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "smoe/core/error.h"
@@ -348,45 +349,45 @@ std::vector<std::vector<int64_t>> PartitionMedianCut(const std::vector<Sample>& 
   return LeafLists(BuildPartitionTree(samples, p));
 }
 
-Block MakeBlock(std::vector<Sample>&& leaf, int objectId, int64_t blockIndex, const PartitionParams& params) {
-  SMOE_CHECK(!leaf.empty());
+namespace {
+
+// A block slot: the leaf-local index of its sample, with kRepeatSlot set for a padding copy.
+constexpr uint64_t kRepeatSlot = uint64_t(1) << 63;
+
+// The slots of the block made from a leaf of m samples: padded (without replacement while
+// possible: whole rounds of every sample, then a random subset, so no original is repeated more
+// than once more than any other) and shuffled (Fisher-Yates). Only the indices move, so the
+// samples can be gathered from either their decoded or their stored form.
+std::vector<uint64_t> BlockSlots(int64_t m, int objectId, int64_t blockIndex, const PartitionParams& params) {
+  SMOE_CHECK_GE(m, int64_t(1));
   const uint64_t seed = SeedFrom(params.seed, uint64_t(int64_t(objectId)), uint64_t(blockIndex));
-  Block block;
-  block.objectId = objectId;
-  block.samples = std::move(leaf);
-  std::vector<Sample>& s = block.samples;
-  const int64_t m = int64_t(s.size());
+  std::vector<uint64_t> s(static_cast<size_t>(m));
+  for (int64_t i = 0; i < m; ++i) s[size_t(i)] = uint64_t(i);
   if (m < params.blockSamples) {
-    // Without replacement while possible (whole rounds of every sample, then a random subset),
-    // so no original is repeated more than once more than any other.
     Rng rng(seed, kPaddingStream);
     const int64_t pad = params.blockSamples - m, rounds = pad / m, rest = pad % m;
     s.reserve(size_t(params.blockSamples));
     for (int64_t r = 0; r < rounds; ++r)
-      for (int64_t i = 0; i < m; ++i) s.push_back(s[size_t(i)]);
+      for (int64_t i = 0; i < m; ++i) s.push_back(uint64_t(i) | kRepeatSlot);
     std::vector<uint32_t> pick(static_cast<size_t>(m));
     for (int64_t i = 0; i < m; ++i) pick[size_t(i)] = uint32_t(i);
     for (int64_t i = 0; i < rest; ++i) {
       const int64_t j = i + int64_t(rng.UniformInt(uint32_t(m - i)));
       std::swap(pick[size_t(i)], pick[size_t(j)]);
-      s.push_back(s[pick[size_t(i)]]);
+      s.push_back(uint64_t(pick[size_t(i)]) | kRepeatSlot);
     }
-    for (int64_t i = m; i < int64_t(s.size()); ++i) s[size_t(i)].repeat = true;
   }
   Rng rng(seed, kShuffleStream);
   for (int64_t i = int64_t(s.size()) - 1; i > 0; --i) std::swap(s[size_t(i)], s[rng.UniformInt(uint32_t(i + 1))]);
-  for (const Sample& x : s) {
-    block.bounds.Extend(x.position);
-    block.paddingCount += x.repeat ? 1 : 0;
-  }
-  return block;
+  return s;
 }
 
-void PartitionObject(std::vector<Sample>&& samples, int objectId, const PartitionParams& params,
-                     const std::function<void(Block&&)>& emit) {
-  const PartitionTree tree = BuildPartitionTree(samples, params);
-  // Leaves are made into blocks in parallel batches of ~2M samples (memory bound), emitted in
-  // order; a block depends only on its leaf and seed, so batching changes nothing.
+// Leaves are made into blocks in parallel batches of ~2M samples (memory bound), handed to
+// emit(leaf number, block) in order; a block depends only on its leaf and seed, so batching
+// changes nothing.
+template <typename B, typename Make>
+void EmitBlocks(const PartitionTree& tree, const PartitionParams& params, const Make& make,
+                const std::function<void(B&&)>& emit) {
   constexpr int64_t kBatchSamples = int64_t(1) << 21;
   const int64_t nLeaves = int64_t(tree.leaves.size());
   for (int64_t first = 0; first < nLeaves;) {
@@ -396,20 +397,94 @@ void PartitionObject(std::vector<Sample>&& samples, int objectId, const Partitio
       batchSamples += std::max(node.end - node.begin, params.blockSamples);
       ++last;
     }
-    std::vector<Block> blocks(size_t(last - first));
+    std::vector<B> blocks(size_t(last - first));
     ParallelFor(last - first, 1, [&](int64_t b, int64_t e) {
-      for (int64_t i = b; i < e; ++i) {
-        const PartitionNode& node = tree.nodes[size_t(tree.leaves[size_t(first + i)])];
-        std::vector<Sample> leaf;
-        leaf.reserve(size_t(std::max(node.end - node.begin, params.blockSamples)));
-        for (int64_t k = node.begin; k < node.end; ++k) leaf.push_back(samples[size_t(tree.order[size_t(k)])]);
-        blocks[size_t(i)] = MakeBlock(std::move(leaf), objectId, first + i, params);
-      }
+      for (int64_t i = b; i < e; ++i)
+        blocks[size_t(i)] = make(tree.nodes[size_t(tree.leaves[size_t(first + i)])], first + i);
     });
-    for (Block& b : blocks) emit(std::move(b));
+    for (B& b : blocks) emit(std::move(b));
     first = last;
   }
+}
+
+}  // namespace
+
+Block MakeBlock(std::vector<Sample>&& leaf, int objectId, int64_t blockIndex, const PartitionParams& params) {
+  SMOE_CHECK(!leaf.empty());
+  const std::vector<uint64_t> slots = BlockSlots(int64_t(leaf.size()), objectId, blockIndex, params);
+  Block block;
+  block.objectId = objectId;
+  block.samples.resize(slots.size());
+  for (size_t k = 0; k < slots.size(); ++k) {
+    Sample& x = block.samples[k];
+    x = leaf[size_t(slots[k] & ~kRepeatSlot)];
+    if (slots[k] & kRepeatSlot) x.repeat = true;
+    block.bounds.Extend(x.position);
+    block.paddingCount += x.repeat ? 1 : 0;
+  }
+  return block;
+}
+
+void PartitionObject(std::vector<Sample>&& samples, int objectId, const PartitionParams& params,
+                     const std::function<void(Block&&)>& emit) {
+  const PartitionTree tree = BuildPartitionTree(samples, params);
+  EmitBlocks<Block>(tree, params, [&](const PartitionNode& node, int64_t blockIndex) {
+    std::vector<Sample> leaf;
+    leaf.reserve(size_t(std::max(node.end - node.begin, params.blockSamples)));
+    for (int64_t k = node.begin; k < node.end; ++k) leaf.push_back(samples[size_t(tree.order[size_t(k)])]);
+    return MakeBlock(std::move(leaf), objectId, blockIndex, params);
+  }, emit);
   std::vector<Sample>().swap(samples);
+}
+
+void PartitionEncoded(std::vector<std::vector<uint8_t>>&& records, int objectId, const PartitionParams& params,
+                      const std::function<void(EncodedBlock&&)>& emit) {
+  std::vector<const uint8_t*> record;  // sample i's stored bytes
+  for (const std::vector<uint8_t>& c : records) {
+    SMOE_CHECK_EQ(c.size() % kSampleBytes, size_t(0));
+    for (size_t at = 0; at < c.size(); at += kSampleBytes) record.push_back(c.data() + at);
+  }
+  const int64_t n = int64_t(record.size());
+  PartitionTree tree;
+  {
+    // The tree needs positions, and directions only in 6-D.
+    const bool full = params.space == PartitionSpace::Space6D;
+    std::vector<Sample> samples(record.size());
+    ParallelFor(n, kChunk, [&](int64_t b, int64_t e) {
+      for (int64_t i = b; i < e; ++i) {
+        if (full) samples[size_t(i)] = DecodeSample(record[size_t(i)]);
+        else samples[size_t(i)].position = EncodedPosition(record[size_t(i)]);
+      }
+    });
+    tree = BuildPartitionTree(samples, params);
+  }
+  EmitBlocks<EncodedBlock>(tree, params, [&](const PartitionNode& node, int64_t blockIndex) {
+    const std::vector<uint64_t> slots = BlockSlots(node.end - node.begin, objectId, blockIndex, params);
+    EncodedBlock e;
+    e.info.objectId = objectId;
+    e.info.count = int64_t(slots.size());
+    e.info.bytes = e.info.count * kSampleBytes;
+    e.bytes.resize(size_t(e.info.bytes));
+    for (size_t k = 0; k < slots.size(); ++k) {
+      const uint8_t* in = record[size_t(tree.order[size_t(node.begin + int64_t(slots[k] & ~kRepeatSlot))])];
+      uint8_t* out = e.bytes.data() + k * kSampleBytes;
+      std::memcpy(out, in, kSampleBytes);
+      // Flags as EncodeSample writes them: the repeat bit alone.
+      const bool repeat = (slots[k] & kRepeatSlot) || (EncodedSampleFlags(in) & kSampleFlagRepeat);
+      out[22] = repeat ? uint8_t(kSampleFlagRepeat) : 0;
+      out[23] = 0;
+      const Vec3f p = EncodedPosition(in);
+      if (!p.allFinite()) {
+        e.error = fmt::format("sample {} has a non-finite position", k);
+        return e;
+      }
+      e.info.bounds.Extend(p);
+      e.info.paddingCount += repeat ? 1 : 0;
+    }
+    e.info.checksum = BlockChecksum(kSamplesVersion, e.bytes.data(), e.bytes.size());
+    return e;
+  }, emit);
+  std::vector<std::vector<uint8_t>>().swap(records);
 }
 
 std::vector<Block> PartitionObject(std::vector<Sample>&& samples, int objectId, const PartitionParams& params) {

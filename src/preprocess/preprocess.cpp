@@ -65,13 +65,6 @@ void AppendQuantised(ViewSamples& out, bool decode, const Vec3f& position, const
   if (decode) out.samples.push_back(DecodeSample(out.encoded.data() + at));
 }
 
-// Position of an encoded sample (the first 12 bytes, float32 little-endian, samples.cpp).
-Vec3f EncodedPosition(const uint8_t* p) {
-  float xyz[3];
-  std::memcpy(xyz, p, sizeof xyz);
-  return Vec3f(xyz[0], xyz[1], xyz[2]);
-}
-
 // Background estimate: exact median of the 16-bit quantised miss colours per channel, kept as
 // histograms so memory does not grow with the number of missed pixels.
 struct MissHistogram {
@@ -280,32 +273,14 @@ void GroupForBuckets(const Buckets& buckets, ViewSamples& v) {
   v.encoded = std::move(grouped);
 }
 
-// Decodes stored samples (in one or more chunks of whole records) in parallel, releasing the
-// chunks.
-std::vector<Sample> DecodeRecords(std::vector<std::vector<uint8_t>>&& chunks) {
-  size_t count = 0;
-  for (const auto& c : chunks) count += c.size() / kSampleBytes;
-  std::vector<Sample> samples(count);
-  size_t at = 0;
-  for (std::vector<uint8_t>& c : chunks) {
-    const uint8_t* bytes = c.data();
-    Sample* out = samples.data() + at;
-    ParallelFor(int64_t(c.size() / kSampleBytes), int64_t(1) << 15, [&](int64_t b, int64_t e) {
-      for (int64_t i = b; i < e; ++i) out[i] = DecodeSample(bytes + size_t(i) * kSampleBytes);
-    });
-    at += c.size() / kSampleBytes;
-    c = std::vector<uint8_t>();
-  }
-  return samples;
-}
-
-std::vector<Sample> ReadBucket(const std::string& path, int64_t count) {
+// A bucket file's stored samples, as one chunk.
+std::vector<std::vector<uint8_t>> ReadBucket(const std::string& path, int64_t count) {
   std::vector<std::vector<uint8_t>> bytes(1, std::vector<uint8_t>(size_t(count) * kSampleBytes));
   std::ifstream in(path, std::ios::binary);
   in.read(reinterpret_cast<char*>(bytes[0].data()), std::streamsize(bytes[0].size()));
   if (!in || in.gcount() != std::streamsize(bytes[0].size()))
     throw Error("bucket file '{}' is shorter than the {} samples written to it", path, count);
-  return DecodeRecords(std::move(bytes));
+  return bytes;
 }
 
 // Reads a bucket file in chunks of the stored form (bounded memory), one record at a time.
@@ -604,7 +579,7 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   index.stats = stats;
 
   // Partition: the buckets (out of core, first split on disk into leaves of at most
-  // leafCapacity samples) are decoded, partitioned and encoded two at a time, and their blocks
+  // leafCapacity samples) are partitioned two at a time in their stored form, and their blocks
   // appended in bucket order, so the result does not depend on the thread count.
   struct Leaf {
     int object = 0;
@@ -644,25 +619,12 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
       int64_t(leaves.size()), kBucketsInFlight,
       [&](int64_t i) {
         Leaf& leaf = leaves[size_t(i)];
-        std::vector<Sample> samples = leaf.path.empty() ? DecodeRecords(std::move(leaf.chunks)) : ReadBucket(leaf.path, leaf.count);
+        std::vector<std::vector<uint8_t>> records =
+            leaf.path.empty() ? std::move(leaf.chunks) : ReadBucket(leaf.path, leaf.count);
         if (!leaf.path.empty()) fs::remove(leaf.path, ec);
-        // Blocks arrive in tree order and are encoded in parallel groups, so only a group of
-        // decoded blocks is held beside the stored ones.
         std::vector<EncodedBlock>& out = encoded[size_t(i % kBucketsInFlight)];
-        std::vector<Block> group;
-        auto encodeGroup = [&] {
-          const size_t at = out.size();
-          out.resize(at + group.size());
-          ParallelFor(int64_t(group.size()), 1, [&](int64_t b, int64_t e) {
-            for (int64_t k = b; k < e; ++k) out[at + size_t(k)] = EncodeBlock(group[size_t(k)]);
-          });
-          group.clear();
-        };
-        PartitionObject(std::move(samples), leaf.object, params.partition, [&](Block&& block) {
-          group.push_back(std::move(block));
-          if (group.size() == 32) encodeGroup();
-        });
-        encodeGroup();
+        PartitionEncoded(std::move(records), leaf.object, params.partition,
+                         [&](EncodedBlock&& block) { out.push_back(std::move(block)); });
       },
       [&](int64_t i) {
         writer.AddEncoded(encoded[size_t(i % kBucketsInFlight)]);

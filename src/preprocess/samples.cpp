@@ -81,6 +81,16 @@ Vec3d OctDecode(double u, double v) { return OctDecodeUnnormalised(u, v).normali
 
 double SnormToDouble(int16_t q) { return std::max(-1.0, double(q) / 32767.0); }
 
+// On the outer edge of the octahedral square two lattice points name one direction: (u, +-1)
+// and (-u, +-1) both decode to x = 0 (1 - |v| = 0 times either sign), and (+-1, v), (+-1, -v)
+// to y = 0. The encoder keeps the one with the non-negative free coordinate, which is also what
+// encoding the decoded direction gives (SignNotZero(+-0) = +1), so decoding and encoding a stored
+// sample is exact everywhere and stored records can be copied instead of re-encoded.
+inline void CanonicalSeam(int16_t& qu, int16_t& qv) {
+  if (qv == 32767 || qv == -32767) qu = int16_t(std::abs(qu));
+  if (qu == 32767 || qu == -32767) qv = int16_t(std::abs(qv));
+}
+
 // Unit vector -> two snorm16 (listing 1, then the precise variant: of the 4 lattice points around
 // the continuous solution, keep the one whose decoded direction is closest). It runs once per
 // sample when a view is reprojected and again when blocks are written, so it is written without
@@ -105,6 +115,7 @@ __attribute__((target_clones("avx2", "default"))) void OctEncode(const Vec3f& di
   const double ru = std::floor(su + 0.5), rv = std::floor(sv + 0.5);
   if ((std::abs(su - ru) <= 0.03) & (std::abs(sv - rv) <= 0.03)) {
     qu = int16_t(ru), qv = int16_t(rv);
+    CanonicalSeam(qu, qv);
     return;
   }
   const double fu = std::floor(su), fv = std::floor(sv);
@@ -134,6 +145,7 @@ __attribute__((target_clones("avx2", "default"))) void OctEncode(const Vec3f& di
   }
   qu = int16_t(cu[best]);
   qv = int16_t(cv[best]);
+  CanonicalSeam(qu, qv);
 }
 
 uint16_t ToUnorm16(float c) {
@@ -280,6 +292,8 @@ Sample DecodeSample(const uint8_t* in) {
 }
 
 uint16_t EncodedSampleFlags(const uint8_t* in) { return GetU16(in + 22); }
+
+Vec3f EncodedPosition(const uint8_t* in) { return Vec3f(GetF32(in), GetF32(in + 4), GetF32(in + 8)); }
 
 
 std::string BlockFileName(int i) { return fmt::format("blocks-{:03d}.bin", i); }

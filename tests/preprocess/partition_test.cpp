@@ -406,6 +406,45 @@ TEST(Partition, DeterministicForSeedAndThreadCount) {
     }
 }
 
+// PartitionEncoded works on the stored records; it must give the bytes of encoding
+// PartitionObject's blocks of the decoded samples, for both trees and spaces, any chunking of the
+// records, and a sample already flagged as a repeat.
+TEST(Partition, EncodedRecordsGiveTheSameBlocksAsDecodedSamples) {
+  std::vector<Sample> samples = SurfaceSamples(9000, 12);
+  samples[17].repeat = true;
+  std::vector<uint8_t> all(samples.size() * kSampleBytes);
+  for (size_t i = 0; i < samples.size(); ++i) {
+    EncodeSample(samples[i], all.data() + i * kSampleBytes);
+    samples[i] = DecodeSample(all.data() + i * kSampleBytes);
+  }
+  for (PartitionType type : {PartitionType::MedianCut, PartitionType::Octree})
+    for (PartitionSpace space : {PartitionSpace::Space3D, PartitionSpace::Space6D}) {
+      SCOPED_TRACE(PartitionTypeName(type) + " " + PartitionSpaceName(space));
+      const PartitionParams p = Params(type, space, 700);
+      std::vector<EncodedBlock> want;
+      for (const Block& b : PartitionObject(std::vector<Sample>(samples), 3, p)) want.push_back(EncodeBlock(b));
+      const size_t cut = 1234 * kSampleBytes;
+      std::vector<std::vector<uint8_t>> chunks = {std::vector<uint8_t>(all.begin(), all.begin() + long(cut)),
+                                                  std::vector<uint8_t>(all.begin() + long(cut), all.end())};
+      std::vector<EncodedBlock> got;
+      PartitionEncoded(std::move(chunks), 3, p, [&](EncodedBlock&& b) { got.push_back(std::move(b)); });
+      ASSERT_EQ(got.size(), want.size());
+      int64_t padding = 0;
+      for (size_t b = 0; b < got.size(); ++b) {
+        EXPECT_EQ(got[b].error, "");
+        EXPECT_EQ(got[b].bytes, want[b].bytes) << "block " << b;
+        EXPECT_EQ(got[b].info.checksum, want[b].info.checksum);
+        EXPECT_EQ(got[b].info.count, want[b].info.count);
+        EXPECT_EQ(got[b].info.paddingCount, want[b].info.paddingCount);
+        EXPECT_EQ(got[b].info.objectId, 3);
+        EXPECT_EQ(got[b].info.bounds.min, want[b].info.bounds.min);
+        EXPECT_EQ(got[b].info.bounds.max, want[b].info.bounds.max);
+        padding += got[b].info.paddingCount;
+      }
+      EXPECT_GT(padding, 1);  // the padding path is exercised
+    }
+}
+
 TEST(Partition, ShuffledPrefixIsAUniformMicrobatch) {
   // Raster-ordered plane samples, as they come from an image: unshuffled, a prefix would be one edge.
   std::vector<Sample> samples;

@@ -183,6 +183,31 @@ TEST(SampleEncoding, ReEncodingIsExactAndEncodingPicksTheClosestNeighbour) {
   }
 }
 
+// Directions just off the planes x = 0 or y = 0 below the horizon round onto the edge of the
+// octahedral square, where (u, +-1) and (-u, +-1) (or (+-1, v) and (+-1, -v)) are one direction:
+// the encoder must store one of the two, the one re-encoding gives, whichever side of the plane
+// the direction came from (preprocessing copies stored records into blocks instead of
+// re-encoding them, and in-memory and out-of-core results must agree).
+TEST(SampleEncoding, EdgeOfTheOctahedralSquareHasOneCode) {
+  Rng rng(47);
+  int onEdge = 0;
+  for (int i = 0; i < 20000; ++i) {
+    const double a = 2 * kPi * rng.UniformDouble(), tiny = (rng.UniformDouble() - 0.5) * 2e-6;
+    // z < 0, one of x, y within 1e-6 of 0 and of either sign.
+    Vec3d d = i % 2 ? Vec3d(tiny, std::cos(a), -std::abs(std::sin(a))) : Vec3d(std::cos(a), tiny, -std::abs(std::sin(a)));
+    Sample s;
+    s.direction = d.normalized().cast<float>();
+    uint8_t x[kSampleBytes], y[kSampleBytes];
+    EncodeSample(s, x);
+    EncodeSample(DecodeSample(x), y);
+    ASSERT_EQ(std::memcmp(x, y, kSampleBytes), 0) << "direction " << d.transpose();
+    const int16_t qu = int16_t(uint16_t(x[12] | (x[13] << 8))), qv = int16_t(uint16_t(x[14] | (x[15] << 8)));
+    if (std::abs(qv) == 32767) { EXPECT_GE(qu, 0) << d.transpose(); ++onEdge; }
+    if (std::abs(qu) == 32767) { EXPECT_GE(qv, 0) << d.transpose(); ++onEdge; }
+  }
+  EXPECT_GT(onEdge, 5000);  // the test does reach the edge
+}
+
 // The encoder's fast path takes the rounded lattice point for directions within 0.03 lattice
 // steps of one; it must agree with the brute-force closest point there too (directions near
 // lattice points, on both sides of the fast path's threshold, all over the octahedron).

@@ -101,6 +101,15 @@ std::vector<Block> PartitionObject(std::vector<Sample>&& samples, int objectId, 
 void PartitionObject(std::vector<Sample>&& samples, int objectId, const PartitionParams& params,
                      const std::function<void(Block&& block)>& emit);
 
+/// The same blocks as PartitionObject over the same samples in their stored form (`records`:
+/// chunks of whole kSampleBytes records, concatenated in order, all of objectId), already
+/// encoded: each block is gathered from the records themselves (padding copies get the repeat
+/// flag) instead of being decoded and encoded again, which gives the same bytes because
+/// decoding and re-encoding a stored sample is exact. Only positions are decoded for a 3-D
+/// partition. Consumes `records`; emit runs on the calling thread, in tree order.
+void PartitionEncoded(std::vector<std::vector<uint8_t>>&& records, int objectId, const PartitionParams& params,
+                      const std::function<void(EncodedBlock&& block)>& emit);
+
 /// Turns one leaf into a block: pads it to blockSamples with repeats of its own samples
 /// (flagged, chosen without replacement while possible, Rng from SeedFrom(seed, objectId,
 /// blockIndex)), shuffles it (Fisher-Yates, same kind of seed) and computes its bounds.

@@ -110,6 +110,8 @@ void EncodeSample(const Sample& s, uint8_t* out);
 Sample DecodeSample(const uint8_t* in);
 /// The flag bits of an encoded sample (DecodeSample keeps only bit 0).
 uint16_t EncodedSampleFlags(const uint8_t* in);
+/// The position of an encoded sample (its first 12 bytes), without decoding the rest.
+Vec3f EncodedPosition(const uint8_t* in);
 
 
 /// A block in its stored form with its index entry (file and offset not yet known), or the
