@@ -1,6 +1,5 @@
 // The `smoe` command: registers the subcommands and is the only place that catches errors.
 #include <cstdio>
-#include <cstring>
 #include <exception>
 
 #include "commands.h"
@@ -8,8 +7,6 @@
 #include "smoe/core/memory.h"
 
 int main(int argc, char** argv) {
-  // Preprocessing fills and frees hundreds of MiB of sample arrays (core/memory.h).
-  if (argc > 1 && std::strcmp(argv[1], "preprocess") == 0) smoe::UseHugePages(argv);
   smoe::ReuseFreedMemory();
   CLI::App app{"smoe: surface light fields modelled with a Steered Mixture-of-Experts"};
   app.require_subcommand(1);

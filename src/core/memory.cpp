@@ -2,8 +2,6 @@
 // (proc(5)). ReuseFreedMemory: glibc's mallopt(3) M_MMAP_THRESHOLD and M_TRIM_THRESHOLD.
 #include "smoe/core/memory.h"
 
-#include <cstdlib>
-#include <cstring>
 #include <fstream>
 #include <string>
 
@@ -43,25 +41,6 @@ bool ReuseFreedMemory(bool oneArena) {
 #else
   (void)oneArena;
   return false;
-#endif
-}
-
-void UseHugePages(char** argv) {
-#if defined(__GLIBC__) && (__GLIBC__ > 2 || (__GLIBC__ == 2 && __GLIBC_MINOR__ >= 35))
-  const char* off = std::getenv("SMOE_HUGE_PAGES");
-  if (off && std::strcmp(off, "0") == 0) return;
-  const char* tunables = std::getenv("GLIBC_TUNABLES");
-  if (tunables && std::strstr(tunables, "glibc.malloc.hugetlb")) return;  // set (also by a previous exec)
-  std::string value = tunables && *tunables ? std::string(tunables) + ":" : std::string();
-  value += "glibc.malloc.hugetlb=1";
-  if (setenv("GLIBC_TUNABLES", value.c_str(), 1) != 0) return;
-  execv("/proc/self/exe", argv);
-  // exec failed (no /proc, say): carry on without huge pages, and do not leave the setting to
-  // child processes that would not expect it.
-  if (tunables) setenv("GLIBC_TUNABLES", tunables, 1);
-  else unsetenv("GLIBC_TUNABLES");
-#else
-  (void)argv;
 #endif
 }
 

@@ -439,52 +439,69 @@ void PartitionObject(std::vector<Sample>&& samples, int objectId, const Partitio
 
 void PartitionEncoded(std::vector<std::vector<uint8_t>>&& records, int objectId, const PartitionParams& params,
                       const std::function<void(EncodedBlock&&)>& emit) {
-  std::vector<const uint8_t*> record;  // sample i's stored bytes
-  for (const std::vector<uint8_t>& c : records) {
-    SMOE_CHECK_EQ(c.size() % kSampleBytes, size_t(0));
-    for (size_t at = 0; at < c.size(); at += kSampleBytes) record.push_back(c.data() + at);
+  // One contiguous array of records (each chunk released once copied).
+  std::vector<uint8_t> all;
+  if (records.size() == 1) {
+    all = std::move(records[0]);
+  } else {
+    size_t bytes = 0;
+    for (const std::vector<uint8_t>& c : records) bytes += c.size();
+    all.reserve(bytes);
+    for (std::vector<uint8_t>& c : records) {
+      all.insert(all.end(), c.begin(), c.end());
+      std::vector<uint8_t>().swap(c);
+    }
   }
-  const int64_t n = int64_t(record.size());
+  std::vector<std::vector<uint8_t>>().swap(records);
+  SMOE_CHECK_EQ(all.size() % kSampleBytes, size_t(0));
+  const int64_t n = int64_t(all.size() / kSampleBytes);
+  const uint8_t* record = all.data();
   PartitionTree tree;
   {
     // The tree needs positions, and directions only in 6-D.
     const bool full = params.space == PartitionSpace::Space6D;
-    std::vector<Sample> samples(record.size());
+    std::vector<Sample> samples(static_cast<size_t>(n));
     ParallelFor(n, kChunk, [&](int64_t b, int64_t e) {
       for (int64_t i = b; i < e; ++i) {
-        if (full) samples[size_t(i)] = DecodeSample(record[size_t(i)]);
-        else samples[size_t(i)].position = EncodedPosition(record[size_t(i)]);
+        if (full) samples[size_t(i)] = DecodeSample(record + i * kSampleBytes);
+        else samples[size_t(i)].position = EncodedPosition(record + i * kSampleBytes);
       }
     });
     tree = BuildPartitionTree(samples, params);
   }
   EmitBlocks<EncodedBlock>(tree, params, [&](const PartitionNode& node, int64_t blockIndex) {
-    const std::vector<uint64_t> slots = BlockSlots(node.end - node.begin, objectId, blockIndex, params);
     EncodedBlock e;
+    // The leaf's records, gathered once (the only accesses spread over the whole bucket); the
+    // block's slots then index this small buffer. The flags become what EncodeSample writes:
+    // the repeat bit alone.
+    const int64_t m = node.end - node.begin;
+    std::vector<uint8_t> leaf(size_t(m) * kSampleBytes);
+    for (int64_t k = 0; k < m; ++k) {
+      uint8_t* out = leaf.data() + k * kSampleBytes;
+      std::memcpy(out, record + tree.order[size_t(node.begin + k)] * kSampleBytes, kSampleBytes);
+      out[22] = (EncodedSampleFlags(out) & kSampleFlagRepeat) ? uint8_t(kSampleFlagRepeat) : 0;
+      out[23] = 0;
+    }
+    const std::vector<uint64_t> slots = BlockSlots(m, objectId, blockIndex, params);
     e.info.objectId = objectId;
     e.info.count = int64_t(slots.size());
     e.info.bytes = e.info.count * kSampleBytes;
     e.bytes.resize(size_t(e.info.bytes));
     for (size_t k = 0; k < slots.size(); ++k) {
-      const uint8_t* in = record[size_t(tree.order[size_t(node.begin + int64_t(slots[k] & ~kRepeatSlot))])];
       uint8_t* out = e.bytes.data() + k * kSampleBytes;
-      std::memcpy(out, in, kSampleBytes);
-      // Flags as EncodeSample writes them: the repeat bit alone.
-      const bool repeat = (slots[k] & kRepeatSlot) || (EncodedSampleFlags(in) & kSampleFlagRepeat);
-      out[22] = repeat ? uint8_t(kSampleFlagRepeat) : 0;
-      out[23] = 0;
-      const Vec3f p = EncodedPosition(in);
+      std::memcpy(out, leaf.data() + (slots[k] & ~kRepeatSlot) * kSampleBytes, kSampleBytes);
+      if (slots[k] & kRepeatSlot) out[22] = uint8_t(kSampleFlagRepeat);
+      const Vec3f p = EncodedPosition(out);
       if (!p.allFinite()) {
         e.error = fmt::format("sample {} has a non-finite position", k);
         return e;
       }
       e.info.bounds.Extend(p);
-      e.info.paddingCount += repeat ? 1 : 0;
+      e.info.paddingCount += out[22] & kSampleFlagRepeat;
     }
     e.info.checksum = BlockChecksum(kSamplesVersion, e.bytes.data(), e.bytes.size());
     return e;
   }, emit);
-  std::vector<std::vector<uint8_t>>().swap(records);
 }
 
 std::vector<Block> PartitionObject(std::vector<Sample>&& samples, int objectId, const PartitionParams& params) {

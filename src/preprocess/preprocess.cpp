@@ -249,8 +249,12 @@ void GroupForBuckets(const Buckets& buckets, ViewSamples& v) {
   std::vector<int64_t> keys(n);
   for (size_t s = 0; s < n; ++s) keys[s] = buckets.Key(v.objectIds[s], EncodedPosition(v.encoded.data() + s * kSampleBytes));
   // A stable counting sort over the keys that occur (a view touches few buckets): the distinct
-  // keys in order, each sample's run, then every record copied to its run's next slot.
-  std::vector<int64_t> distinct = keys;
+  // keys in order, each sample's run, then every record copied to its run's next slot. The
+  // distinct keys are found among the heads of runs of equal consecutive keys (far fewer than
+  // the samples: neighbouring pixels mostly share a bucket).
+  std::vector<int64_t> distinct;
+  for (size_t s = 0; s < n; ++s)
+    if (s == 0 || keys[s] != keys[s - 1]) distinct.push_back(keys[s]);
   std::sort(distinct.begin(), distinct.end());
   distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
   std::vector<uint32_t> run(n);

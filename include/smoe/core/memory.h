@@ -17,14 +17,4 @@ int64_t ResidentBytes();
 /// (oneArena for `smoe preprocess`, before its worker threads start).
 bool ReuseFreedMemory(bool oneArena = false);
 
-/// Transparent huge pages for malloc's large blocks: when the environment does not set glibc's
-/// tunable glibc.malloc.hugetlb (glibc >= 2.35; it makes malloc madvise(MADV_HUGEPAGE) its
-/// mmapped blocks and heap, which the kernel's default THP mode "madvise" needs), re-executes the
-/// program (/proc/self/exe with argv) once with GLIBC_TUNABLES extended by
-/// glibc.malloc.hugetlb=1. Tunables are read only at start-up, hence the re-execution. Returns
-/// (doing nothing) when the tunable is already set, SMOE_HUGE_PAGES=0, the C library is not
-/// glibc, or exec fails. Measured on `smoe preprocess` in memory: a third less wall time, since
-/// half a gigabyte of fresh sample arrays otherwise costs a page fault per 4 KiB.
-void UseHugePages(char** argv);
-
 }  // namespace smoe
