@@ -7,6 +7,8 @@
 #   BENCH_FIT_LARGE=0, BENCH_RD=0, BENCH_PROXY=0 skip the fit convergence / render tables
 #                 (bench/fit_render.sh), the rate-distortion table (bench/rd.sh, ~6 min) and the
 #                 proxy sweep (bench/proxy.sh, ~4 min).
+#   BENCH_SECTIONS="preprocess partition samples" (any of them) re-measures only those sections
+#                 and replaces them in the existing BENCHMARKS.md.
 #   TMPDIR        where the temporary data sets and SAMPLES go (removed at exit).
 # Needs GNU time (/usr/bin/time, Debian package `time`, in scripts/install-deps.sh) for the peak
 # resident memory of preprocessing.
@@ -147,6 +149,42 @@ for b in json.load(sys.stdin)['benchmarks']:
 
 CPU=$(grep -m1 "model name" /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')
 THREADS=$(nproc)
+# BENCH_SECTIONS="preprocess partition samples" (any of those) re-measures only those sections
+# and replaces them in the existing BENCHMARKS.md (each section from its "## " title to the next).
+if [ -n "${BENCH_SECTIONS:-}" ]; then
+  [ -f "$OUT" ] || { echo "bench/run.sh: BENCH_SECTIONS needs an existing $OUT" >&2; exit 1; }
+  for s in $BENCH_SECTIONS; do
+    case "$s" in
+      preprocess | partition | samples) "${s}_section" >"$TMP/section-$s.md" ;;
+      *) echo "bench/run.sh: unknown section '$s' in BENCH_SECTIONS (preprocess, partition, samples)" >&2; exit 1 ;;
+    esac
+  done
+  python3 - "$OUT" "$TMP"/section-*.md <<'PY'
+import sys
+out, sections = sys.argv[1], sys.argv[2:]
+def split(text):
+    parts, cur = [], []
+    for line in text.splitlines(keepends=True):
+        if line.startswith("## ") and cur:
+            parts.append("".join(cur)); cur = []
+        cur.append(line)
+    parts.append("".join(cur))
+    return parts
+parts = split(open(out).read())
+for path in sections:
+    new = open(path).read().rstrip("\n") + "\n\n"
+    title = new.splitlines()[0]
+    hits = [i for i, p in enumerate(parts) if p.splitlines()[0] == title]
+    if len(hits) != 1:
+        sys.exit("bench/run.sh: %s has %d sections titled '%s'" % (out, len(hits), title))
+    parts[hits[0]] = new
+text = "".join(parts).rstrip("\n") + "\n"
+open(out + ".tmp", "w").write(text)
+PY
+  mv "$OUT.tmp" "$OUT"
+  echo "replaced the sections ${BENCH_SECTIONS} of $OUT"
+  exit 0
+fi
 {
   echo "# Benchmarks"
   echo

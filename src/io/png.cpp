@@ -1,7 +1,8 @@
 // PNG files through libpng 1.6's progressive-free "low level" read API (libpng manual, section
 // III: png_read_info, transformations, png_read_update_info, png_read_image, png_read_end).
 // The simplified API (png_image_*) is not used because it converts to sRGB or linear and
-// premultiplies for 16-bit output; smoe wants the stored values.
+// premultiplies for 16-bit output; smoe wants the stored values. Writing uses png_write_info,
+// png_write_image and png_write_end with libpng's default compression.
 //
 // libpng reports errors by longjmp to the jump buffer set with setjmp. A longjmp must not skip
 // C++ destructors, so each setjmp lives in a small function whose frame holds only plain data,
@@ -10,6 +11,7 @@
 
 #include <png.h>
 
+#include <cerrno>
 #include <csetjmp>
 #include <cstdio>
 #include <cstring>
@@ -94,6 +96,53 @@ struct PngReader {
   ~PngReader() { png_destroy_read_struct(&png, info ? &info : nullptr, nullptr); }
 };
 
+// A read in progress: the file's bytes, libpng's structures reading them, and the header.
+struct PngDecoder {
+  std::vector<uint8_t> bytes;
+  Source src;
+  PngReader reader;
+  Header header;
+};
+
+// Reads the file and its chunks up to the image data (the whole file is read: PNG views are
+// small, and ancillary chunks may precede the data), or throws naming the file.
+void Start(const std::string& path, PngDecoder& d) {
+  d.bytes = FileBytes(path);
+  if (d.bytes.size() < 8 || png_sig_cmp(d.bytes.data(), 0, 8) != 0)
+    throw Error("cannot read image '{}': not a PNG file", path);
+  d.src.bytes = d.bytes.data();
+  d.src.size = d.bytes.size();
+  d.reader.png = png_create_read_struct(PNG_LIBPNG_VER_STRING, &d.src, OnError, OnWarning);
+  if (!d.reader.png) throw Error("cannot read image '{}': libpng could not start", path);
+  d.reader.info = png_create_info_struct(d.reader.png);
+  if (!d.reader.info) throw Error("cannot read image '{}': libpng could not start", path);
+  png_set_read_fn(d.reader.png, &d.src, ReadBytes);
+  if (!ReadHeader(d.reader.png, d.reader.info, &d.header)) throw Error("cannot read image '{}': {}", path, d.src.error);
+}
+
+struct PngWriter {
+  png_structp png = nullptr;
+  png_infop info = nullptr;
+  FILE* file = nullptr;
+  ~PngWriter() {
+    png_destroy_write_struct(&png, info ? &info : nullptr);
+    if (file) std::fclose(file);
+  }
+};
+
+bool WriteRows(png_structp png, png_infop info, png_uint_32 w, png_uint_32 h, int bits, int colourType,
+               png_bytepp rows) {
+  if (setjmp(png_jmpbuf(png))) return false;
+  png_set_IHDR(png, info, w, h, bits, colourType, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
+               PNG_FILTER_TYPE_DEFAULT);
+  png_write_info(png, info);
+  const uint16_t one = 1;
+  if (bits == 16 && *reinterpret_cast<const uint8_t*>(&one) == 1) png_set_swap(png);
+  png_write_image(png, rows);
+  png_write_end(png, nullptr);
+  return true;
+}
+
 }  // namespace
 
 bool IsPngFile(const std::string& path) {
@@ -102,21 +151,48 @@ bool IsPngFile(const std::string& path) {
   return f.read(reinterpret_cast<char*>(sig), 8) && png_sig_cmp(sig, 0, 8) == 0;
 }
 
+PngPixels ReadPngHeader(const std::string& path) {
+  PngDecoder d;
+  Start(path, d);
+  PngPixels out;
+  out.width = int(d.header.width);
+  out.height = int(d.header.height);
+  out.channels = d.header.channels;
+  out.bits = d.header.bits;
+  return out;
+}
+
+void WritePng(const std::string& path, int width, int height, int channels, int bits, const void* data) {
+  if (width <= 0 || height <= 0 || channels < 1 || channels > 4 || (bits != 8 && bits != 16))
+    throw Error("cannot write image '{}': PNG needs 1 to 4 channels of 8 or 16 bits, got {}x{}x{} of {} bits", path,
+                width, height, channels, bits);
+  Source err;  // only its error buffer is used
+  PngWriter w;
+  w.png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &err, OnError, OnWarning);
+  if (!w.png) throw Error("cannot write image '{}': libpng could not start", path);
+  w.info = png_create_info_struct(w.png);
+  if (!w.info) throw Error("cannot write image '{}': libpng could not start", path);
+  w.file = std::fopen(path.c_str(), "wb");
+  if (!w.file) throw Error("cannot write image '{}': {}", path, std::strerror(errno));
+  png_init_io(w.png, w.file);
+  static const int kColourType[5] = {0, PNG_COLOR_TYPE_GRAY, PNG_COLOR_TYPE_GRAY_ALPHA, PNG_COLOR_TYPE_RGB,
+                                     PNG_COLOR_TYPE_RGB_ALPHA};
+  const size_t rowBytes = size_t(width) * size_t(channels) * size_t(bits / 8);
+  std::vector<png_bytep> rows(static_cast<size_t>(height));
+  // libpng's row pointers are not const; it does not write through them when writing.
+  auto* base = static_cast<png_bytep>(const_cast<void*>(data));
+  for (int y = 0; y < height; ++y) rows[size_t(y)] = base + size_t(y) * rowBytes;
+  if (!WriteRows(w.png, w.info, png_uint_32(width), png_uint_32(height), bits, kColourType[channels], rows.data()))
+    throw Error("cannot write image '{}': {}", path, err.error);
+  const int closed = std::fclose(w.file);
+  w.file = nullptr;
+  if (closed != 0) throw Error("cannot write image '{}': {} (disk full?)", path, std::strerror(errno));
+}
+
 PngPixels ReadPng(const std::string& path, int64_t maxPixels) {
-  const std::vector<uint8_t> bytes = FileBytes(path);
-  if (bytes.size() < 8 || png_sig_cmp(bytes.data(), 0, 8) != 0)
-    throw Error("cannot read image '{}': not a PNG file", path);
-  Source src;
-  src.bytes = bytes.data();
-  src.size = bytes.size();
-  PngReader r;
-  r.png = png_create_read_struct(PNG_LIBPNG_VER_STRING, &src, OnError, OnWarning);
-  if (!r.png) throw Error("cannot read image '{}': libpng could not start", path);
-  r.info = png_create_info_struct(r.png);
-  if (!r.info) throw Error("cannot read image '{}': libpng could not start", path);
-  png_set_read_fn(r.png, &src, ReadBytes);
-  Header h;
-  if (!ReadHeader(r.png, r.info, &h)) throw Error("cannot read image '{}': {}", path, src.error);
+  PngDecoder d;
+  Start(path, d);
+  const Header& h = d.header;
   if (h.width == 0 || h.height == 0 || h.channels < 1 || h.channels > 4 || (h.bits != 8 && h.bits != 16))
     throw Error("cannot read image '{}': unsupported PNG layout ({}x{}, {} channels of {} bits)", path, h.width,
                 h.height, h.channels, h.bits);
@@ -140,7 +216,7 @@ PngPixels ReadPng(const std::string& path, int64_t maxPixels) {
     throw Error("cannot read image '{}': unexpected PNG row size {}", path, h.rowBytes);
   std::vector<png_bytep> rows(h.height);
   for (png_uint_32 y = 0; y < h.height; ++y) rows[y] = base + size_t(y) * h.rowBytes;
-  if (!ReadRows(r.png, r.info, rows.data())) throw Error("cannot read image '{}': {}", path, src.error);
+  if (!ReadRows(d.reader.png, d.reader.info, rows.data())) throw Error("cannot read image '{}': {}", path, d.src.error);
   return out;
 }
 

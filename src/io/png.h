@@ -1,5 +1,5 @@
 #pragma once
-// PNG decoding through libpng, private to the io stage: image.cpp reads PNG files here because
+// PNG decoding and encoding through libpng, private to the io stage: image.cpp reads PNG files here because
 // OpenImageIO's PNG reader took 4.7-5.5 ms per 512x512 RGB image against 2.7-3.1 ms for libpng
 // itself (preprocessing decodes every training view; BENCHMARKS.md). src/io/png.cpp is the only
 // file that includes libpng.
@@ -24,5 +24,11 @@ bool IsPngFile(const std::string& path);
 /// Decodes the whole file; throws smoe::Error naming the file (and libpng's reason) when it is
 /// missing, truncated, corrupt (a critical chunk's CRC) or larger than maxPixels.
 PngPixels ReadPng(const std::string& path, int64_t maxPixels);
+/// The header only: size, channels and bits after the expansions ReadPng applies (data empty).
+PngPixels ReadPngHeader(const std::string& path);
+/// Writes 8- or 16-bit (native byte order) samples, 1 to 4 channels, to `path` (not atomic:
+/// callers write a temporary file and rename it). Alpha is stored straight, as PNG defines it.
+/// Throws smoe::Error naming the file.
+void WritePng(const std::string& path, int width, int height, int channels, int bits, const void* data);
 
 }  // namespace smoe

@@ -445,11 +445,12 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
     maxPixels = std::max(maxPixels, px);
     totalPixels += px;
   }
-  // A bucket being partitioned: its stored bytes while they are decoded, the decoded samples, the
-  // blocks they are copied into, and index arrays.
+  // A bucket being partitioned: its stored bytes, the samples decoded for the tree, the blocks
+  // gathered from the stored bytes, and index arrays.
   const int64_t bytesPerSample = int64_t(sizeof(Sample)) * 2 + kSampleBytes + 16;
-  // What the process holds before any work (code and the shared libraries it maps, about
-  // 130 MiB with OpenImageIO's dependencies; the proxy and Embree's BVH are built by now) counts
+  // What the process holds before any work (code and the shared libraries it maps: ~10 MiB when
+  // only PNG files were read, ~130 MiB once smoe's OpenImageIO module is loaded, for EXR depth
+  // say; the proxy and Embree's BVH are built by now) counts
   // towards peak RSS. The partition's plan (bucket grid, leaf sizes, in memory or not) shapes the
   // blocks, so it must not depend on what this run happens to measure (the same input and
   // --memory must give the same bytes): it assumes kPlanBaseBytes for that part. The measured
@@ -480,7 +481,7 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   const int kBucketsInFlight = 2;
   const int64_t leafCapacity = params.maxBucketSamples > 0 ? params.maxBucketSamples
                                                            : std::max<int64_t>(params.partition.blockSamples, planCapacity / kBucketsInFlight);
-  // A view in flight holds its decoded image (float RGB, plus OpenImageIO's 8-bit read buffer),
+  // A view in flight holds its decoded image (float RGB, plus the 8-bit decode buffer),
   // the depth and ID maps when they are read, per pixel at most one stored sample and its grouped
   // copy, keys and order, object ID, and miss colour.
   const bool useDepth = params.depth == DepthSource::Dataset;

@@ -167,6 +167,60 @@ TEST(Png, ColourKeyBecomesAlpha) {
   ExpectSameAsOiio(path, img);
 }
 
+// smoe's PNG writer (libpng) against OpenImageIO's reader: every layout WritePng8/16 accept.
+TEST(Png, WrittenFilesReadTheSameThroughOpenImageIO) {
+  const std::string dir = test::TempDir();
+  for (int channels : {1, 2, 3, 4}) {
+    std::vector<uint8_t> d8(size_t(W * H * channels));
+    std::vector<uint16_t> d16(d8.size());
+    for (size_t i = 0; i < d8.size(); ++i) {
+      d8[i] = uint8_t((i * 37 + 11) % 256);
+      d16[i] = uint16_t((i * 7919 + 3) % 65536);
+    }
+    const std::string p8 = dir + "/w8-" + std::to_string(channels) + ".png";
+    const std::string p16 = dir + "/w16-" + std::to_string(channels) + ".png";
+    WritePng8(p8, W, H, channels, d8);
+    WritePng16(p16, W, H, channels, d16);
+    const ImageF a = ReadImage(p8), b = ReadImage(p16);
+    ASSERT_EQ(a.channels, channels);
+    for (size_t i = 0; i < d8.size(); ++i) {
+      ASSERT_EQ(a.pixels[i], d8[i] / 255.f);
+      ASSERT_EQ(b.pixels[i], float(d16[i]) / 65535.f);
+    }
+    ExpectSameAsOiio(p8, a);
+    ExpectSameAsOiio(p16, b);
+    const ImageInfo info = ReadImageInfo(p16);
+    EXPECT_EQ(info.bitsPerChannel, 16);
+    EXPECT_EQ(info.channelNames, a.channelNames);
+  }
+}
+
+bool OpenImageIOIsMapped() {
+  std::ifstream maps("/proc/self/maps");
+  std::string line;
+  while (std::getline(maps, line))
+    if (line.find("libOpenImageIO") != std::string::npos) return true;
+  return false;
+}
+
+// PNG files never need OpenImageIO: its module (and its ~260 libraries) is loaded only for
+// another format. Each test runs in its own process under ctest; run alone, an earlier test may
+// have loaded it already.
+TEST(Png, OpenImageIOIsLoadedOnlyForOtherFormats) {
+  if (OpenImageIOIsMapped()) GTEST_SKIP() << "OpenImageIO was loaded by an earlier test of this process";
+  const std::string dir = test::TempDir();
+  WritePng8(dir + "/a.png", W, H, 3, std::vector<uint8_t>(size_t(W * H * 3), 7));
+  WritePng16(dir + "/b.png", W, H, 1, std::vector<uint16_t>(size_t(W * H), 700));
+  EXPECT_EQ(ReadImageInfo(dir + "/a.png").channels, 3);
+  EXPECT_EQ(ReadImage(dir + "/a.png").pixels[0], 7 / 255.f);
+  int w = 0, h = 0;
+  EXPECT_EQ(ReadImageU16(dir + "/b.png", w, h)[0], 700);
+  EXPECT_FALSE(OpenImageIOIsMapped());
+  WriteExr(dir + "/c.exr", W, H, {"Z"}, std::vector<float>(size_t(W * H), 2.5f));
+  EXPECT_TRUE(OpenImageIOIsMapped());
+  EXPECT_EQ(ReadImage(dir + "/c.exr").pixels[3], 2.5f);
+}
+
 TEST(Png, TruncatedOrCorruptFilesNameTheFile) {
   const std::string dir = test::TempDir();
   std::vector<Bytes> rows(64, Bytes(64 * 3));

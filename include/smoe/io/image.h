@@ -1,5 +1,6 @@
 #pragma once
-/// Image files through OpenImageIO; src/io/image.cpp is the only file that includes it.
+/// Image files: PNG through libpng (src/io/png.cpp), other formats (EXR, HDR, ...) through
+/// OpenImageIO in a module loaded on first use (src/io/oiio_module.h, src/io/oiio/).
 #include <cstdint>
 #include <string>
 #include <vector>
