@@ -59,7 +59,9 @@ void AddPreprocessCommand(CLI::App& app) {
     p.Validate();
     ThreadLimit limit(o.threads);
     const auto start = std::chrono::steady_clock::now();
-    const Dataset ds = ReadDataset(o.dataset);
+    // Depth maps and object IDs are read only with --depth dataset.
+    const bool depth = p.depth == DepthSource::Dataset;
+    const Dataset ds = ReadDataset(o.dataset, DatasetFileChecks{true, depth, true, depth});
     const Scene proxy = LoadGltf(o.proxy);
     const SamplesIndex index = Preprocess(ds, proxy, p, o.out);
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

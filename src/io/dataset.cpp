@@ -446,18 +446,21 @@ void CheckImageFile(const std::string& where, const char* what, const std::strin
       throw Error("{}: {} '{}' has no channel '{}'", where, what, path, c);
 }
 
-void ValidateImages(const Dataset& d) {
+void ValidateImages(const Dataset& d, const DatasetFileChecks& checks) {
   for (size_t i = 0; i < d.frames.size(); ++i) {
     const Frame& f = d.frames[i];
     const std::string where = FrameWhere(d.sourceFile, int(i), f.filePath);
     if (d.format == DatasetFormat::Lightfield) {
-      CheckImageFile(where, "image", f.imagePath, f.camera, {"R", "G", "B", "Z"});
+      // Colour and depth share one EXR.
+      if (checks.images || checks.depth)
+        CheckImageFile(where, "image", f.imagePath, f.camera,
+                       checks.depth ? std::vector<std::string>{"R", "G", "B", "Z"} : std::vector<std::string>{"R", "G", "B"});
       continue;
     }
-    CheckImageFile(where, "image", f.imagePath, f.camera, {});
-    if (!f.depthPath.empty()) CheckImageFile(where, "depth", f.depthPath, f.camera, {});
-    if (!f.maskPath.empty()) CheckImageFile(where, "mask", f.maskPath, f.camera, {});
-    if (!f.objectIdPath.empty()) CheckImageFile(where, "object IDs", f.objectIdPath, f.camera, {});
+    if (checks.images) CheckImageFile(where, "image", f.imagePath, f.camera, {});
+    if (checks.depth && !f.depthPath.empty()) CheckImageFile(where, "depth", f.depthPath, f.camera, {});
+    if (checks.masks && !f.maskPath.empty()) CheckImageFile(where, "mask", f.maskPath, f.camera, {});
+    if (checks.objectIds && !f.objectIdPath.empty()) CheckImageFile(where, "object IDs", f.objectIdPath, f.camera, {});
   }
 }
 
@@ -563,6 +566,10 @@ std::vector<int> Dataset::Split(const std::string& split) const {
 }
 
 Dataset ReadDataset(const std::string& path, bool requireImages) {
+  return ReadDataset(path, requireImages ? DatasetFileChecks{} : DatasetFileChecks{false, false, false, false});
+}
+
+Dataset ReadDataset(const std::string& path, const DatasetFileChecks& checks) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw Error("cannot read data set '{}': no such file or folder", path);
   Dataset d;
@@ -591,7 +598,7 @@ Dataset ReadDataset(const std::string& path, bool requireImages) {
     }
   }
   if (d.frames.empty()) throw Error("data set '{}' has no frames", d.sourceFile);
-  if (requireImages) ValidateImages(d);
+  ValidateImages(d, checks);
   return d;
 }
 

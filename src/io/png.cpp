@@ -78,14 +78,15 @@ bool ReadRows(png_structp png, png_infop info, png_bytepp rows) {
   return true;
 }
 
-std::vector<uint8_t> FileBytes(const std::string& path) {
+// The file's bytes, or only its first maxBytes (the whole file when it is shorter).
+std::vector<uint8_t> FileBytes(const std::string& path, size_t maxBytes = SIZE_MAX) {
   std::ifstream f(path, std::ios::binary | std::ios::ate);
   if (!f) throw Error("cannot read image '{}': cannot open the file", path);
   const std::streamoff n = f.tellg();
   if (n < 0) throw Error("cannot read image '{}': cannot read the file", path);
-  std::vector<uint8_t> bytes(static_cast<size_t>(n));
+  std::vector<uint8_t> bytes(std::min(static_cast<size_t>(n), maxBytes));
   f.seekg(0);
-  if (n > 0 && !f.read(reinterpret_cast<char*>(bytes.data()), n))
+  if (!bytes.empty() && !f.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(bytes.size())))
     throw Error("cannot read image '{}': cannot read the file", path);
   return bytes;
 }
@@ -93,6 +94,9 @@ std::vector<uint8_t> FileBytes(const std::string& path) {
 struct PngReader {
   png_structp png = nullptr;
   png_infop info = nullptr;
+  PngReader() = default;
+  PngReader(const PngReader&) = delete;
+  PngReader& operator=(const PngReader&) = delete;
   ~PngReader() { png_destroy_read_struct(&png, info ? &info : nullptr, nullptr); }
 };
 
@@ -104,10 +108,10 @@ struct PngDecoder {
   Header header;
 };
 
-// Reads the file and its chunks up to the image data (the whole file is read: PNG views are
-// small, and ancillary chunks may precede the data), or throws naming the file.
-void Start(const std::string& path, PngDecoder& d) {
-  d.bytes = FileBytes(path);
+// Reads the file (or its first maxBytes) and its chunks up to the image data, or throws naming
+// the file.
+void Start(const std::string& path, PngDecoder& d, size_t maxBytes = SIZE_MAX) {
+  d.bytes = FileBytes(path, maxBytes);
   if (d.bytes.size() < 8 || png_sig_cmp(d.bytes.data(), 0, 8) != 0)
     throw Error("cannot read image '{}': not a PNG file", path);
   d.src.bytes = d.bytes.data();
@@ -124,6 +128,9 @@ struct PngWriter {
   png_structp png = nullptr;
   png_infop info = nullptr;
   FILE* file = nullptr;
+  PngWriter() = default;
+  PngWriter(const PngWriter&) = delete;
+  PngWriter& operator=(const PngWriter&) = delete;
   ~PngWriter() {
     png_destroy_write_struct(&png, info ? &info : nullptr);
     if (file) std::fclose(file);
@@ -152,14 +159,29 @@ bool IsPngFile(const std::string& path) {
 }
 
 PngPixels ReadPngHeader(const std::string& path) {
-  PngDecoder d;
-  Start(path, d);
-  PngPixels out;
-  out.width = int(d.header.width);
-  out.height = int(d.header.height);
-  out.channels = d.header.channels;
-  out.bits = d.header.bits;
-  return out;
+  auto header = [](const PngDecoder& d) {
+    PngPixels out;
+    out.width = int(d.header.width);
+    out.height = int(d.header.height);
+    out.channels = d.header.channels;
+    out.bits = d.header.bits;
+    return out;
+  };
+  // The chunks before the image data are usually a few hundred bytes: read a prefix, and the
+  // whole file only when the prefix ends before the first image data chunk.
+  constexpr size_t kPrefix = 64 << 10;
+  {
+    PngDecoder d;
+    try {
+      Start(path, d, kPrefix);
+      return header(d);
+    } catch (const Error&) {
+      if (d.bytes.size() < kPrefix) throw;  // that was the whole file
+    }
+  }
+  PngDecoder whole;
+  Start(path, whole);
+  return header(whole);
 }
 
 void WritePng(const std::string& path, int width, int height, int channels, int bits, const void* data) {

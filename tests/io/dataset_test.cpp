@@ -459,6 +459,26 @@ TEST(Dataset, DepthUnitApplies) {
   EXPECT_FLOAT_EQ(LoadFrame(d, 1).depthMeters[0], 0.0225f);
 }
 
+// A command checks only the files it reads: a broken depth map or ID map stops a full check
+// but not one that leaves depth and IDs out (preprocessing with proxy depth).
+TEST(Dataset, FileChecksCoverOnlyTheChosenKinds) {
+  SmallSet s = MakeSmallSet();
+  fs::remove(s.dir + "/depth/frame_00001.exr");
+  WritePng16(s.dir + "/ids/frame_00000.png", 2, 2, 1, std::vector<uint16_t>(4, 1));
+  const std::string all = ErrorOf([&] { ReadDataset(s.dir, DatasetFileChecks{}); });
+  EXPECT_CONTAINS(all, "ids/frame_00000.png");  // frame 0's IDs come first
+  EXPECT_CONTAINS(all, "2x2");
+  const std::string depth = ErrorOf([&] { ReadDataset(s.dir, DatasetFileChecks{true, true, true, false}); });
+  EXPECT_CONTAINS(depth, "depth/frame_00001.exr");
+  EXPECT_CONTAINS(depth, "no such file");
+  EXPECT_NO_THROW(ReadDataset(s.dir, DatasetFileChecks{true, false, true, false}));
+  const std::string ids = ErrorOf([&] { ReadDataset(s.dir, DatasetFileChecks{true, false, true, true}); });
+  EXPECT_CONTAINS(ids, "ids/frame_00000.png");
+  // Images are still checked.
+  WritePng8(s.dir + "/images/frame_00000.png", 5, 3, 3, std::vector<uint8_t>(45, 7));
+  EXPECT_CONTAINS(ErrorOf([&] { ReadDataset(s.dir, DatasetFileChecks{true, false, false, false}); }), "5x3");
+}
+
 TEST(Dataset, BadImagesNameFileAndFrame) {
   {
     // Missing image.

@@ -54,6 +54,16 @@ struct Dataset {
 /// of transforms_{train,val,test}.json reads the whole NeRF-synthetic folder.
 Dataset ReadDataset(const std::string& path, bool requireImages = true);
 
+/// Which files of every frame ReadDataset checks before any work (present, a readable header,
+/// the camera's size, the channels a format needs). A command checks the files it will read, so
+/// that, say, preprocessing with proxy depth neither needs nor opens the depth maps (EXR headers
+/// are read through OpenImageIO, which costs its loading).
+struct DatasetFileChecks {
+  bool images = true, depth = true, masks = true, objectIds = true;
+};
+/// ReadDataset with a choice of checks (requireImages = true checks all four kinds, false none).
+Dataset ReadDataset(const std::string& path, const DatasetFileChecks& checks);
+
 /// Writes the data set as our transforms.json (at path, a file) atomically: intrinsics at the
 /// top level (per frame where a frame differs), all three split lists, and every path relative
 /// to dataset.root (relative paths are written as they are when root is empty). Reading the
