@@ -168,18 +168,19 @@ SplitResult SplitOctree(const std::vector<Item<D>>& items, std::vector<Item<D>>&
   return r;
 }
 
-template <int D>
-PartitionTree BuildTree(const std::vector<Sample>& samples, const PartitionParams& params, double factor) {
+// point(i): sample i's partition coordinates (PartitionPoint), from decoded samples or from
+// their stored records.
+template <int D, typename Point>
+PartitionTree BuildTree(int64_t n, const Point& point, const PartitionParams& params, double factor) {
   PartitionTree tree;
   tree.dims = D;
   tree.directionFactor = D == 6 ? factor : 0.0;
-  const int64_t n = int64_t(samples.size());
   if (n == 0) return tree;
 
   std::vector<Item<D>> items(static_cast<size_t>(n));
   ParallelFor(n, kChunk, [&](int64_t b, int64_t e) {
     for (int64_t i = b; i < e; ++i) {
-      const std::array<float, 6> p = PartitionPoint(samples[size_t(i)], factor);
+      const std::array<float, 6> p = point(i);
       for (int k = 0; k < D; ++k) items[size_t(i)].c[k] = p[size_t(k)];
       items[size_t(i)].index = uint32_t(i);
     }
@@ -310,14 +311,49 @@ std::array<float, 6> PartitionPoint(const Sample& s, double directionFactor) {
           float(double(s.direction.z()) * directionFactor)};
 }
 
-double DirectionFactor(const std::vector<Sample>& samples, double directionScale) {
+namespace {
+
+template <typename Position>
+double DirectionFactorOf(int64_t n, const Position& position, double directionScale) {
   Vec3d lo = Vec3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
-  for (const Sample& s : samples) {
-    lo = lo.cwiseMin(s.position.cast<double>());
-    hi = hi.cwiseMax(s.position.cast<double>());
+  for (int64_t i = 0; i < n; ++i) {
+    const Vec3d p = position(i).template cast<double>();
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
   }
-  const double diagonal = samples.empty() ? 0.0 : (hi - lo).norm();
+  const double diagonal = n == 0 ? 0.0 : (hi - lo).norm();
   return diagonal > 0 && std::isfinite(diagonal) ? directionScale * diagonal : directionScale;
+}
+
+void CheckTreeSize(size_t n) {
+  if (n > size_t(std::numeric_limits<uint32_t>::max()))
+    throw Error("partition: {} samples in one object; at most {} are supported", n,
+                std::numeric_limits<uint32_t>::max());
+}
+
+// The tree over stored records (kSampleBytes each): the same as BuildPartitionTree over the
+// decoded samples, since positions are stored exactly and PartitionPoint reads the decoded
+// direction.
+PartitionTree BuildTreeOfRecords(const uint8_t* record, int64_t n, const PartitionParams& params) {
+  params.Validate();
+  CheckTreeSize(size_t(n));
+  auto position = [&](int64_t i) { return EncodedPosition(record + i * kSampleBytes); };
+  if (params.space == PartitionSpace::Space3D) {
+    return BuildTree<3>(n, [&](int64_t i) {
+      const Vec3f p = position(i);
+      return std::array<float, 6>{p.x(), p.y(), p.z(), 0.f, 0.f, 0.f};
+    }, params, 0.0);
+  }
+  const double factor = DirectionFactorOf(n, position, params.directionScale);
+  return BuildTree<6>(n, [&](int64_t i) { return PartitionPoint(DecodeSample(record + i * kSampleBytes), factor); },
+                      params, factor);
+}
+
+}  // namespace
+
+double DirectionFactor(const std::vector<Sample>& samples, double directionScale) {
+  return DirectionFactorOf(int64_t(samples.size()), [&](int64_t i) { return samples[size_t(i)].position; },
+                           directionScale);
 }
 
 int MedianCutDepth(int64_t n, int64_t blockSamples) {
@@ -330,11 +366,12 @@ int MedianCutDepth(int64_t n, int64_t blockSamples) {
 
 PartitionTree BuildPartitionTree(const std::vector<Sample>& samples, const PartitionParams& params) {
   params.Validate();
-  if (samples.size() > size_t(std::numeric_limits<uint32_t>::max()))
-    throw Error("partition: {} samples in one object; at most {} are supported", samples.size(),
-                std::numeric_limits<uint32_t>::max());
-  if (params.space == PartitionSpace::Space3D) return BuildTree<3>(samples, params, 0.0);
-  return BuildTree<6>(samples, params, DirectionFactor(samples, params.directionScale));
+  CheckTreeSize(samples.size());
+  const int64_t n = int64_t(samples.size());
+  const double factor = params.space == PartitionSpace::Space6D ? DirectionFactor(samples, params.directionScale) : 0.0;
+  auto point = [&](int64_t i) { return PartitionPoint(samples[size_t(i)], factor); };
+  if (params.space == PartitionSpace::Space3D) return BuildTree<3>(n, point, params, 0.0);
+  return BuildTree<6>(n, point, params, factor);
 }
 
 std::vector<std::vector<int64_t>> PartitionOctree(const std::vector<Sample>& samples, const PartitionParams& params) {
@@ -456,19 +493,7 @@ void PartitionEncoded(std::vector<std::vector<uint8_t>>&& records, int objectId,
   SMOE_CHECK_EQ(all.size() % kSampleBytes, size_t(0));
   const int64_t n = int64_t(all.size() / kSampleBytes);
   const uint8_t* record = all.data();
-  PartitionTree tree;
-  {
-    // The tree needs positions, and directions only in 6-D.
-    const bool full = params.space == PartitionSpace::Space6D;
-    std::vector<Sample> samples(static_cast<size_t>(n));
-    ParallelFor(n, kChunk, [&](int64_t b, int64_t e) {
-      for (int64_t i = b; i < e; ++i) {
-        if (full) samples[size_t(i)] = DecodeSample(record + i * kSampleBytes);
-        else samples[size_t(i)].position = EncodedPosition(record + i * kSampleBytes);
-      }
-    });
-    tree = BuildPartitionTree(samples, params);
-  }
+  const PartitionTree tree = BuildTreeOfRecords(record, n, params);
   EmitBlocks<EncodedBlock>(tree, params, [&](const PartitionNode& node, int64_t blockIndex) {
     EncodedBlock e;
     // The leaf's records, gathered once (the only accesses spread over the whole bucket); the

@@ -105,8 +105,9 @@ void PartitionObject(std::vector<Sample>&& samples, int objectId, const Partitio
 /// chunks of whole kSampleBytes records, concatenated in order, all of objectId), already
 /// encoded: each block is gathered from the records themselves (padding copies get the repeat
 /// flag) instead of being decoded and encoded again, which gives the same bytes because
-/// decoding and re-encoding a stored sample is exact. Only positions are decoded for a 3-D
-/// partition. Consumes `records`; emit runs on the calling thread, in tree order.
+/// decoding and re-encoding a stored sample is exact. The tree reads its coordinates straight
+/// from the records (a 3-D partition never decodes a direction); no decoded copy of the samples
+/// is held. Consumes `records`; emit runs on the calling thread, in tree order.
 void PartitionEncoded(std::vector<std::vector<uint8_t>>&& records, int objectId, const PartitionParams& params,
                       const std::function<void(EncodedBlock&& block)>& emit);
 
