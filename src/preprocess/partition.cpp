@@ -419,9 +419,9 @@ std::vector<uint64_t> BlockSlots(int64_t m, int objectId, int64_t blockIndex, co
   return s;
 }
 
-// Leaves are made into blocks in parallel batches of ~2M samples (memory bound), handed to
-// emit(leaf number, block) in order; a block depends only on its leaf and seed, so batching
-// changes nothing.
+// Leaves are made into blocks (make(leaf node, block index)) in parallel batches of ~2M samples
+// (memory bound) and handed to emit in tree order; a block depends only on its leaf and seed,
+// so batching changes nothing.
 template <typename B, typename Make>
 void EmitBlocks(const PartitionTree& tree, const PartitionParams& params, const Make& make,
                 const std::function<void(B&&)>& emit) {
@@ -467,7 +467,7 @@ void PartitionObject(std::vector<Sample>&& samples, int objectId, const Partitio
   const PartitionTree tree = BuildPartitionTree(samples, params);
   EmitBlocks<Block>(tree, params, [&](const PartitionNode& node, int64_t blockIndex) {
     std::vector<Sample> leaf;
-    leaf.reserve(size_t(std::max(node.end - node.begin, params.blockSamples)));
+    leaf.reserve(size_t(node.end - node.begin));
     for (int64_t k = node.begin; k < node.end; ++k) leaf.push_back(samples[size_t(tree.order[size_t(k)])]);
     return MakeBlock(std::move(leaf), objectId, blockIndex, params);
   }, emit);

@@ -445,8 +445,9 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
     maxPixels = std::max(maxPixels, px);
     totalPixels += px;
   }
-  // A bucket being partitioned: its stored bytes, the samples decoded for the tree, the blocks
-  // gathered from the stored bytes, and index arrays.
+  // A bucket being partitioned: its stored bytes, the tree's items and order, and the blocks
+  // gathered from the stored bytes (padding included). Sized when the partition decoded every
+  // sample (two 40-byte copies); kept, as a margin, because the plan shapes the output.
   const int64_t bytesPerSample = int64_t(sizeof(Sample)) * 2 + kSampleBytes + 16;
   // What the process holds before any work (code and the shared libraries it maps: ~10 MiB when
   // only PNG files were read, ~130 MiB once smoe's OpenImageIO module is loaded, for EXR depth
