@@ -70,6 +70,11 @@ set_target_properties(smoe_oiio PROPERTIES OUTPUT_NAME smoe_oiio PREFIX lib CXX_
 target_compile_definitions(smoe_io PRIVATE SMOE_OIIO_MODULE_DIR="$<TARGET_FILE_DIR:smoe_oiio>")
 smoe_stage(scene DEPS smoe_core smoe_io PRIVATE_DEPS TinyGLTF::TinyGLTF embree)
 smoe_stage(capture DEPS smoe_scene smoe_io smoe_core)
+# The sample encoder (OctEncodeArrays) is cloned for AVX-512, AVX2 and baseline x86-64 and must
+# give the same bytes in each: no fused multiply-adds (the AVX-512 clone could contract, the
+# others cannot), and no trapping maths, so that GCC vectorises its selects and float-to-int
+# conversions (values are unchanged; smoe never reads floating-point exception flags).
+set_source_files_properties(${CMAKE_SOURCE_DIR}/src/preprocess/samples.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-trapping-math")
 smoe_stage(preprocess DEPS smoe_scene smoe_io smoe_core PRIVATE_DEPS OpenMeshCore OpenMeshTools)
 smoe_stage(model DEPS smoe_core nlohmann_json::nlohmann_json)
 # The regression's kernel loops clamp before a float-to-int conversion (FastExp); GCC vectorises

@@ -132,8 +132,9 @@ samples_section() {
   local args="--benchmark_repetitions=5 --benchmark_report_aggregates_only=true"
   echo "## Sample encoding (stored 24-byte form), Google Benchmark"
   echo
-  echo "64k samples per iteration. \"random\": random unit directions (the precise octahedral encoder's four candidates);"
-  echo "\"decoded\": directions read back from SAMPLES (its fast path). Medians of 5 repetitions, 1 thread, $DATE."
+  echo "64k samples per iteration. \"random\": random unit directions; \"decoded\": directions read back from SAMPLES"
+  echo "(lattice directions). BM_EncodeSample encodes one sample per call, BM_EncodeSamples all 64k in one call (the"
+  echo "directions side by side in SIMD registers, as preprocessing does; the same bytes). Medians of 5 repetitions, 1 thread, $DATE."
   echo
   echo "Command: \`$BUILD/samples_bench $args\`"
   echo

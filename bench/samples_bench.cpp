@@ -1,8 +1,8 @@
 // Sample encoding (the stored 24-byte form of samples.cpp): every preprocessed sample is encoded
-// once when its view is reprojected and again when its block is written, and decoded when its
-// bucket is read back. Random unit directions ("random": a new octahedral cell and fold each
+// once, when its view is reprojected (EncodeBlock encodes the blocks of other writers), and
+// decoded when the fitter or the point renderer reads its block. Random unit directions ("random": a new octahedral cell and fold each
 // time, the worst case for branch prediction) and directions that already lie on the lattice
-// ("decoded": what re-encoding a read-back sample sees).
+// ("decoded": what re-encoding a read-back sample sees). EncodeSample is EncodeSamples of one.
 #include <benchmark/benchmark.h>
 
 #include <vector>
@@ -41,6 +41,21 @@ void BM_EncodeSample(benchmark::State& state) {
   state.SetLabel(state.range(0) ? "decoded" : "random");
 }
 BENCHMARK(BM_EncodeSample)->Arg(0)->Arg(1);
+
+// The same samples through EncodeSamples (directions encoded side by side, as preprocessing and
+// EncodeBlock do): the same bytes, per sample.
+void BM_EncodeSamples(benchmark::State& state) {
+  const std::vector<Sample> samples = RandomSamples(1 << 16, state.range(0) != 0);
+  std::vector<uint8_t> out(samples.size() * kSampleBytes);
+  for (auto _ : state) {
+    EncodeSamples(samples.data(), samples.size(), out.data());
+    benchmark::DoNotOptimize(out.data());
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(int64_t(state.iterations()) * int64_t(samples.size()));
+  state.SetLabel(state.range(0) ? "decoded" : "random");
+}
+BENCHMARK(BM_EncodeSamples)->Arg(0)->Arg(1);
 
 void BM_DecodeSample(benchmark::State& state) {
   const std::vector<Sample> samples = RandomSamples(1 << 16, false);

@@ -51,30 +51,18 @@ constexpr float kFarDepth = 1e9f;
 
 bool ValidDepth(float d) { return std::isfinite(d) && d > 0 && d < kFarDepth; }
 
-// Samples are quantised exactly as SAMPLES stores them, so that in-memory and out-of-core runs
-// (which round-trip through bucket files) agree bit for bit. The stored form is made once per
-// sample, here; later stages copy those bytes (buckets) or decode them (partition).
-void AppendQuantised(ViewSamples& out, bool decode, const Vec3f& position, const Vec3f& direction, const Vec3f& color) {
-  Sample s;
-  s.position = position;
-  s.direction = direction;
-  s.color = color.cwiseMax(0.f).cwiseMin(1.f);
-  const size_t at = out.encoded.size();
-  out.encoded.resize(at + kSampleBytes);
-  EncodeSample(s, out.encoded.data() + at);
-  if (decode) out.samples.push_back(DecodeSample(out.encoded.data() + at));
-}
+// Background estimate: a miss colour channel quantised to 16 bits (the histogram's bins). lround
+// of the clamped value without the libm call: the float product is exact in double, so adding
+// 0.5 there and truncating rounds half up exactly as lround does for values >= 0. NaN (an EXR can
+// hold one) counts as 0.
+uint16_t MissCode(float c) { return uint16_t(double((c > 0 ? std::min(c, 1.f) : 0.f) * 65535.f) + 0.5); }
 
 // Background estimate: exact median of the 16-bit quantised miss colours per channel, kept as
 // histograms so memory does not grow with the number of missed pixels.
 struct MissHistogram {
   std::vector<uint32_t> bins = std::vector<uint32_t>(3 * 65536, 0);
   int64_t count = 0;
-  // lround of the clamped value without the libm call: the float product is exact in double, so
-  // adding 0.5 there and truncating rounds half up exactly as lround does for values >= 0.
-  // NaN (an EXR can hold one) counts as 0.
-  static uint16_t Code(float c) { return uint16_t(double((c > 0 ? std::min(c, 1.f) : 0.f) * 65535.f) + 0.5); }
-  // Codes of (r, g, b) triples, as the reprojection workers quantise them.
+  // MissCode (r, g, b) triples, as the reprojection workers quantise them.
   void AddCodes(const std::vector<uint16_t>& codes) {
     for (size_t i = 0; i + 2 < codes.size(); i += 3)
       ++bins[codes[i]], ++bins[65536 + size_t(codes[i + 1])], ++bins[2 * 65536 + size_t(codes[i + 2])];
@@ -366,12 +354,30 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   if (decode) out.samples.reserve(size_t(out.pixels));
   out.encoded.reserve(size_t(out.pixels) * kSampleBytes);
   out.objectIds.reserve(size_t(out.pixels));
+  out.missCodes.reserve(3 * size_t(out.pixels));
   const Vec3d origin = cam.Center();
   const size_t W = size_t(cam.width);
   std::vector<Vec3d> rowDirs(W), dirs;
   const std::unique_ptr<bool[]> inside(new bool[W]);
   std::vector<int> rayPixel, hitObject(W);
   std::vector<float> hitDistance(W);
+  // A row's samples, quantised to their stored form together (EncodeSamples encodes directions
+  // side by side) and appended in pixel order. Samples are quantised exactly as SAMPLES stores
+  // them as they are produced, so that in-memory and out-of-core runs (which round-trip through
+  // bucket files) agree bit for bit; later stages copy these bytes (buckets, blocks).
+  std::vector<Sample> rowSamples;
+  rowSamples.reserve(W);
+  const auto addSample = [&](const Vec3f& position, const Vec3f& direction, const Vec3f& color, int object) {
+    Sample& s = rowSamples.emplace_back();
+    s.position = position;
+    s.direction = direction;
+    s.color = color.cwiseMax(0.f).cwiseMin(1.f);
+    out.objectIds.push_back(object);
+  };
+  const auto addMiss = [&](const Vec3f& color) {
+    ++out.skippedMiss;
+    for (int k = 0; k < 3; ++k) out.missCodes.push_back(MissCode(color[k]));
+  };
   dirs.reserve(W);
   rayPixel.reserve(W);
   for (int y = 0; y < cam.height; ++y) {
@@ -389,15 +395,15 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
     // One row of a camera is a coherent bundle (Embree's COHERENT flag pays off here). With
     // dataset depth the proxy is only asked for the object of pixels without an ID.
     if (!useDepth) proxy.IntersectFromOrigin(origin, dirs.data(), dirs.size(), hitDistance.data(), hitObject.data());
+    rowSamples.clear();
     for (size_t r = 0; r < dirs.size(); ++r) {
       const int x = rayPixel[r];
       const size_t p = size_t(y) * cam.width + x;
       const Vec3f color(img.rgb[3 * p], img.rgb[3 * p + 1], img.rgb[3 * p + 2]);
       const Vec3f dirToCamera = (-dirs[r]).cast<float>();
       if (!useDepth) {
-        if (hitObject[r] < 0) { ++out.skippedMiss; out.missColors.push_back(color); continue; }
-        AppendQuantised(out, decode, (origin + double(hitDistance[r]) * dirs[r]).cast<float>(), dirToCamera, color);
-        out.objectIds.push_back(hitObject[r]);
+        if (hitObject[r] < 0) addMiss(color);
+        else addSample((origin + double(hitDistance[r]) * dirs[r]).cast<float>(), dirToCamera, color, hitObject[r]);
         continue;
       }
       const double dist = DepthToDistance(cam, Vec2d(x + 0.5, y + 0.5), img.depthMeters[p], planarDepth);
@@ -411,10 +417,14 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
         const auto near = proxy.NearestObject(position, tolerance);
         if (near) object = *near;
       }
-      if (object < 0) { ++out.skippedMiss; out.missColors.push_back(color); continue; }
-      AppendQuantised(out, decode, position, dirToCamera, color);
-      out.objectIds.push_back(object);
+      if (object < 0) addMiss(color);
+      else addSample(position, dirToCamera, color, object);
     }
+    const size_t at = out.encoded.size();
+    out.encoded.resize(at + rowSamples.size() * kSampleBytes);
+    EncodeSamples(rowSamples.data(), rowSamples.size(), out.encoded.data() + at);
+    if (decode)
+      for (size_t i = 0; i < rowSamples.size(); ++i) out.samples.push_back(DecodeSample(out.encoded.data() + at + i * kSampleBytes));
   }
   return out;
 }
@@ -484,9 +494,9 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
                                                            : std::max<int64_t>(params.partition.blockSamples, planCapacity / kBucketsInFlight);
   // A view in flight holds its decoded image (float RGB, plus the 8-bit decode buffer),
   // the depth and ID maps when they are read, per pixel at most one stored sample and its grouped
-  // copy, keys and order, object ID, and miss colour.
+  // copy, keys and order, object ID, and quantised miss colour.
   const bool useDepth = params.depth == DepthSource::Dataset;
-  const int64_t bytesPerViewPixel = 12 + 3 + 1 + (useDepth ? 4 + 2 : 0) + 4 + 12 + 6 +
+  const int64_t bytesPerViewPixel = 12 + 3 + 1 + (useDepth ? 4 + 2 : 0) + 4 + 6 +
                                     2 * kSampleBytes + 8 + 4;
   const int batch = int(std::clamp<int64_t>(budget / 8 * 5 / std::max<int64_t>(1, maxPixels * bytesPerViewPixel), 1,
                                             std::max(1, 2 * MaxThreads())));
@@ -524,30 +534,18 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   // one thread while later views are being reprojected, so every run sees the samples in the
   // same order.
   // What a view in flight holds between its worker and the appending thread.
-  struct Slot {
-    ViewSamples v;
-    std::vector<uint16_t> missCodes;            // background estimate: quantised miss colours
-  };
-  std::vector<Slot> slots(static_cast<size_t>(batch));
+  std::vector<ViewSamples> slots(static_cast<size_t>(batch));
   ParallelOrdered(
       int64_t(frames.size()), batch,
       [&](int64_t i) {
-        Slot& slot = slots[size_t(i % batch)];
-        ViewSamples& v = slot.v;
+        ViewSamples& v = slots[size_t(i % batch)];
         v = ReprojectView(ds, frames[size_t(i)], caster, params, planar, objectMap, /*decode=*/false);
         GroupForBuckets(buckets, v);
-        // The histogram's integer counts do not depend on the order they are added in, so the
-        // colours are quantised here, in parallel.
-        slot.missCodes.resize(3 * v.missColors.size());
-        for (size_t c = 0; c < v.missColors.size(); ++c)
-          for (int k = 0; k < 3; ++k) slot.missCodes[3 * c + size_t(k)] = MissHistogram::Code(v.missColors[c][k]);
-        v.missColors = std::vector<Vec3f>();
         progress.Add();
       },
       [&](int64_t i) {
-        Slot& slot = slots[size_t(i % batch)];
-        ViewSamples& v = slot.v;
-        miss.AddCodes(slot.missCodes);
+        ViewSamples& v = slots[size_t(i % batch)];
+        miss.AddCodes(v.missCodes);
         stats.trainingPixels += v.pixels;
         stats.skippedMiss += v.skippedMiss;
         stats.skippedMasked += v.skippedMasked;

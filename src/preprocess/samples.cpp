@@ -85,67 +85,59 @@ double SnormToDouble(int16_t q) { return std::max(-1.0, double(q) / 32767.0); }
 // and (-u, +-1) both decode to x = 0 (1 - |v| = 0 times either sign), and (+-1, v), (+-1, -v)
 // to y = 0. The encoder keeps the one with the non-negative free coordinate, which is also what
 // encoding the decoded direction gives (SignNotZero(+-0) = +1), so decoding and encoding a stored
-// sample is exact everywhere and stored records can be copied instead of re-encoded.
-inline void CanonicalSeam(int16_t& qu, int16_t& qv) {
-  if (qv == 32767 || qv == -32767) qu = int16_t(std::abs(qu));
-  if (qu == 32767 || qu == -32767) qv = int16_t(std::abs(qv));
-}
+// sample is exact everywhere and stored records can be copied instead of re-encoded (the
+// canonical seam, applied at the end of OctEncodeArrays).
 
-// Unit vector -> two snorm16 (listing 1, then the precise variant: of the 4 lattice points around
-// the continuous solution, keep the one whose decoded direction is closest). It runs once per
-// sample when a view is reprojected and again when blocks are written, so it is written without
-// data-dependent branches beyond the fast path, and cloned for AVX2, where std::floor is one
-// instruction (vroundsd) and the four candidates fit one vector.
-__attribute__((target_clones("avx2", "default"))) void OctEncode(const Vec3f& dirIn, int16_t& qu, int16_t& qv) {
-  Vec3d d = dirIn.cast<double>();
-  const double l1 = std::abs(d.x()) + std::abs(d.y()) + std::abs(d.z());
-  if (!(l1 > 0) || !std::isfinite(l1)) d = Vec3d(0, 0, 1);
-  else d *= 1.0 / l1;
-  // The fold of the lower half, as selects rather than a branch (half of all directions fold).
-  const bool lower = d.z() < 0;
-  const double u = lower ? (1.0 - std::abs(d.y())) * SignNotZero(d.x()) : d.x();
-  const double v = lower ? (1.0 - std::abs(d.x())) * SignNotZero(d.y()) : d.y();
-  const double su = std::min(std::max(u, -1.0), 1.0) * 32767.0;
-  const double sv = std::min(std::max(v, -1.0), 1.0) * 32767.0;
-  // Fast path: within 0.03 lattice steps of a lattice point in both coordinates, the direction is
-  // at most 3 sqrt(2) x 0.03 / 32767 = 3.9e-6 rad from that point's direction (the bound in the
-  // header comment); distinct lattice directions are at least ~1.7e-5 rad apart, so no other
-  // point is closer. Directions decoded from SAMPLES (re-encoded when blocks are written) always
-  // take it.
-  const double ru = std::floor(su + 0.5), rv = std::floor(sv + 0.5);
-  if ((std::abs(su - ru) <= 0.03) & (std::abs(sv - rv) <= 0.03)) {
-    qu = int16_t(ru), qv = int16_t(rv);
-    CanonicalSeam(qu, qv);
-    return;
+// Unit vectors -> two snorm16 each (listing 1, then the precise variant: of the 4 lattice points
+// around the continuous solution, keep the one whose decoded direction is closest). It runs once
+// per sample when a view is reprojected, so it works on arrays: the loop body has no branches
+// (the fold onto the lower half, the candidates and the choice are selects), so the compiler
+// vectorises it across samples, 8 at a time in the AVX-512 clone (4 in AVX2, where std::floor is
+// one vroundpd). The clones compute the same bits: samples.cpp is built with -ffp-contract=off
+// (CMakeLists.txt), so no clone fuses a multiply and an add that another rounds twice.
+__attribute__((target_clones("avx512f", "avx2", "default")))
+void OctEncodeArrays(const float* xs, const float* ys, const float* zs, size_t n, int16_t* qus, int16_t* qvs) {
+  for (size_t i = 0; i < n; ++i) {
+    double x = xs[i], y = ys[i], z = zs[i];
+    const double l1 = std::abs(x) + std::abs(y) + std::abs(z);
+    // A zero, NaN or infinite input is stored as +Z.
+    const bool ok = l1 > 0 && l1 <= std::numeric_limits<double>::max();
+    const double inv = 1.0 / l1;
+    x = ok ? x * inv : 0.0;
+    y = ok ? y * inv : 0.0;
+    z = ok ? z * inv : 1.0;
+    const bool lower = z < 0;
+    const double u = lower ? (1.0 - std::abs(y)) * (x >= 0 ? 1.0 : -1.0) : x;
+    const double v = lower ? (1.0 - std::abs(x)) * (y >= 0 ? 1.0 : -1.0) : y;
+    const double su = std::min(std::max(u, -1.0), 1.0) * 32767.0;
+    const double sv = std::min(std::max(v, -1.0), 1.0) * 32767.0;
+    const double fu = std::floor(su), fv = std::floor(sv);
+    const double fu1 = std::min(fu + 1, 32767.0), fv1 = std::min(fv + 1, 32767.0);
+    // Cosine of candidate c with the direction: dot(c, d) / (|c| |d|). The four candidates lie
+    // within 1e-4 rad of d, so every dot is positive and, |d| being common, the largest cosine
+    // has the largest dot^2 / |c|^2. Each candidate is decoded as OctDecodeUnnormalised does.
+    const auto key = [&](double cu, double cv) {
+      const double a = cu * (1.0 / 32767.0), b = cv * (1.0 / 32767.0);
+      const double absA = std::abs(a), absB = std::abs(b);
+      const double cz = 1.0 - absA - absB;
+      const double cx = cz < 0 ? (1.0 - absB) * (a >= 0 ? 1.0 : -1.0) : a;
+      const double cy = cz < 0 ? (1.0 - absA) * (b >= 0 ? 1.0 : -1.0) : b;
+      const double dot = cx * x + cy * y + cz * z;
+      return dot * dot / (cx * cx + cy * cy + cz * cz);
+    };
+    const double k0 = key(fu, fv), k1 = key(fu1, fv), k2 = key(fu, fv1), k3 = key(fu1, fv1);
+    // Ties keep the first, in the order (fu, fv), (fu + 1, fv), (fu, fv + 1), (fu + 1, fv + 1).
+    double bu = fu, bv = fv, best = k0;
+    bu = k1 > best ? fu1 : bu, best = k1 > best ? k1 : best;
+    bu = k2 > best ? fu : bu, bv = k2 > best ? fv1 : bv, best = k2 > best ? k2 : best;
+    bu = k3 > best ? fu1 : bu, bv = k3 > best ? fv1 : bv;
+    // The canonical seam (above), as selects, in double: mixing double and int32 lanes in one
+    // loop keeps GCC 12 from vectorising it.
+    const double qu = std::abs(bv) == 32767.0 ? std::abs(bu) : bu;
+    const double qv = std::abs(qu) == 32767.0 ? std::abs(bv) : bv;
+    qus[i] = int16_t(qu);
+    qvs[i] = int16_t(qv);
   }
-  const double fu = std::floor(su), fv = std::floor(sv);
-  // Cosine of candidate c with the direction: dot(c, d) / (|c| |d|). The four candidates lie
-  // within 1e-4 rad of d, so every dot is positive and, |d| being common, the largest cosine has
-  // the largest dot^2 / |c|^2. The candidates are decoded side by side in a GCC vector (no
-  // branches: which candidates fold onto the lower half depends on the data and mispredicted
-  // branches cost more than the arithmetic). Ties keep the first, in the order (fu, fv),
-  // (fu + 1, fv), (fu, fv + 1), (fu + 1, fv + 1).
-  typedef double V4 __attribute__((vector_size(4 * sizeof(double))));
-  const V4 cu = {fu, std::min(fu + 1, 32767.0), fu, std::min(fu + 1, 32767.0)};
-  const V4 cv = {fv, fv, std::min(fv + 1, 32767.0), std::min(fv + 1, 32767.0)};
-  const V4 a = cu * (1.0 / 32767.0), b = cv * (1.0 / 32767.0);
-  const V4 absA = a < 0 ? -a : a, absB = b < 0 ? -b : b;
-  const V4 z = 1.0 - absA - absB;
-  const V4 one = {1.0, 1.0, 1.0, 1.0};
-  const V4 x = z < 0 ? (1.0 - absB) * (a >= 0 ? one : -one) : a;
-  const V4 y = z < 0 ? (1.0 - absA) * (b >= 0 ? one : -one) : b;
-  const V4 dot = x * d.x() + y * d.y() + z * d.z();
-  const V4 key = dot * dot / (x * x + y * y + z * z);
-  int best = 0;
-  double bestKey = key[0];
-  for (int i = 1; i < 4; ++i) {
-    const bool better = key[i] > bestKey;
-    best = better ? i : best;
-    bestKey = better ? key[i] : bestKey;
-  }
-  qu = int16_t(cu[best]);
-  qv = int16_t(cv[best]);
-  CanonicalSeam(qu, qv);
 }
 
 uint16_t ToUnorm16(float c) {
@@ -272,15 +264,31 @@ int64_t SamplesIndex::PaddingSamples() const {
   return n;
 }
 
-void EncodeSample(const Sample& s, uint8_t* out) {
-  for (int i = 0; i < 3; ++i) PutF32(out + 4 * i, s.position[i]);
-  int16_t qu = 0, qv = 0;
-  OctEncode(s.direction, qu, qv);
-  PutU16(out + 12, uint16_t(qu));
-  PutU16(out + 14, uint16_t(qv));
-  for (int i = 0; i < 3; ++i) PutU16(out + 16 + 2 * i, ToUnorm16(s.color[i]));
-  PutU16(out + 22, s.repeat ? kSampleFlagRepeat : 0);
+void EncodeSamples(const Sample* samples, size_t n, uint8_t* out) {
+  // Directions in structure-of-arrays chunks for OctEncodeArrays (small enough for the stack).
+  constexpr size_t kChunk = 256;
+  float x[kChunk], y[kChunk], z[kChunk];
+  int16_t qu[kChunk], qv[kChunk];
+  for (size_t c0 = 0; c0 < n; c0 += kChunk) {
+    const size_t m = std::min(kChunk, n - c0);
+    for (size_t i = 0; i < m; ++i) {
+      const Vec3f& d = samples[c0 + i].direction;
+      x[i] = d.x(), y[i] = d.y(), z[i] = d.z();
+    }
+    OctEncodeArrays(x, y, z, m, qu, qv);
+    for (size_t i = 0; i < m; ++i) {
+      const Sample& s = samples[c0 + i];
+      uint8_t* o = out + (c0 + i) * kSampleBytes;
+      for (int k = 0; k < 3; ++k) PutF32(o + 4 * k, s.position[k]);
+      PutU16(o + 12, uint16_t(qu[i]));
+      PutU16(o + 14, uint16_t(qv[i]));
+      for (int k = 0; k < 3; ++k) PutU16(o + 16 + 2 * k, ToUnorm16(s.color[k]));
+      PutU16(o + 22, s.repeat ? kSampleFlagRepeat : 0);
+    }
+  }
 }
+
+void EncodeSample(const Sample& s, uint8_t* out) { EncodeSamples(&s, 1, out); }
 
 Sample DecodeSample(const uint8_t* in) {
   Sample s;
@@ -376,8 +384,8 @@ EncodedBlock EncodeBlock(const Block& block) {
     if (!s.position.allFinite()) { e.error = fmt::format("sample {} has a non-finite position", i); return e; }
     e.info.bounds.Extend(s.position);
     e.info.paddingCount += s.repeat ? 1 : 0;
-    EncodeSample(s, e.bytes.data() + i * kSampleBytes);
   }
+  EncodeSamples(block.samples.data(), size_t(n), e.bytes.data());
   e.info.checksum = BlockChecksum(kSamplesVersion, e.bytes.data(), e.bytes.size());
   return e;
 }

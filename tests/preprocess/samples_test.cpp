@@ -7,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 
 #include "smoe/core/error.h"
 #include "smoe/core/fs.h"
@@ -208,9 +209,9 @@ TEST(SampleEncoding, EdgeOfTheOctahedralSquareHasOneCode) {
   EXPECT_GT(onEdge, 5000);  // the test does reach the edge
 }
 
-// The encoder's fast path takes the rounded lattice point for directions within 0.03 lattice
-// steps of one; it must agree with the brute-force closest point there too (directions near
-// lattice points, on both sides of the fast path's threshold, all over the octahedron).
+// Directions within 0.03, 0.1 and 0.5 lattice steps of a lattice point, all over the octahedron:
+// the encoder must keep the brute-force closest point (near lattice points the rounded one, far
+// from them whichever of the four neighbours is closest).
 TEST(SampleEncoding, DirectionsNearLatticePointsKeepTheClosestPoint) {
   Rng rng(43);
   const auto decode = [](int cu, int cv) {
@@ -248,6 +249,31 @@ TEST(SampleEncoding, DirectionsNearLatticePointsKeepTheClosestPoint) {
         ASSERT_LE(decode(cu, cv).dot(t), stored + 1e-15)
             << "lattice neighbour (" << du << ", " << dv << ") of (" << qu << ", " << qv << ") is closer for " << d.transpose();
       }
+  }
+}
+
+// EncodeSamples works in chunks of directions (SIMD across samples): every sample of a batch
+// longer than several chunks, degenerate ones among them, gets the bytes EncodeSample gives it
+// alone.
+TEST(SampleEncoding, BatchEncodingEqualsOneAtATime) {
+  Rng rng(53);
+  std::vector<Sample> samples(1000);
+  for (size_t i = 0; i < samples.size(); ++i) {
+    Sample& s = samples[i];
+    s.position = Vec3f(float(rng.Normal()), float(rng.Normal()), float(rng.Normal()));
+    s.direction = Vec3f(float(rng.Normal()), float(rng.Normal()), float(rng.Normal()));
+    if (i % 97 == 0) s.direction = Vec3f::Zero();
+    if (i % 89 == 0) s.direction[i % 3] = std::nanf("");
+    if (i % 83 == 0) s.direction[i % 3] = -std::numeric_limits<float>::infinity();
+    s.color = Vec3f(rng.Uniform(), rng.Uniform(), rng.Uniform());
+    s.repeat = i % 5 == 0;
+  }
+  std::vector<uint8_t> batch(samples.size() * kSampleBytes);
+  EncodeSamples(samples.data(), samples.size(), batch.data());
+  for (size_t i = 0; i < samples.size(); ++i) {
+    uint8_t one[kSampleBytes];
+    EncodeSample(samples[i], one);
+    ASSERT_EQ(std::memcmp(one, batch.data() + i * kSampleBytes, kSampleBytes), 0) << "sample " << i;
   }
 }
 

@@ -106,6 +106,9 @@ constexpr uint16_t kSampleFlagRepeat = 1;
 /// Encodes one sample to kSampleBytes bytes (direction and colour quantised; a zero or
 /// non-finite direction is stored as +Z, non-finite colour channels as 0).
 void EncodeSample(const Sample& s, uint8_t* out);
+/// EncodeSample for n samples into n * kSampleBytes bytes (the same bytes, several times faster:
+/// the directions are encoded side by side in SIMD registers).
+void EncodeSamples(const Sample* samples, size_t n, uint8_t* out);
 /// Decodes kSampleBytes bytes; the direction is unit length, the colour in [0, 1].
 Sample DecodeSample(const uint8_t* in);
 /// The flag bits of an encoded sample (DecodeSample keeps only bit 0).
