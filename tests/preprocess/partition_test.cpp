@@ -214,6 +214,31 @@ TEST(Partition, MedianCutLeavesShareOneDepthAndDifferByAtMostOne) {
   }
 }
 
+// The median cut selects through a histogram of its node's extent (SplitMedian): the sizes
+// and cells must stay exact where the histogram is no help, with many samples sharing a
+// coordinate (ties at the median) and with one far outlier that puts every other sample into
+// one bin.
+TEST(Partition, MedianCutIsExactWithTiesAndOutliers) {
+  for (int kind = 0; kind < 2; ++kind) {
+    std::vector<Sample> samples = SurfaceSamples(20011, 3);
+    for (size_t i = 0; i < samples.size(); ++i) {
+      Vec3f& p = samples[i].position;
+      if (kind == 0) p = Vec3f(std::round(p.x() * 2), std::round(p.y()), float(i % 3));  // few distinct values
+      if (kind == 1 && i == 7) p = Vec3f(1e6f, 0, 0);                                      // one outlier
+    }
+    const PartitionTree tree = BuildPartitionTree(samples, Params(PartitionType::MedianCut, PartitionSpace::Space3D, 300));
+    CheckTreeStructure(tree, samples);
+    int64_t lo = INT64_MAX, hi = 0;
+    for (int64_t l : tree.leaves) {
+      const PartitionNode& leaf = tree.nodes[size_t(l)];
+      lo = std::min(lo, leaf.end - leaf.begin);
+      hi = std::max(hi, leaf.end - leaf.begin);
+    }
+    EXPECT_EQ(tree.leaves.size(), size_t(1) << MedianCutDepth(20011, 300)) << "kind " << kind;
+    EXPECT_LE(hi - lo, 1) << "kind " << kind;
+  }
+}
+
 TEST(Partition, OctreeChildrenTileTheParentCell) {
   for (PartitionSpace space : {PartitionSpace::Space3D, PartitionSpace::Space6D}) {
     const std::vector<Sample> samples = SurfaceSamples(20000, 2);
