@@ -4,7 +4,8 @@
 // and written as a SAMPLES folder (samples.cpp).
 //
 // Out of core: views are reprojected in small parallel batches and appended, in view order, to
-// spatial bucket files (a coarse grid over the proxy's bounds, per object), so peak memory is
+// spatial bucket files (cells of a grid over each object's proxy bounds, grouped into buckets of
+// about half a partition's capacity from a sparse first pass: BucketLayout), so peak memory is
 // bounded by --memory whatever the data set's size; each bucket is then read back, split further
 // if it is still too large, and partitioned in memory. When everything fits in memory each object
 // is one bucket and the result equals the in-memory path exactly: samples are quantised to their
@@ -60,7 +61,9 @@ uint16_t MissCode(float c) { return uint16_t(double((c > 0 ? std::min(c, 1.f) : 
 // Background estimate: exact median of the 16-bit quantised miss colours per channel, kept as
 // histograms so memory does not grow with the number of missed pixels.
 struct MissHistogram {
-  std::vector<uint32_t> bins = std::vector<uint32_t>(3 * 65536, 0);
+  // 64-bit counts: a large data set's background (one colour, say black) can put more than 2^32
+  // missed pixels into one bin.
+  std::vector<uint64_t> bins = std::vector<uint64_t>(3 * 65536, 0);
   int64_t count = 0;
   // MissCode (r, g, b) triples, as the reprojection workers quantise them.
   void AddCodes(const std::vector<uint16_t>& codes) {
@@ -68,13 +71,17 @@ struct MissHistogram {
       ++bins[codes[i]], ++bins[65536 + size_t(codes[i + 1])], ++bins[2 * 65536 + size_t(codes[i + 2])];
     count += int64_t(codes.size() / 3);
   }
+  void Add(const MissHistogram& o) {
+    for (size_t i = 0; i < bins.size(); ++i) bins[i] += o.bins[i];
+    count += o.count;
+  }
   Vec3f Median() const {
     Vec3f m = Vec3f::Zero();
     if (count == 0) return m;
     for (int k = 0; k < 3; ++k) {
       int64_t acc = 0;
       for (int v = 0; v < 65536; ++v) {
-        acc += bins[size_t(k) * 65536 + v];
+        acc += int64_t(bins[size_t(k) * 65536 + v]);
         if (2 * acc >= count) { m[k] = float(v) / 65535.f; break; }
       }
     }
@@ -174,34 +181,68 @@ std::vector<int> MapObjects(const Dataset& ds, const Scene& proxy) {
   return map;
 }
 
-// Spatial buckets: per object, a regular grid over the object's proxy bounds (slightly padded,
-// since noisy depth can land off the proxy); bucket files hold encoded samples in view order.
+// Spatial buckets. In memory every object is one bucket (key = object). Out of core each object
+// has a regular grid of cells over its proxy bounds (slightly padded, since noisy depth can land
+// off the proxy), and every cell belongs to one bucket (bucketOfCell, see BucketLayout). Flushed
+// samples go to one spill file, appended in large sequential writes (a flush writes every bucket's
+// pending samples one after another); each bucket keeps the list of its segments there, in view
+// order. (A file per bucket, opened and appended at every flush, cost three times as long for
+// ~900 buckets.)
 struct Buckets {
+  struct Grid {
+    Bounds3f bounds;
+    int cells = 1;                       // per axis
+    Vec3f scale = Vec3f::Zero();         // cells / extent, per axis
+    std::vector<uint32_t> bucketOfCell;  // cells^3, x fastest
+    void SetCells(int n) {
+      cells = n;
+      scale = float(n) * bounds.Extent().cwiseMax(1e-30f).cwiseInverse();
+    }
+  };
   std::string folder;
-  int grid = 1;                      // cells per axis
-  std::vector<Bounds3f> objectBounds;
-  // Bucket key -> encoded samples not yet flushed, in chunks of up to kChunkBytes, so that an
+  std::vector<Grid> grids;               // per object; empty in memory
+  std::vector<int> objectOfBucket;       // bucket key -> object
+  // Per bucket key: encoded samples not yet flushed, in chunks of up to kChunkBytes, so that an
   // object held in memory grows without reallocating and copying what it already has.
   static constexpr size_t kChunkBytes = size_t(4) << 20;
-  std::map<int64_t, std::vector<std::vector<uint8_t>>> pending;
-  std::map<int64_t, int64_t> counts;               // bucket key -> samples
+  std::vector<std::vector<std::vector<uint8_t>>> pending;
+  std::vector<int64_t> counts;           // bucket key -> samples
+  std::vector<int64_t> dirty;            // keys with pending samples, in the order they came
   int64_t pendingBytes = 0;
+  struct Segment {
+    int64_t offset = 0, bytes = 0;
+  };
+  std::vector<std::vector<Segment>> segments;  // bucket key -> its flushed bytes in the spill file
+  std::ofstream spill;
+  int64_t spillBytes = 0;
 
-  int64_t Key(int object, const Vec3f& p) const {
-    if (grid == 1) return object;
-    const Bounds3f& b = objectBounds[object];
-    const Vec3f ext = b.Extent().cwiseMax(1e-30f);
+  void Init(int64_t keys) {
+    pending.assign(size_t(keys), {});
+    counts.assign(size_t(keys), 0);
+    segments.assign(size_t(keys), {});
+  }
+  std::string SpillPath() const { return fmt::format("{}/spill.bin", folder); }
+  int64_t KeyCount() const { return int64_t(counts.size()); }
+  // The cell of p in a grid of `cells` per axis from `min`, `scale` = cells / extent (clamped:
+  // samples off the bounds go to the border cells).
+  static int64_t Cell(const Vec3f& min, const Vec3f& scale, int cells, const Vec3f& p) {
     int64_t cell = 0;
-    for (int k = 0; k < 3; ++k) {
-      const int c = std::clamp(int((p[k] - b.min[k]) / ext[k] * grid), 0, grid - 1);
-      cell = cell * grid + c;
+    for (int k = 2; k >= 0; --k) {
+      const int c = std::clamp(int((p[k] - min[k]) * scale[k]), 0, cells - 1);
+      cell = cell * cells + c;
     }
-    return int64_t(object) * grid * grid * grid + cell;
+    return cell;
+  }
+  int64_t Key(int object, const Vec3f& p) const {
+    if (grids.empty()) return object;
+    const Grid& g = grids[size_t(object)];
+    return g.bucketOfCell[size_t(Cell(g.bounds.min, g.scale, g.cells, p))];
   }
   std::string Path(int64_t key) const { return fmt::format("{}/bucket-{}.bin", folder, key); }
   // Appends `count` encoded samples of one bucket (a run of a view's samples sorted by key).
   void AddRun(int64_t key, const uint8_t* bytes, int64_t count) {
-    auto& chunks = pending[key];
+    auto& chunks = pending[size_t(key)];
+    if (chunks.empty()) dirty.push_back(key);
     const uint8_t* end = bytes + count * kSampleBytes;
     while (bytes < end) {
       if (chunks.empty() || chunks.back().size() == chunks.back().capacity()) {
@@ -214,55 +255,197 @@ struct Buckets {
       bytes += take;
     }
     pendingBytes += count * kSampleBytes;
-    counts[key] += count;
+    counts[size_t(key)] += count;
   }
   void Flush() {
-    for (auto& [key, chunks] : pending) {
-      if (chunks.empty()) continue;
-      std::ofstream out(Path(key), std::ios::binary | std::ios::app);
-      for (const std::vector<uint8_t>& c : chunks) out.write(reinterpret_cast<const char*>(c.data()), std::streamsize(c.size()));
-      if (!out) throw Error("cannot write bucket file '{}' (disk full?)", Path(key));
-      chunks = {};
+    if (!spill.is_open()) {
+      spill.open(SpillPath(), std::ios::binary | std::ios::trunc);
+      if (!spill) throw Error("cannot create the bucket spill file '{}'", SpillPath());
     }
-    pending.clear();
+    for (int64_t key : dirty) {
+      std::vector<std::vector<uint8_t>>& chunks = pending[size_t(key)];
+      Segment seg{spillBytes, 0};
+      for (const std::vector<uint8_t>& c : chunks) {
+        spill.write(reinterpret_cast<const char*>(c.data()), std::streamsize(c.size()));
+        seg.bytes += int64_t(c.size());
+      }
+      spillBytes += seg.bytes;
+      segments[size_t(key)].push_back(seg);
+      std::vector<std::vector<uint8_t>>().swap(chunks);
+    }
+    spill.flush();
+    if (!spill) throw Error("cannot write the bucket spill file '{}' (disk full?)", SpillPath());
+    dirty.clear();
     pendingBytes = 0;
+  }
+  // After the last flush: the spill file is complete and only read from now on.
+  void CloseSpill() {
+    if (!spill.is_open()) return;
+    spill.close();
+    if (!spill) throw Error("cannot write the bucket spill file '{}' (disk full?)", SpillPath());
+  }
+  // A bucket's flushed samples, read back from the spill file in view order, as one chunk.
+  std::vector<std::vector<uint8_t>> Read(int64_t key) const {
+    std::vector<std::vector<uint8_t>> bytes(1, std::vector<uint8_t>(size_t(counts[size_t(key)]) * kSampleBytes));
+    std::ifstream in(SpillPath(), std::ios::binary);
+    int64_t at = 0;
+    for (const Segment& seg : segments[size_t(key)]) {
+      in.seekg(seg.offset);
+      if (at + seg.bytes <= int64_t(bytes[0].size()))
+        in.read(reinterpret_cast<char*>(bytes[0].data() + at), std::streamsize(seg.bytes));
+      if (!in) break;
+      at += seg.bytes;
+    }
+    if (!in || at != int64_t(bytes[0].size()))
+      throw Error("bucket spill file '{}' is shorter than the {} samples written to bucket {}", SpillPath(),
+                  counts[size_t(key)], key);
+    return bytes;
   }
 };
 
 // Out of core: a view's samples in their stored form, grouped by bucket (stable, so every
 // bucket receives its samples in view and pixel order, as when they were appended one by one),
-// computed in the worker that reprojected the view.
+// computed in the worker that reprojected the view: a counting sort over the bucket keys.
 void GroupForBuckets(const Buckets& buckets, ViewSamples& v) {
   const size_t n = v.objectIds.size();
-  std::vector<int64_t> keys(n);
-  for (size_t s = 0; s < n; ++s) keys[s] = buckets.Key(v.objectIds[s], EncodedPosition(v.encoded.data() + s * kSampleBytes));
-  // A stable counting sort over the keys that occur (a view touches few buckets): the distinct
-  // keys in order, each sample's run, then every record copied to its run's next slot. The
-  // distinct keys are found among the heads of runs of equal consecutive keys (far fewer than
-  // the samples: neighbouring pixels mostly share a bucket).
-  std::vector<int64_t> distinct;
+  std::vector<uint32_t> keys(n);
   for (size_t s = 0; s < n; ++s)
-    if (s == 0 || keys[s] != keys[s - 1]) distinct.push_back(keys[s]);
-  std::sort(distinct.begin(), distinct.end());
-  distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
-  std::vector<uint32_t> run(n);
-  std::vector<int64_t> start(distinct.size() + 1, 0);
-  for (size_t s = 0; s < n; ++s) {
-    // Consecutive pixels mostly share a bucket: try the previous sample's run first.
-    const uint32_t guess = s > 0 ? run[s - 1] : 0;
-    run[s] = distinct[guess] == keys[s]
-                 ? guess
-                 : uint32_t(std::lower_bound(distinct.begin(), distinct.end(), keys[s]) - distinct.begin());
-    ++start[run[s] + 1];
+    keys[s] = uint32_t(buckets.Key(v.objectIds[s], EncodedPosition(v.encoded.data() + s * kSampleBytes)));
+  std::vector<int64_t> next(size_t(buckets.KeyCount()) + 1, 0);
+  for (uint32_t k : keys) ++next[size_t(k) + 1];
+  v.runKeys.clear();
+  v.runStarts.assign(1, 0);
+  for (size_t k = 0; k + 1 < next.size(); ++k) {
+    if (next[k + 1] == 0) continue;
+    v.runKeys.push_back(int64_t(k));
+    v.runStarts.push_back(v.runStarts.back() + next[k + 1]);
   }
-  for (size_t r = 0; r < distinct.size(); ++r) start[r + 1] += start[r];
+  for (size_t k = 1; k < next.size(); ++k) next[k] += next[k - 1];
   std::vector<uint8_t> grouped(n * kSampleBytes);
-  std::vector<int64_t> next(start.begin(), start.end() - 1);
   for (size_t s = 0; s < n; ++s)
-    std::memcpy(grouped.data() + size_t(next[run[s]]++) * kSampleBytes, v.encoded.data() + s * kSampleBytes, kSampleBytes);
-  v.runKeys = std::move(distinct);
-  v.runStarts = std::move(start);
+    std::memcpy(grouped.data() + size_t(next[keys[s]]++) * kSampleBytes, v.encoded.data() + s * kSampleBytes, kSampleBytes);
   v.encoded = std::move(grouped);
+}
+
+// Out of core: the bucket layout (Buckets::grids), from an estimate of where the samples will
+// land. A sparse first pass casts the rays of every stride-th pixel of every stride-th row of
+// every view against the proxy (no image is read; with --depth dataset the proxy stands in for
+// the depth maps) and counts the hits per cell of each object's grid, a hit standing for
+// stride^2 samples. Each object's grid has 2^D cells per axis, D from its estimated samples
+// (surfaces fill ~4^D of the 8^D cells, so D ~ log4(samples / target) + 1, at most 6); an octree
+// over the cells is split while a node's estimate exceeds `target`, and consecutive sibling
+// leaves are merged while their sum stays within it, so that buckets neither overflow (which
+// would cost a split on disk, SplitBucketFile) nor fragment into many nearly empty ones (each
+// of which would be padded to a whole block). Counts are integers, so the layout does not depend
+// on the thread count.
+void BucketLayout(const Dataset& ds, const std::vector<int>& frames, const RayCaster& caster, int64_t target,
+                  int64_t maxRays, Buckets& buckets) {
+  constexpr int kFineLevels = 6, kFine = 1 << kFineLevels;  // counting grid: 64 cells per axis
+  const size_t nObjects = buckets.grids.size();
+  // The counting grid of each object, from its padded bounds.
+  std::vector<Vec3f> fineScale(nObjects);
+  for (size_t o = 0; o < nObjects; ++o)
+    fineScale[o] = float(kFine) * buckets.grids[o].bounds.Extent().cwiseMax(1e-30f).cwiseInverse();
+  int64_t totalPixels = 0;
+  for (int f : frames) totalPixels += int64_t(ds.frames[size_t(f)].camera.width) * ds.frames[size_t(f)].camera.height;
+  // At most maxRays rays whatever the data set's size (a hit is kept as 8 bytes, twice).
+  const int stride = std::max(8, int(std::ceil(std::sqrt(double(totalPixels) / double(maxRays)))));
+  // Per view, the (object, fine cell) of every hit, as object * 64^3 + cell.
+  std::vector<std::vector<int64_t>> hits(frames.size());
+  ParallelFor(int64_t(frames.size()), 1, [&](int64_t b, int64_t e) {
+    for (int64_t i = b; i < e; ++i) {
+      const Camera& cam = ds.frames[size_t(frames[size_t(i)])].camera;
+      const size_t W = size_t(cam.width);
+      std::vector<Vec3d> row(W), dirs;
+      const std::unique_ptr<bool[]> inside(new bool[W]);
+      std::vector<float> distance(W);
+      std::vector<int> object(W);
+      const Vec3d origin = cam.Center();
+      for (int y = stride / 2; y < cam.height; y += stride) {
+        GenerateRowDirections(cam, y, 0, cam.width, row.data(), inside.get());
+        dirs.clear();
+        for (size_t x = size_t(stride / 2); x < W; x += size_t(stride))
+          if (inside[x]) dirs.push_back(row[x]);
+        caster.IntersectFromOrigin(origin, dirs.data(), dirs.size(), distance.data(), object.data());
+        for (size_t r = 0; r < dirs.size(); ++r) {
+          if (object[r] < 0) continue;
+          const Vec3f p = (origin + double(distance[r]) * dirs[r]).cast<float>();
+          const size_t o = size_t(object[r]);
+          hits[size_t(i)].push_back(int64_t(o) * kFine * kFine * kFine +
+                                    Buckets::Cell(buckets.grids[o].bounds.min, fineScale[o], kFine, p));
+        }
+      }
+    }
+  });
+  std::vector<int64_t> all;
+  for (std::vector<int64_t>& h : hits) {
+    all.insert(all.end(), h.begin(), h.end());
+    std::vector<int64_t>().swap(h);
+  }
+  std::sort(all.begin(), all.end());
+  const int64_t weight = int64_t(stride) * stride;
+  uint32_t nextBucket = 0;
+  size_t at = 0;
+  for (size_t o = 0; o < nObjects; ++o) {
+    // This object's hits (a run of the sorted keys).
+    const size_t first = at;
+    while (at < all.size() && all[at] / (int64_t(kFine) * kFine * kFine) == int64_t(o)) ++at;
+    const int64_t estimate = int64_t(at - first) * weight;
+    int levels = 0;
+    while (levels < kFineLevels && (int64_t(1) << (2 * levels)) * target < estimate) ++levels;
+    if (estimate > target) levels = std::min(kFineLevels, levels + 1);
+    Buckets::Grid& g = buckets.grids[o];
+    g.SetCells(1 << levels);
+    const size_t nCells = size_t(g.cells) * g.cells * g.cells;
+    std::vector<int64_t> count(nCells, 0);
+    const int shift = kFineLevels - levels;
+    for (size_t h = first; h < at; ++h) {
+      const int64_t fine = all[h] % (int64_t(kFine) * kFine * kFine);
+      const int64_t fx = fine % kFine, fy = (fine / kFine) % kFine, fz = fine / (int64_t(kFine) * kFine);
+      count[size_t((((fz >> shift) * g.cells) + (fy >> shift)) * g.cells + (fx >> shift))] += weight;
+    }
+    g.bucketOfCell.assign(nCells, 0);
+    // The octree over the cells: a node is the cube of `size` cells at (x0, y0, z0).
+    const auto sum = [&](int x0, int y0, int z0, int size) {
+      int64_t c = 0;
+      for (int z = z0; z < z0 + size; ++z)
+        for (int y = y0; y < y0 + size; ++y)
+          for (int x = x0; x < x0 + size; ++x) c += count[size_t((int64_t(z) * g.cells + y) * g.cells + x)];
+      return c;
+    };
+    const auto assign = [&](int x0, int y0, int z0, int size, uint32_t bucket) {
+      for (int z = z0; z < z0 + size; ++z)
+        for (int y = y0; y < y0 + size; ++y)
+          for (int x = x0; x < x0 + size; ++x) g.bucketOfCell[size_t((int64_t(z) * g.cells + y) * g.cells + x)] = bucket;
+    };
+    std::function<void(int, int, int, int)> split = [&](int x0, int y0, int z0, int size) {
+      const int half = size / 2;
+      int64_t runCount = 0;
+      bool runOpen = false;
+      for (int c = 0; c < 8; ++c) {
+        const int cx = x0 + (c & 1 ? half : 0), cy = y0 + (c & 2 ? half : 0), cz = z0 + (c & 4 ? half : 0);
+        const int64_t n = sum(cx, cy, cz, half);
+        if (n > target && half > 1) {
+          runOpen = false;
+          split(cx, cy, cz, half);
+          continue;
+        }
+        // A leaf: joins the run of leaves before it while their sum stays within the target.
+        if (!runOpen || runCount + n > target) {
+          runOpen = true;
+          runCount = 0;
+          ++nextBucket;
+        }
+        runCount += n;
+        assign(cx, cy, cz, half, nextBucket - 1);
+      }
+    };
+    if (estimate <= target || g.cells == 1) assign(0, 0, 0, g.cells, nextBucket++);
+    else split(0, 0, 0, g.cells);
+  }
+  buckets.objectOfBucket.assign(nextBucket, 0);
+  for (size_t o = 0; o < nObjects; ++o)
+    for (uint32_t b : buckets.grids[o].bucketOfCell) buckets.objectOfBucket[b] = int(o);
 }
 
 // A bucket file's stored samples, as one chunk.
@@ -462,7 +645,7 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   // What the process holds before any work (code and the shared libraries it maps: ~10 MiB when
   // only PNG files were read, ~130 MiB once smoe's OpenImageIO module is loaded, for EXR depth
   // say; the proxy and Embree's BVH are built by now) counts
-  // towards peak RSS. The partition's plan (bucket grid, leaf sizes, in memory or not) shapes the
+  // towards peak RSS. The partition's plan (bucket layout, leaf sizes, in memory or not) shapes the
   // blocks, so it must not depend on what this run happens to measure (the same input and
   // --memory must give the same bytes): it assumes kPlanBaseBytes for that part. The measured
   // value (plus 32 MiB of allocator slack) only sizes what does not change the output: the views
@@ -506,8 +689,8 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   std::error_code ec;
   fs::remove(fs::path(outFolder) / "index.json", ec);
 
-  // In memory every object is one bucket (grid 1), held in its stored form and never flushed;
-  // out of core a grid of buckets per object goes to files.
+  // In memory every object is one bucket, held in its stored form and never flushed; out of
+  // core the buckets of BucketLayout go to files.
   Buckets buckets;
   buckets.folder = (fs::path(outFolder) / ".buckets").string();
   if (!inMemory) {
@@ -519,39 +702,58 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
       const float pad = 0.01f * std::max(b.Diagonal(), 1e-6f);
       b.min.array() -= pad;
       b.max.array() += pad;
-      buckets.objectBounds.push_back(b);
+      buckets.grids.emplace_back().bounds = b;
     }
-    // Expected buckets: four times the minimum, since samples are not spread evenly.
-    const double cells = 4.0 * double(totalPixels) / double(bucketCapacity) / nObjects;
-    buckets.grid = std::clamp(int(std::ceil(std::cbrt(cells))), 1, 64);
+    // Half a leaf's capacity: the estimate is a sample of the rays, and a bucket past the
+    // capacity costs a split on disk.
+    if (params.estimateBuckets) {
+      // At most 16 bytes of hits per ray, a quarter of --memory, and no more than 4 M rays.
+      BucketLayout(ds, frames, caster, std::max<int64_t>(1, leafCapacity / 2),
+                   std::clamp<int64_t>(params.memoryBytes / 64, int64_t(1) << 18, int64_t(1) << 22), buckets);
+    } else {
+      for (int o = 0; o < nObjects; ++o) buckets.objectOfBucket.push_back(o);
+      for (Buckets::Grid& g : buckets.grids) {
+        g.SetCells(1);
+        g.bucketOfCell.assign(1, uint32_t(&g - buckets.grids.data()));
+      }
+    }
   }
+  buckets.Init(inMemory ? nObjects : int64_t(buckets.objectOfBucket.size()));
 
   SampleStats stats;
   stats.samplesPerObject.assign(size_t(nObjects), 0);
-  MissHistogram miss;
+  // The background histogram is filled by the workers, one per slot (a slot serves one view at a
+  // time), and summed at the end: integer counts, so the order views are added in does not matter.
+  std::vector<MissHistogram> slotMiss(static_cast<size_t>(batch));
   Progress progress("preprocess: reproject", int64_t(frames.size()));
   // Views are reprojected in parallel, at most `batch` in flight, and appended in view order on
   // one thread while later views are being reprojected, so every run sees the samples in the
   // same order.
-  // What a view in flight holds between its worker and the appending thread.
+  // What a view in flight holds between its worker and the appending thread: its samples and
+  // their count per object.
   std::vector<ViewSamples> slots(static_cast<size_t>(batch));
+  std::vector<std::vector<int64_t>> slotObjects(static_cast<size_t>(batch), std::vector<int64_t>(size_t(nObjects)));
   ParallelOrdered(
       int64_t(frames.size()), batch,
       [&](int64_t i) {
         ViewSamples& v = slots[size_t(i % batch)];
         v = ReprojectView(ds, frames[size_t(i)], caster, params, planar, objectMap, /*decode=*/false);
         GroupForBuckets(buckets, v);
+        slotMiss[size_t(i % batch)].AddCodes(v.missCodes);
+        v.missCodes = std::vector<uint16_t>();
+        std::vector<int64_t>& perObject = slotObjects[size_t(i % batch)];
+        std::fill(perObject.begin(), perObject.end(), 0);
+        for (int32_t o : v.objectIds) ++perObject[size_t(o)];
         progress.Add();
       },
       [&](int64_t i) {
         ViewSamples& v = slots[size_t(i % batch)];
-        miss.AddCodes(v.missCodes);
         stats.trainingPixels += v.pixels;
         stats.skippedMiss += v.skippedMiss;
         stats.skippedMasked += v.skippedMasked;
         stats.skippedInvalidDepth += v.skippedInvalidDepth;
         stats.skippedOutsideFov += v.skippedOutsideFov;
-        for (int32_t o : v.objectIds) ++stats.samplesPerObject[size_t(o)];
+        for (int o = 0; o < nObjects; ++o) stats.samplesPerObject[size_t(o)] += slotObjects[size_t(i % batch)][size_t(o)];
         for (size_t r = 0; r + 1 < v.runStarts.size(); ++r)
           buckets.AddRun(v.runKeys[r], v.encoded.data() + size_t(v.runStarts[r]) * kSampleBytes,
                          v.runStarts[r + 1] - v.runStarts[r]);
@@ -563,6 +765,8 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
 
   SamplesIndex index;
   index.objects = proxyScene.ObjectNames();
+  MissHistogram miss;
+  for (const MissHistogram& h : slotMiss) miss.Add(h);
   index.background = miss.Median();
   index.params = {{"depth", params.depth == DepthSource::Proxy ? "proxy" : "dataset"},
                   {"partition", params.partition.type == PartitionType::Octree ? "octree" : "median"},
@@ -573,7 +777,8 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
                   {"memory", params.memoryBytes},
                   {"split", params.split},
                   {"out_of_core", !inMemory},
-                  {"buckets_per_axis", inMemory ? 1 : buckets.grid}};
+                  {"buckets", inMemory ? int64_t(nObjects) : int64_t(buckets.objectOfBucket.size())},
+                  {"buckets_split", 0}};
   if (params.depth == DepthSource::Dataset) index.params["depth_type"] = planar ? "planar" : "euclidean";
   if (!depthNote.empty()) index.params["depth_type_note"] = depthNote;
   for (int o = 0; o < nObjects; ++o) {
@@ -588,25 +793,54 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   struct Leaf {
     int object = 0;
     int64_t count = 0;
-    std::string path;            // out of core: the leaf's bucket file
+    int64_t key = -1;            // out of core: the bucket whose samples are in the spill file,
+    std::string path;            // or the leaf's own file (a bucket split on disk)
     std::vector<std::vector<uint8_t>> chunks;  // in memory: its stored samples
   };
   std::vector<Leaf> leaves;
   if (inMemory) {
-    for (auto& [key, chunks] : buckets.pending) {
-      if (chunks.empty()) continue;
+    for (int64_t key = 0; key < buckets.KeyCount(); ++key) {
+      if (buckets.counts[size_t(key)] == 0) continue;
       Leaf leaf;
       leaf.object = int(key);
-      leaf.count = buckets.counts[key];
-      leaf.chunks = std::move(chunks);
+      leaf.count = buckets.counts[size_t(key)];
+      leaf.chunks = std::move(buckets.pending[size_t(key)]);
       leaves.push_back(std::move(leaf));
     }
     buckets.pending.clear();
   } else {
-    // Buckets in key order (object-major). Samples are not spread evenly over the grid, so a
-    // bucket can still exceed the capacity: it is then split into octants on disk, recursively.
-    for (const auto& [key, count] : buckets.counts) {
-      const int object = int(key / (int64_t(buckets.grid) * buckets.grid * buckets.grid));
+    // Buckets in key order (object-major). The layout comes from an estimate, so a bucket can
+    // still exceed the capacity: it is then split into octants on disk, recursively.
+    buckets.CloseSpill();
+    for (int64_t key = 0; key < buckets.KeyCount(); ++key) {
+      const int64_t count = buckets.counts[size_t(key)];
+      if (count == 0) continue;
+      const int object = buckets.objectOfBucket[size_t(key)];
+      if (count <= leafCapacity) {
+        Leaf leaf;
+        leaf.object = object;
+        leaf.count = count;
+        leaf.key = key;
+        leaves.push_back(std::move(leaf));
+        continue;
+      }
+      // Too large: copied into a file of its own (bounded memory: one segment at a time) and
+      // split there.
+      index.params["buckets_split"] = index.params["buckets_split"].get<int64_t>() + 1;
+      {
+        std::ifstream in(buckets.SpillPath(), std::ios::binary);
+        std::ofstream out(buckets.Path(key), std::ios::binary | std::ios::trunc);
+        std::vector<char> seg;
+        for (const Buckets::Segment& sg : buckets.segments[size_t(key)]) {
+          seg.resize(size_t(sg.bytes));
+          in.seekg(sg.offset);
+          in.read(seg.data(), std::streamsize(seg.size()));
+          if (!in) throw Error("bucket spill file '{}' is shorter than its index of bucket {}", buckets.SpillPath(), key);
+          out.write(seg.data(), std::streamsize(seg.size()));
+        }
+        out.close();
+        if (!out) throw Error("cannot write bucket file '{}' (disk full?)", buckets.Path(key));
+      }
       SplitBucketFile(buckets.Path(key), count, leafCapacity, 0, [&](const std::string& path, int64_t n) {
         Leaf leaf;
         leaf.object = object;
@@ -623,8 +857,9 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
       int64_t(leaves.size()), kBucketsInFlight,
       [&](int64_t i) {
         Leaf& leaf = leaves[size_t(i)];
-        std::vector<std::vector<uint8_t>> records =
-            leaf.path.empty() ? std::move(leaf.chunks) : ReadBucket(leaf.path, leaf.count);
+        std::vector<std::vector<uint8_t>> records = leaf.key >= 0      ? buckets.Read(leaf.key)
+                                                    : leaf.path.empty() ? std::move(leaf.chunks)
+                                                                        : ReadBucket(leaf.path, leaf.count);
         if (!leaf.path.empty()) fs::remove(leaf.path, ec);
         std::vector<EncodedBlock>& out = encoded[size_t(i % kBucketsInFlight)];
         PartitionEncoded(std::move(records), leaf.object, params.partition,

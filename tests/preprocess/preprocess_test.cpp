@@ -205,9 +205,17 @@ TEST(Preprocess, OutOfCoreHoldsTheSameSamplesAsInMemory) {
   const std::string mem = test::TempDir() + "/mem", ooc = test::TempDir() + "/ooc", one = test::TempDir() + "/one";
   Preprocess(ds, scene, p, mem);
   PreprocessParams small = p;
-  small.maxBucketSamples = 1500;  // forces many buckets and octant splits
+  small.maxBucketSamples = 1500;  // forces many buckets
   const SamplesIndex oocIndex = Preprocess(ds, scene, small, ooc);
   EXPECT_TRUE(oocIndex.params["out_of_core"].get<bool>());
+  EXPECT_GT(oocIndex.params["buckets"].get<int64_t>(), 8);
+  EXPECT_EQ(Multiset(AllSamples(mem)), Multiset(AllSamples(ooc)));
+  // One bucket per object, far over the capacity: split into octants on disk, recursively.
+  PreprocessParams split = small;
+  split.estimateBuckets = false;
+  const SamplesIndex splitIndex = Preprocess(ds, scene, split, ooc);
+  EXPECT_EQ(splitIndex.params["buckets"].get<int64_t>(), int64_t(scene.objects.size()));
+  EXPECT_EQ(splitIndex.params["buckets_split"].get<int64_t>(), int64_t(scene.objects.size()));
   EXPECT_EQ(Multiset(AllSamples(mem)), Multiset(AllSamples(ooc)));
   // Everything in one bucket per object: identical blocks, byte for byte.
   PreprocessParams single = p;
@@ -225,16 +233,21 @@ TEST(Preprocess, SameBytesForAnyThreadCount) {
   PreprocessParams p;
   p.partition.blockSamples = 300;
   p.partition.space = PartitionSpace::Space6D;
-  std::vector<uint64_t> sums[2];
-  for (int t : {1, 2}) {
-    ThreadLimit limit(t);
-    const SamplesIndex idx = Preprocess(ds, scene, p, test::TempDir() + "/t");
-    for (const BlockInfo& b : idx.blocks) sums[t - 1].push_back(b.checksum);
+  // In memory, and out of core with the bucket layout estimated by a parallel first pass.
+  PreprocessParams ooc = p;
+  ooc.maxBucketSamples = 1500;
+  for (const PreprocessParams& q : {p, ooc}) {
+    std::vector<uint64_t> sums[2];
+    for (int t : {1, 2}) {
+      ThreadLimit limit(t);
+      const SamplesIndex idx = Preprocess(ds, scene, q, test::TempDir() + "/t");
+      for (const BlockInfo& b : idx.blocks) sums[t - 1].push_back(b.checksum);
+    }
+    EXPECT_EQ(sums[0], sums[1]) << "max bucket samples " << q.maxBucketSamples;
   }
-  EXPECT_EQ(sums[0], sums[1]);
 }
 
-// The partition plan (in memory or not, bucket grid, leaf sizes) shapes the blocks, so it may
+// The partition plan (in memory or not, bucket layout, leaf sizes) shapes the blocks, so it may
 // depend on --memory but not on what the process happens to hold when the run starts: here the
 // second run starts with 64 MiB more resident memory. --memory is set from the measured resident
 // memory so that a plan taken from it would change between the runs (about 300k and 460k samples

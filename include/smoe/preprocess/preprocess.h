@@ -26,6 +26,8 @@ struct PreprocessParams {
                                                    ///< within this fraction of the scene diagonal.
   int64_t maxBucketSamples = 0;  ///< Samples per bucket; 0 = derived from memoryBytes (tests force small buckets).
   bool forceOutOfCore = false;   ///< Use bucket files even when everything fits in memory (tests).
+  bool estimateBuckets = true;   ///< Out of core, lay buckets out from a sparse first pass; false: one
+                                 ///< bucket per object, split on disk (tests).
   void Validate() const;
 };
 
