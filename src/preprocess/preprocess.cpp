@@ -7,10 +7,11 @@
 // spatial bucket files (cells of a grid over each object's proxy bounds, grouped into buckets of
 // about half a partition's capacity from a sparse first pass: BucketLayout), so peak memory is
 // bounded by --memory whatever the data set's size; each bucket is then read back, split further
-// if it is still too large, and partitioned in memory. When everything fits in memory each object
-// is one bucket and the result equals the in-memory path exactly: samples are quantised to their
-// stored form (EncodeSample) as they are produced, so both paths see the same values in the same
-// order.
+// if it is still too large, and partitioned in memory. When everything fits in memory the
+// buckets (of at most 512k samples, so that every tree is built within the caches) stay in
+// memory; for the same layout both paths give the same blocks (one bucket per object when the
+// set is small): samples are quantised to their stored form (EncodeSamples) as they are
+// produced, so both paths see the same values in the same order.
 #include "smoe/preprocess/preprocess.h"
 
 #include <algorithm>
@@ -537,7 +538,10 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   if (decode) out.samples.reserve(size_t(out.pixels));
   out.encoded.reserve(size_t(out.pixels) * kSampleBytes);
   out.objectIds.reserve(size_t(out.pixels));
-  out.missCodes.reserve(3 * size_t(out.pixels));
+  // Sized for every pixel and cut to the misses at the end: written through a pointer, without
+  // push_back's capacity check per channel (three quarters of a typical view's pixels miss).
+  out.missCodes.resize(3 * size_t(out.pixels));
+  uint16_t* missCode = out.missCodes.data();
   const Vec3d origin = cam.Center();
   const size_t W = size_t(cam.width);
   std::vector<Vec3d> rowDirs(W), dirs;
@@ -559,7 +563,7 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   };
   const auto addMiss = [&](const Vec3f& color) {
     ++out.skippedMiss;
-    for (int k = 0; k < 3; ++k) out.missCodes.push_back(MissCode(color[k]));
+    for (int k = 0; k < 3; ++k) *missCode++ = MissCode(color[k]);
   };
   dirs.reserve(W);
   rayPixel.reserve(W);
@@ -609,6 +613,7 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
     if (decode)
       for (size_t i = 0; i < rowSamples.size(); ++i) out.samples.push_back(DecodeSample(out.encoded.data() + at + i * kSampleBytes));
   }
+  out.missCodes.resize(size_t(missCode - out.missCodes.data()));
   return out;
 }
 
@@ -689,13 +694,19 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   std::error_code ec;
   fs::remove(fs::path(outFolder) / "index.json", ec);
 
-  // In memory every object is one bucket, held in its stored form and never flushed; out of
-  // core the buckets of BucketLayout go to files.
+  // The buckets of BucketLayout: in memory held in their stored form and never flushed, out of
+  // core spilled to disk. In memory they are capped at kMemoryBucketSamples, so that each tree
+  // is built within the caches (a tree over a whole object of millions of samples took twice as
+  // long per sample, its passes bound by memory bandwidth); a set that fits in one bucket per
+  // object gives the same blocks either way.
+  constexpr int64_t kMemoryBucketSamples = int64_t(1) << 19;
   Buckets buckets;
   buckets.folder = (fs::path(outFolder) / ".buckets").string();
   if (!inMemory) {
     fs::remove_all(buckets.folder, ec);
     MakeDirectories(buckets.folder);
+  }
+  {
     for (const Object& o : proxyScene.objects) {
       Bounds3f b;
       for (const Vec3f& p : o.mesh.positions) b.Extend(p);
@@ -708,7 +719,8 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
     // capacity costs a split on disk.
     if (params.estimateBuckets) {
       // At most 16 bytes of hits per ray, a quarter of --memory, and no more than 4 M rays.
-      BucketLayout(ds, frames, caster, std::max<int64_t>(1, leafCapacity / 2),
+      const int64_t capacity = inMemory ? std::min(leafCapacity, kMemoryBucketSamples) : leafCapacity;
+      BucketLayout(ds, frames, caster, std::max<int64_t>(1, capacity / 2),
                    std::clamp<int64_t>(params.memoryBytes / 64, int64_t(1) << 18, int64_t(1) << 22), buckets);
     } else {
       for (int o = 0; o < nObjects; ++o) buckets.objectOfBucket.push_back(o);
@@ -718,7 +730,7 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
       }
     }
   }
-  buckets.Init(inMemory ? nObjects : int64_t(buckets.objectOfBucket.size()));
+  buckets.Init(int64_t(buckets.objectOfBucket.size()));
 
   SampleStats stats;
   stats.samplesPerObject.assign(size_t(nObjects), 0);
@@ -777,7 +789,7 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
                   {"memory", params.memoryBytes},
                   {"split", params.split},
                   {"out_of_core", !inMemory},
-                  {"buckets", inMemory ? int64_t(nObjects) : int64_t(buckets.objectOfBucket.size())},
+                  {"buckets", int64_t(buckets.objectOfBucket.size())},
                   {"buckets_split", 0}};
   if (params.depth == DepthSource::Dataset) index.params["depth_type"] = planar ? "planar" : "euclidean";
   if (!depthNote.empty()) index.params["depth_type_note"] = depthNote;
@@ -802,7 +814,7 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
     for (int64_t key = 0; key < buckets.KeyCount(); ++key) {
       if (buckets.counts[size_t(key)] == 0) continue;
       Leaf leaf;
-      leaf.object = int(key);
+      leaf.object = buckets.objectOfBucket[size_t(key)];
       leaf.count = buckets.counts[size_t(key)];
       leaf.chunks = std::move(buckets.pending[size_t(key)]);
       leaves.push_back(std::move(leaf));
