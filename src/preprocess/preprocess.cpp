@@ -225,11 +225,14 @@ struct Buckets {
   std::string SpillPath() const { return fmt::format("{}/spill.bin", folder); }
   int64_t KeyCount() const { return int64_t(counts.size()); }
   // The cell of p in a grid of `cells` per axis from `min`, `scale` = cells / extent (clamped:
-  // samples off the bounds go to the border cells).
+  // samples off the bounds go to the border cells; compared before the conversion to int, so an
+  // infinite or NaN coordinate (an object without triangles has empty bounds) goes to cell 0
+  // rather than overflowing).
   static int64_t Cell(const Vec3f& min, const Vec3f& scale, int cells, const Vec3f& p) {
     int64_t cell = 0;
     for (int k = 2; k >= 0; --k) {
-      const int c = std::clamp(int((p[k] - min[k]) * scale[k]), 0, cells - 1);
+      const float t = (p[k] - min[k]) * scale[k];
+      const int c = t > 0 ? (t < float(cells) ? int(t) : cells - 1) : 0;
       cell = cell * cells + c;
     }
     return cell;
