@@ -570,15 +570,57 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   };
   dirs.reserve(W);
   rayPixel.reserve(W);
+  // Pinhole views with proxy depth: a pixel whose centre lies outside the projections of all the
+  // objects' bounding boxes cannot hit (a box in front of the camera projects into the bounding
+  // rectangle of its projected corners), so its ray is not traced: it is a miss. Rectangles are
+  // padded by 2 pixels against rounding; a box not wholly in front of the camera turns the cull
+  // off for the view. Misses cost Embree little each, but three quarters of the pixels miss.
+  struct Rect {
+    double u0, u1, v0, v1;
+  };
+  std::vector<Rect> rects;
+  bool cull = !useDepth && cam.model == CameraModel::Pinhole;
+  if (cull) {
+    const Mat3d rt = cam.worldFromCamera.topLeftCorner<3, 3>().transpose();
+    for (const Object& o : proxy.scene().objects) {
+      if (o.mesh.TriangleCount() == 0) continue;
+      Bounds3f b;
+      for (const Vec3f& v : o.mesh.positions) b.Extend(v);
+      Rect r{1e300, -1e300, 1e300, -1e300};
+      for (int c = 0; c < 8 && cull; ++c) {
+        const Vec3d corner(c & 1 ? b.max.x() : b.min.x(), c & 2 ? b.max.y() : b.min.y(), c & 4 ? b.max.z() : b.min.z());
+        const Vec3d local = rt * (corner - origin);
+        if (!(local.z() < -1e-9 * (1 + local.norm()))) { cull = false; break; }
+        const double u = cam.cx + cam.fx * local.x() / -local.z(), v = cam.cy - cam.fy * local.y() / -local.z();
+        r = {std::min(r.u0, u - 2), std::max(r.u1, u + 2), std::min(r.v0, v - 2), std::max(r.v1, v + 2)};
+      }
+      rects.push_back(r);
+    }
+  }
+  std::vector<uint8_t> reach(W, 1);
   for (int y = 0; y < cam.height; ++y) {
     GenerateRowDirections(cam, y, 0, cam.width, rowDirs.data(), inside.get());
     dirs.clear();
     rayPixel.clear();
+    if (cull) {
+      std::fill(reach.begin(), reach.end(), uint8_t(0));
+      const double v = y + 0.5;
+      for (const Rect& r : rects) {
+        if (v < r.v0 || v > r.v1) continue;
+        // Pixels x with x + 0.5 in [u0, u1].
+        const double a = std::max(0.0, std::ceil(r.u0 - 0.5)), b = std::min(double(W) - 1, std::floor(r.u1 - 0.5));
+        for (double x = a; x <= b; ++x) reach[size_t(x)] = 1;
+      }
+    }
     for (int x = 0; x < cam.width; ++x) {
       const size_t p = size_t(y) * cam.width + x;
       if (!img.mask.empty() && img.mask[p] == 0) { ++out.skippedMasked; continue; }
       if (useDepth && !ValidDepth(img.depthMeters[p])) { ++out.skippedInvalidDepth; continue; }
       if (!inside[size_t(x)]) { ++out.skippedOutsideFov; continue; }
+      if (!reach[size_t(x)]) {
+        addMiss(Vec3f(img.rgb[3 * p], img.rgb[3 * p + 1], img.rgb[3 * p + 2]));
+        continue;
+      }
       dirs.push_back(rowDirs[size_t(x)]);
       rayPixel.push_back(x);
     }

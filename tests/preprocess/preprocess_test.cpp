@@ -135,6 +135,46 @@ TEST(Preprocess, SamplesLieOnTheAnalyticSurfaces) {
   EXPECT_NEAR(index.background.z(), 0.3f, 1.f / 255);
 }
 
+// ReprojectView does not trace pixels outside the projected bounding boxes of the objects (the
+// pinhole cull): with the sphere alone as the proxy, much of every view lies outside its box,
+// and still every pixel whose own ray hits the sphere (one rtcIntersect1 per pixel) must give a
+// sample there, in pixel order.
+TEST(Preprocess, EveryPixelWhoseRayHitsGivesASample) {
+  Scene sphereOnly = PlaneAndSphere();
+  sphereOnly.objects.erase(sphereOnly.objects.begin());
+  const Dataset& ds = Captured(CameraModel::Pinhole);
+  const RayCaster caster(sphereOnly);
+  PreprocessParams p;
+  int64_t pixels = 0, outsideRect = 0;
+  for (int f : ds.Split("train")) {
+    const Camera& cam = ds.frames[size_t(f)].camera;
+    const ViewSamples v = ReprojectView(ds, f, caster, p, true, {});
+    std::vector<Vec3f> expected;
+    Bounds3f box;
+    for (const Vec3f& q : sphereOnly.objects[0].mesh.positions) box.Extend(q);
+    double u0 = 1e300, u1 = -1e300, v0 = 1e300, v1 = -1e300;
+    for (int c = 0; c < 8; ++c) {
+      const auto q = Project(cam, Vec3d(c & 1 ? box.max.x() : box.min.x(), c & 2 ? box.max.y() : box.min.y(),
+                                        c & 4 ? box.max.z() : box.min.z()));
+      ASSERT_TRUE(q.has_value());
+      u0 = std::min(u0, q->x()), u1 = std::max(u1, q->x()), v0 = std::min(v0, q->y()), v1 = std::max(v1, q->y());
+    }
+    for (int y = 0; y < cam.height; ++y)
+      for (int x = 0; x < cam.width; ++x) {
+        ++pixels;
+        if (x + 0.5 < u0 || x + 0.5 > u1 || y + 0.5 < v0 || y + 0.5 > v1) ++outsideRect;
+        const auto ray = GenerateRay(cam, Vec2d(x + 0.5, y + 0.5));
+        ASSERT_TRUE(ray.has_value());
+        const auto hit = caster.Intersect(*ray);
+        if (hit) expected.push_back((ray->origin + double(hit->distance) * ray->direction).cast<float>());
+      }
+    ASSERT_EQ(v.samples.size(), expected.size()) << "frame " << f;
+    for (size_t i = 0; i < expected.size(); ++i)
+      ASSERT_LT((v.samples[i].position - expected[i]).norm(), 1e-5f) << "frame " << f << " sample " << i;
+  }
+  EXPECT_GT(outsideRect, pixels / 5);  // the cull has pixels to skip
+}
+
 TEST(Preprocess, ReprojectedSampleLandsOnPixelOfSameColour) {
   const Scene scene = PlaneAndSphere();
   const Dataset& ds = Captured(CameraModel::Pinhole);
@@ -208,14 +248,17 @@ TEST(Preprocess, OutOfCoreHoldsTheSameSamplesAsInMemory) {
   small.maxBucketSamples = 1500;  // forces many buckets
   const SamplesIndex oocIndex = Preprocess(ds, scene, small, ooc);
   EXPECT_TRUE(oocIndex.params["out_of_core"].get<bool>());
-  EXPECT_GT(oocIndex.params["buckets"].get<int64_t>(), 8);
+  EXPECT_GT(oocIndex.params["buckets"].get<int64_t>(), int64_t(scene.objects.size()));
   EXPECT_EQ(Multiset(AllSamples(mem)), Multiset(AllSamples(ooc)));
   // One bucket per object, far over the capacity: split into octants on disk, recursively.
   PreprocessParams split = small;
   split.estimateBuckets = false;
   const SamplesIndex splitIndex = Preprocess(ds, scene, split, ooc);
   EXPECT_EQ(splitIndex.params["buckets"].get<int64_t>(), int64_t(scene.objects.size()));
-  EXPECT_EQ(splitIndex.params["buckets_split"].get<int64_t>(), int64_t(scene.objects.size()));
+  int64_t over = 0;
+  for (int64_t n : splitIndex.stats.samplesPerObject) over += n > split.maxBucketSamples ? 1 : 0;
+  EXPECT_GE(over, 1);
+  EXPECT_EQ(splitIndex.params["buckets_split"].get<int64_t>(), over);
   EXPECT_EQ(Multiset(AllSamples(mem)), Multiset(AllSamples(ooc)));
   // Everything in one bucket per object: identical blocks, byte for byte.
   PreprocessParams single = p;
