@@ -43,7 +43,16 @@ capture_set() {
 preprocess_row() {
   local name=$1 views=$2 dataset=$3 memory=$4 bound=$5
   local out="$TMP/samples-$views-$memory" log="$TMP/pp-$views-$memory.log" tv="$TMP/time-$views-$memory.txt"
-  /usr/bin/time -v "$SMOE" preprocess "$dataset" --proxy "$TMP/proxy.glb" --memory "$memory" --out "$out" >"$log" 2>"$tv"
+  # Three runs (the machine is shared and noisy); the row is the run of median wall time.
+  local r runs=""
+  for r in 1 2 3; do
+    rm -rf "$out"
+    /usr/bin/time -v "$SMOE" preprocess "$dataset" --proxy "$TMP/proxy.glb" --memory "$memory" --out "$out" >"$log.$r" 2>"$tv.$r"
+    runs="$runs$(elapsed_seconds "$tv.$r") $r"$'\n'
+  done
+  r=$(printf "%s" "$runs" | sort -n | sed -n 2p | cut -d' ' -f2)
+  cp "$log.$r" "$log"
+  cp "$tv.$r" "$tv"
   local secs rss_kb cpu samples pixels blocks ooc
   secs=$(elapsed_seconds "$tv")
   cpu=$(awk -F': ' '/Percent of CPU this job got/ { print $NF }' "$tv")
@@ -52,13 +61,15 @@ preprocess_row() {
   blocks=$(sed -n 's/^preprocess: [0-9]* samples in \([0-9]*\) blocks.*/\1/p' "$log")
   pixels=$(sed -n 's/.* from \([0-9]*\) training pixels.*/\1/p' "$log")
   ooc=$(grep -q '"out_of_core": *true' "$out/index.json" && echo "out of core" || echo "in memory")
+  local nb
+  nb=$(python3 -c "import json, sys; p = json.load(open(sys.argv[1]))['params']; print('%d (%d)' % (p['buckets'], p['buckets_split']))" "$out/index.json")
   awk -v name="$name" -v views="$views" -v mem="$memory" -v ooc="$ooc" -v t="$secs" -v kb="$rss_kb" \
-      -v n="$samples" -v px="$pixels" -v blocks="$blocks" -v bound="$bound" -v cpu="$cpu" 'BEGIN {
+      -v n="$samples" -v px="$pixels" -v blocks="$blocks" -v bound="$bound" -v cpu="$cpu" -v nb="$nb" 'BEGIN {
     rss = kb * 1024; mib = rss / 1048576
     samples_ok = (n / t >= 10e6) ? "yes" : sprintf("no (%.1fx short)", 10e6 / (n / t))
     rss_ok = (rss < bound) ? "yes" : "no"
-    printf "| %s | %d | %.1f M | %.2f M | %d | `--memory %s` (%s) | %.1f s | %s | %.2f M/s | %.2f M/s | %s | %.0f MiB | %s |\n",
-      name, views, px / 1e6, n / 1e6, blocks, mem, ooc, t, cpu, px / t / 1e6, n / t / 1e6, samples_ok, mib, rss_ok }'
+    printf "| %s | %d | %.1f M | %.2f M | %d | %s | `--memory %s` (%s) | %.1f s | %s | %.2f M/s | %.2f M/s | %s | %.0f MiB | %s |\n",
+      name, views, px / 1e6, n / 1e6, blocks, nb, mem, ooc, t, cpu, px / t / 1e6, n / t / 1e6, samples_ok, mib, rss_ok }'
   rm -rf "$out"
 }
 
@@ -73,18 +84,21 @@ preprocess_section() {
   echo "preprocessing reads the images and never looks at how they were anti-aliased, so a low spp only shortens the set-up."
   echo "Proxy: \`smoe proxy still-life --ratio 0.05 --out PROXY.glb\` ($faces faces). Every training pixel's ray is cast against it;"
   echo "pixels that miss it (the rig sees the table and backdrop edge-on or from behind) are counted but give no sample."
+  echo "Each row is the run of median wall time of three (all three write the same bytes)."
   echo "Peak RSS is GNU time's maximum resident set size of the whole process; times are the whole process's wall time;"
   echo "CPU use is (user + system time) / wall time (200 % = both cores busy). pixels/s counts training pixels reprojected,"
   echo "samples/s the samples written (pixels whose ray hits the proxy)."
-  echo "\"In memory\" gives a bound large enough for one bucket (\`--memory 16G\`). $THREADS threads (the default, all cores), $DATE."
+  echo "\"In memory\" gives a bound large enough that no sample goes to disk (\`--memory 16G\`; objects are still partitioned in"
+  echo "spatial buckets of at most 512k samples). The buckets column is \`buckets\` (\`buckets_split\` of them split again on disk)"
+  echo "from the SAMPLES index. $THREADS threads (the default, all cores), $DATE."
   echo "Target (issue 3): at least 10 M samples/s and peak RSS under the \`--memory\` bound."
   echo
   cap169=$(capture_set 169 "$TMP/set169")
   echo "Commands: \`smoe capture still-life --rig sphere --inward --count VIEWS --res 512x512 --spp 1 --out DATASET\`,"
   echo "then \`/usr/bin/time -v smoe preprocess DATASET --proxy PROXY.glb --memory BOUND --out SAMPLES\`."
   echo
-  echo "| case | views | training pixels | samples | blocks | memory | wall time | CPU use | pixels/s | samples/s | >= 10 M samples/s | peak RSS | RSS < bound |"
-  echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+  echo "| case | views | training pixels | samples | blocks | buckets (split) | memory | wall time | CPU use | pixels/s | samples/s | >= 10 M samples/s | peak RSS | RSS < bound |"
+  echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
   preprocess_row "(a) in memory" 169 "$TMP/set169" 16G $((16 << 30))
   preprocess_row "(a) 256 MiB" 169 "$TMP/set169" 256M $((256 << 20))
   rm -rf "$TMP/set169"

@@ -6,10 +6,9 @@
 // minibatches are balanced, pads blocks by repeating samples, and shuffles every block so any
 // prefix is a microbatch of the whole block. Improvements over the thesis:
 // - Median cut: at every node the widest dimension of the node's samples (largest extent, lowest
-//   dimension on ties) is split at the median by selection on an array of (coordinates, index)
-//   items: a histogram narrows the median to one bin, std::nth_element orders that bin (linear
-//   time; the thesis sorted, which it names as its bottleneck and failure point; see
-//   SplitMedian): the floor(m/2) smallest go left, the ceil(m/2) others right. Every node
+//   dimension on ties) is split at the median with std::nth_element on an array of
+//   (coordinates, index) items (linear time; the thesis sorted, which it names as its bottleneck
+//   and failure point): the floor(m/2) smallest go left, the ceil(m/2) others right. Every node
 //   of a level is split, down to the depth L = min{L : ceil(n / 2^L) <= blockSamples}, so all
 //   leaves share one depth and hold floor(n / 2^L) or ceil(n / 2^L) samples (repeated halving
 //   keeps sizes within one of each other), i.e. between ~blockSamples/2 and blockSamples.
@@ -26,7 +25,7 @@
 //   component (extent 2) weigh like half the object's size. Only the median cut's choice of the
 //   widest dimension depends on the scale; the octree splits every dimension anyway.
 // Parallelism: the levels are built one after another; the nodes of a level are independent and
-// run through ParallelFor, and large nodes compute extents, count and scatter in fixed-size chunks whose
+// run through ParallelFor, and large nodes compute extents and scatter in fixed-size chunks whose
 // boundaries depend only on the node, so the tree is identical for any thread count.
 // Blocks: padding and shuffles use smoe::Rng seeded from SeedFrom(seed, objectId, blockIndex)
 // with one stream each; the shuffle is Fisher-Yates (Knuth, TAOCP vol. 2, algorithm 3.4.2 P).
@@ -97,74 +96,18 @@ struct SplitResult {
   std::vector<ChildSpec> children;
 };
 
-// Median cut of a node by selection over a histogram (a radix select): the items are counted
-// into kMedianBins bins of equal width over the node's extent along the split dimension (the bin
-// is monotone in the coordinate), the bin holding the floor(m/2)-th smallest is found, and the
-// items are scattered stably into dst by bin: below it, in it, above it. Only that bin's items
-// are then ordered with std::nth_element, so the floor(m/2) smallest come first (as a full
-// nth_element would give, in linear time, with two branch-free passes instead of its
-// data-dependent swaps). Counting and scattering run in fixed chunks (per-chunk histograms,
-// offsets in (class, chunk) order), so the result does not depend on the thread count.
-constexpr int kMedianBins = 1024;
-
 template <int D>
-SplitResult SplitMedian(const std::vector<Item<D>>& items, std::vector<Item<D>>& dst, const PartitionNode& node) {
+SplitResult SplitMedian(std::vector<Item<D>>& items, const PartitionNode& node) {
   const Extent<D> x = ComputeExtent(items, node.begin, node.end);
   int dim = 0;
   for (int k = 1; k < D; ++k)
     if (x.hi[k] - x.lo[k] > x.hi[dim] - x.lo[dim]) dim = k;
-  const int64_t begin = node.begin, m = node.end - node.begin, mid = begin + m / 2, nChunks = (m + kChunk - 1) / kChunk;
-  const float lo = x.lo[size_t(dim)];
-  float scale = float(kMedianBins) / (x.hi[size_t(dim)] - lo);
-  if (!(scale <= std::numeric_limits<float>::max())) scale = 0;  // no extent (or too small): one bin
-  // NaN counts in bin 0.
-  const auto bin = [&](const Item<D>& it) {
-    const float t = (it.c[dim] - lo) * scale;
-    return t > 0 ? (t < float(kMedianBins) ? int(t) : kMedianBins - 1) : 0;
-  };
-  std::vector<int64_t> hist(size_t(nChunks) * kMedianBins, 0);
-  ParallelFor(m, kChunk, [&](int64_t b, int64_t e) {
-    int64_t* h = hist.data() + (b / kChunk) * kMedianBins;
-    for (int64_t i = begin + b; i < begin + e; ++i) ++h[bin(items[size_t(i)])];
-  });
-  // The median's bin: the first whose cumulative count exceeds floor(m/2).
-  int median = 0;
-  int64_t below = 0;
-  for (int64_t want = m / 2;; ++median) {
-    int64_t c = 0;
-    for (int64_t k = 0; k < nChunks; ++k) c += hist[size_t(k * kMedianBins + median)];
-    if (below + c > want) break;
-    below += c;
-  }
-  // Offsets of (class, chunk), classes 0 below, 1 in, 2 above the median's bin.
-  std::vector<int64_t> offset(size_t(nChunks) * 3);
-  std::array<int64_t, 4> classBegin{};
-  int64_t run = begin;
-  for (int cls = 0; cls < 3; ++cls) {
-    classBegin[size_t(cls)] = run;
-    for (int64_t k = 0; k < nChunks; ++k) {
-      const int64_t* h = hist.data() + k * kMedianBins;
-      int64_t c = 0;
-      if (cls == 0) for (int j = 0; j < median; ++j) c += h[j];
-      if (cls == 1) c = h[median];
-      if (cls == 2) for (int j = median + 1; j < kMedianBins; ++j) c += h[j];
-      offset[size_t(k * 3 + cls)] = run;
-      run += c;
-    }
-  }
-  classBegin[3] = run;
-  ParallelFor(m, kChunk, [&](int64_t b, int64_t e) {
-    int64_t* o = offset.data() + (b / kChunk) * 3;
-    for (int64_t i = begin + b; i < begin + e; ++i) {
-      const int bi = bin(items[size_t(i)]);
-      dst[size_t(o[(bi > median) - (bi < median) + 1]++)] = items[size_t(i)];
-    }
-  });
-  std::nth_element(dst.begin() + classBegin[1], dst.begin() + mid, dst.begin() + classBegin[2],
-                   [dim](const Item<D>& a, const Item<D>& b) { return a.c[dim] < b.c[dim]; });
+  const int64_t m = node.end - node.begin, mid = node.begin + m / 2;
+  auto first = items.begin() + node.begin, nth = items.begin() + mid, last = items.begin() + node.end;
+  std::nth_element(first, nth, last, [dim](const Item<D>& a, const Item<D>& b) { return a.c[dim] < b.c[dim]; });
   SplitResult r;
   r.splitDim = dim;
-  r.splitValue = double(dst[size_t(mid)].c[dim]);
+  r.splitValue = double(items[size_t(mid)].c[dim]);
   ChildSpec left, right;
   left.begin = node.begin; left.end = mid; left.lo = node.lo; left.hi = node.hi; left.hi[size_t(dim)] = r.splitValue;
   right.begin = mid; right.end = node.end; right.lo = node.lo; right.hi = node.hi; right.lo[size_t(dim)] = r.splitValue;
@@ -252,11 +195,14 @@ PartitionTree BuildTree(int64_t n, const Point& point, const PartitionParams& pa
 
   const bool median = params.type == PartitionType::MedianCut;
   const int medianDepth = median ? MedianCutDepth(n, params.blockSamples) : 0;
-  // Both trees scatter each level into the other buffer (ping-pong): a node's items live in
-  // buffer[depth & 1].
-  std::vector<Item<D>> scratch(static_cast<size_t>(n));
+  // The octree scatters each level into the other buffer (ping-pong): a node's items live in
+  // buffer[depth & 1]; the median cut works in place in buffer[0].
+  std::vector<Item<D>> scratch;
   std::vector<uint8_t> codes;
-  if (!median) codes.resize(size_t(n));
+  if (!median) {
+    scratch.resize(size_t(n));
+    codes.resize(size_t(n));
+  }
   std::vector<Item<D>>* buffer[2] = {&items, &scratch};
 
   std::vector<int64_t> level{0};
@@ -267,7 +213,7 @@ PartitionTree BuildTree(int64_t n, const Point& point, const PartitionParams& pa
         const PartitionNode& node = tree.nodes[size_t(level[size_t(i)])];
         const int64_t m = node.end - node.begin;
         if (median) {
-          if (depth < medianDepth) splits[size_t(i)] = SplitMedian(*buffer[depth & 1], *buffer[(depth + 1) & 1], node);
+          if (depth < medianDepth) splits[size_t(i)] = SplitMedian(items, node);
         } else if (m > params.blockSamples && depth < params.maxDepth) {
           splits[size_t(i)] = SplitOctree(*buffer[depth & 1], *buffer[(depth + 1) & 1], codes, node);
         }
@@ -305,7 +251,7 @@ PartitionTree BuildTree(int64_t n, const Point& point, const PartitionParams& pa
   ParallelFor(int64_t(tree.leaves.size()), 16, [&](int64_t b, int64_t e) {
     for (int64_t l = b; l < e; ++l) {
       const PartitionNode& leaf = tree.nodes[size_t(tree.leaves[size_t(l)])];
-      const std::vector<Item<D>>& src = *buffer[leaf.depth & 1];
+      const std::vector<Item<D>>& src = median ? items : *buffer[leaf.depth & 1];
       for (int64_t i = leaf.begin; i < leaf.end; ++i) tree.order[size_t(i)] = int64_t(src[size_t(i)].index);
     }
   });

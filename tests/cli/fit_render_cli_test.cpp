@@ -55,11 +55,11 @@ TEST(FitRenderCli, FitWritesModelLogAndSummaryLast) {
   const auto& lastIteration = log["iterations"].back();
   ASSERT_TRUE(lastIteration.contains("validation_psnr")) << lastIteration.dump();
   EXPECT_NEAR(std::stod(m[2]), lastIteration["validation_psnr"].get<double>(), 0.005) << last;
-  // Golden value of this fixed pipeline (seed 3); the tolerance absorbs float differences
-  // between CPUs (AVX2 or not), not a change of algorithm. Recorded 2026-12-15 (16.37 dB), and
-  // again 2026-12-19 (17.06 dB) when the median cut's histogram selection changed which samples
-  // share a block and their order (the fitter's minibatches).
-  EXPECT_NEAR(std::stod(m[2]), 17.06, 0.5) << last;
+  // Golden value of this fixed pipeline (seed 3), recorded 2026-12-15; the tolerance absorbs
+  // float differences between CPUs (AVX2 or not), not a change of algorithm. (Another median
+  // selection, which put other samples together in blocks, gave 17.06 dB: the fit's minibatches
+  // follow the blocks.)
+  EXPECT_NEAR(std::stod(m[2]), 16.37, 0.5) << last;
 }
 
 TEST(FitRenderCli, SameSeedSameBytesForAnyThreadCount) {

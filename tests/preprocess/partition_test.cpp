@@ -214,10 +214,8 @@ TEST(Partition, MedianCutLeavesShareOneDepthAndDifferByAtMostOne) {
   }
 }
 
-// The median cut selects through a histogram of its node's extent (SplitMedian): the sizes
-// and cells must stay exact where the histogram is no help, with many samples sharing a
-// coordinate (ties at the median) and with one far outlier that puts every other sample into
-// one bin.
+// The median cut's sizes and cells stay exact with many samples sharing a coordinate (ties at
+// the median) and with one far outlier (the extent, and so the split dimension, is its).
 TEST(Partition, MedianCutIsExactWithTiesAndOutliers) {
   for (int kind = 0; kind < 2; ++kind) {
     std::vector<Sample> samples = SurfaceSamples(20011, 3);
