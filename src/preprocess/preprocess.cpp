@@ -599,18 +599,27 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   }
   std::vector<uint8_t> reach(W, 1);
   for (int y = 0; y < cam.height; ++y) {
-    GenerateRowDirections(cam, y, 0, cam.width, rowDirs.data(), inside.get());
     dirs.clear();
     rayPixel.clear();
     if (cull) {
+      // Directions are made only for the span of pixels that can hit (a pinhole camera has every
+      // pixel inside its field of view).
       std::fill(reach.begin(), reach.end(), uint8_t(0));
       const double v = y + 0.5;
+      int first = cam.width, last = -1;
       for (const Rect& r : rects) {
         if (v < r.v0 || v > r.v1) continue;
         // Pixels x with x + 0.5 in [u0, u1].
         const double a = std::max(0.0, std::ceil(r.u0 - 0.5)), b = std::min(double(W) - 1, std::floor(r.u1 - 0.5));
+        if (a > b) continue;
         for (double x = a; x <= b; ++x) reach[size_t(x)] = 1;
+        first = std::min(first, int(a));
+        last = std::max(last, int(b));
       }
+      std::fill(inside.get(), inside.get() + W, true);
+      if (first <= last) GenerateRowDirections(cam, y, first, last + 1, rowDirs.data() + first, inside.get() + first);
+    } else {
+      GenerateRowDirections(cam, y, 0, cam.width, rowDirs.data(), inside.get());
     }
     for (int x = 0; x < cam.width; ++x) {
       const size_t p = size_t(y) * cam.width + x;
