@@ -1,5 +1,6 @@
 #include "smoe/core/fs.h"
 
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -58,6 +59,25 @@ std::string ReadFile(const std::string& path) {
   std::ostringstream ss;
   ss << in.rdbuf();
   return ss.str();
+}
+
+bool DiscardFileRanges(const std::string& path, const std::vector<std::pair<int64_t, int64_t>>& ranges) {
+#if defined(__linux__) && defined(FALLOC_FL_PUNCH_HOLE)
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
+  if (fd < 0) return false;
+  bool ok = true;
+  for (const auto& [offset, length] : ranges)
+    if (length > 0 && ::fallocate(fd, FALLOC_FL_PUNCH_HOLE | FALLOC_FL_KEEP_SIZE, off_t(offset), off_t(length)) != 0) {
+      ok = false;
+      break;
+    }
+  ::close(fd);
+  return ok;
+#else
+  (void)path;
+  (void)ranges;
+  return false;
+#endif
 }
 
 }  // namespace smoe

@@ -305,6 +305,14 @@ struct Buckets {
                   counts[size_t(key)], key);
     return bytes;
   }
+  // Drops a bucket's segments once read: the kernel then need not write them back. Without it,
+  // the spill file and the output together (2.7 GB for 676 views of 512x512) passed the point
+  // where Linux throttles writers to the disk's speed.
+  void Discard(int64_t key) const {
+    std::vector<std::pair<int64_t, int64_t>> ranges;
+    for (const Segment& seg : segments[size_t(key)]) ranges.push_back({seg.offset, seg.bytes});
+    DiscardFileRanges(SpillPath(), ranges);
+  }
 };
 
 // Out of core: a view's samples in their stored form, grouped by bucket (stable, so every
@@ -927,6 +935,7 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
                                                     : leaf.path.empty() ? std::move(leaf.chunks)
                                                                         : ReadBucket(leaf.path, leaf.count);
         if (!leaf.path.empty()) fs::remove(leaf.path, ec);
+        if (leaf.key >= 0) buckets.Discard(leaf.key);
         std::vector<EncodedBlock>& out = encoded[size_t(i % kBucketsInFlight)];
         PartitionEncoded(std::move(records), leaf.object, params.partition,
                          [&](EncodedBlock&& block) { out.push_back(std::move(block)); });

@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace smoe {
@@ -20,5 +21,11 @@ std::string ReadFile(const std::string& path);
 
 /// Creates a folder and its parents; throws smoe::Error naming it on failure.
 void MakeDirectories(const std::string& path);
+
+/// Frees the storage (and the page cache) of byte ranges (offset, length) of a file that will
+/// not be read again, keeping its size: reads there give zeros. Only a hint for scratch files
+/// (Linux fallocate with FALLOC_FL_PUNCH_HOLE): false, and nothing changed, where the file
+/// system or OS cannot do it.
+bool DiscardFileRanges(const std::string& path, const std::vector<std::pair<int64_t, int64_t>>& ranges);
 
 }  // namespace smoe
