@@ -182,13 +182,13 @@ std::vector<int> MapObjects(const Dataset& ds, const Scene& proxy) {
   return map;
 }
 
-// Spatial buckets. In memory every object is one bucket (key = object). Out of core each object
-// has a regular grid of cells over its proxy bounds (slightly padded, since noisy depth can land
-// off the proxy), and every cell belongs to one bucket (bucketOfCell, see BucketLayout). Flushed
-// samples go to one spill file, appended in large sequential writes (a flush writes every bucket's
-// pending samples one after another); each bucket keeps the list of its segments there, in view
-// order. (A file per bucket, opened and appended at every flush, cost three times as long for
-// ~900 buckets.)
+// Spatial buckets. Each object has a regular grid of cells over its proxy bounds (slightly
+// padded, since noisy depth can land off the proxy), and every cell belongs to one bucket
+// (bucketOfCell, see BucketLayout). In memory the buckets' samples stay in `pending`; out of core
+// flushed samples go to one spill file, appended in large sequential writes (a flush writes every
+// bucket's pending samples one after another), and each bucket keeps the list of its segments
+// there, in view order. (A file per bucket, opened and appended at every flush, took 1.9 s of
+// flushing for 676 views of 512x512 and ~900 buckets.)
 struct Buckets {
   struct Grid {
     Bounds3f bounds;
@@ -201,7 +201,7 @@ struct Buckets {
     }
   };
   std::string folder;
-  std::vector<Grid> grids;               // per object; empty in memory
+  std::vector<Grid> grids;               // per object
   std::vector<int> objectOfBucket;       // bucket key -> object
   // Per bucket key: encoded samples not yet flushed, in chunks of up to kChunkBytes, so that an
   // object held in memory grows without reallocating and copying what it already has.
@@ -238,7 +238,6 @@ struct Buckets {
     return cell;
   }
   int64_t Key(int object, const Vec3f& p) const {
-    if (grids.empty()) return object;
     const Grid& g = grids[size_t(object)];
     return g.bucketOfCell[size_t(Cell(g.bounds.min, g.scale, g.cells, p))];
   }
@@ -339,8 +338,7 @@ void GroupForBuckets(const Buckets& buckets, ViewSamples& v) {
   v.encoded = std::move(grouped);
 }
 
-// Out of core: the bucket layout (Buckets::grids), from an estimate of where the samples will
-// land. A sparse first pass casts the rays of every stride-th pixel of every stride-th row of
+// The bucket layout (Buckets::grids), from an estimate of where the samples will land. A sparse first pass casts the rays of every stride-th pixel of every stride-th row of
 // every view against the proxy (no image is read; with --depth dataset the proxy stands in for
 // the depth maps) and counts the hits per cell of each object's grid, a hit standing for
 // stride^2 samples. Each object's grid has 2^D cells per axis, D from its estimated samples
@@ -590,10 +588,9 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   bool cull = !useDepth && cam.model == CameraModel::Pinhole;
   if (cull) {
     const Mat3d rt = cam.worldFromCamera.topLeftCorner<3, 3>().transpose();
-    for (const Object& o : proxy.scene().objects) {
-      if (o.mesh.TriangleCount() == 0) continue;
-      Bounds3f b;
-      for (const Vec3f& v : o.mesh.positions) b.Extend(v);
+    for (size_t o = 0; o < proxy.scene().objects.size(); ++o) {
+      if (proxy.scene().objects[o].mesh.TriangleCount() == 0) continue;
+      const Bounds3f& b = proxy.objectBounds()[o];
       Rect r{1e300, -1e300, 1e300, -1e300};
       for (int c = 0; c < 8 && cull; ++c) {
         const Vec3d corner(c & 1 ? b.max.x() : b.min.x(), c & 2 ? b.max.y() : b.min.y(), c & 4 ? b.max.z() : b.min.z());
@@ -768,28 +765,24 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
     fs::remove_all(buckets.folder, ec);
     MakeDirectories(buckets.folder);
   }
-  {
-    for (const Object& o : proxyScene.objects) {
-      Bounds3f b;
-      for (const Vec3f& p : o.mesh.positions) b.Extend(p);
-      const float pad = 0.01f * std::max(b.Diagonal(), 1e-6f);
-      b.min.array() -= pad;
-      b.max.array() += pad;
-      buckets.grids.emplace_back().bounds = b;
-    }
-    // Half a leaf's capacity: the estimate is a sample of the rays, and a bucket past the
-    // capacity costs a split on disk.
-    if (params.estimateBuckets) {
-      // At most 16 bytes of hits per ray, a quarter of --memory, and no more than 4 M rays.
-      const int64_t capacity = inMemory ? std::min(leafCapacity, kMemoryBucketSamples) : leafCapacity;
-      BucketLayout(ds, frames, caster, std::max<int64_t>(1, capacity / 2),
-                   std::clamp<int64_t>(params.memoryBytes / 64, int64_t(1) << 18, int64_t(1) << 22), buckets);
-    } else {
-      for (int o = 0; o < nObjects; ++o) buckets.objectOfBucket.push_back(o);
-      for (Buckets::Grid& g : buckets.grids) {
-        g.SetCells(1);
-        g.bucketOfCell.assign(1, uint32_t(&g - buckets.grids.data()));
-      }
+  for (Bounds3f b : caster.objectBounds()) {
+    const float pad = 0.01f * std::max(b.Diagonal(), 1e-6f);
+    b.min.array() -= pad;
+    b.max.array() += pad;
+    buckets.grids.emplace_back().bounds = b;
+  }
+  if (params.estimateBuckets) {
+    // Buckets of half a leaf's capacity: the estimate is a sample of the rays, and a bucket past
+    // the capacity costs a split on disk. At most 16 bytes of hits per ray, a quarter of
+    // --memory, and no more than 4 M rays.
+    const int64_t capacity = inMemory ? std::min(leafCapacity, kMemoryBucketSamples) : leafCapacity;
+    BucketLayout(ds, frames, caster, std::max<int64_t>(1, capacity / 2),
+                 std::clamp<int64_t>(params.memoryBytes / 64, int64_t(1) << 18, int64_t(1) << 22), buckets);
+  } else {
+    for (int o = 0; o < nObjects; ++o) {
+      buckets.objectOfBucket.push_back(o);
+      buckets.grids[size_t(o)].SetCells(1);
+      buckets.grids[size_t(o)].bucketOfCell.assign(1, uint32_t(o));
     }
   }
   buckets.Init(int64_t(buckets.objectOfBucket.size()));

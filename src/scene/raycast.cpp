@@ -104,6 +104,10 @@ bool ValidRay(const Ray& ray) { return ray.origin.allFinite() && ray.direction.a
 }  // namespace
 
 RayCaster::RayCaster(const Scene& scene) : scene_(scene), impl_(std::make_unique<Impl>()) {
+  for (const Object& obj : scene.objects) {
+    Bounds3f& b = objectBounds_.emplace_back();
+    for (const Vec3f& p : obj.mesh.positions) b.Extend(p);
+  }
   Impl& m = *impl_;
   m.device = rtcNewDevice("verbose=0");
   if (!m.device) throw Error("ray casting: cannot create the Embree device (error {})", int(rtcGetDeviceError(nullptr)));

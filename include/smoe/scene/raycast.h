@@ -50,10 +50,13 @@ class RayCaster {
   std::optional<int> NearestObject(const Vec3f& p, float maxDistance) const;
 
   const Scene& scene() const { return scene_; }
+  /// Bounds of every object's vertices, by object index (empty for an object without vertices).
+  const std::vector<Bounds3f>& objectBounds() const { return objectBounds_; }
 
  private:
   struct Impl;
   const Scene& scene_;
+  std::vector<Bounds3f> objectBounds_;
   std::unique_ptr<Impl> impl_;
 };
 
