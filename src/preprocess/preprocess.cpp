@@ -26,6 +26,7 @@
 #include <functional>
 #include <mutex>
 #include <numeric>
+#include <utility>
 
 #include "smoe/core/error.h"
 #include "smoe/core/fs.h"
@@ -195,9 +196,11 @@ struct Buckets {
     int cells = 1;                       // per axis
     Vec3f scale = Vec3f::Zero();         // cells / extent, per axis
     std::vector<uint32_t> bucketOfCell;  // cells^3, x fastest
+    // cells / extent per axis for a grid of `cells` over b (a flat axis counts as 1e-30 wide).
+    static Vec3f CellScale(const Bounds3f& b, int cells) { return float(cells) * b.Extent().cwiseMax(1e-30f).cwiseInverse(); }
     void SetCells(int n) {
       cells = n;
-      scale = float(n) * bounds.Extent().cwiseMax(1e-30f).cwiseInverse();
+      scale = CellScale(bounds, n);
     }
   };
   std::string folder;
@@ -287,22 +290,43 @@ struct Buckets {
     spill.close();
     if (!spill) throw Error("cannot write the bucket spill file '{}' (disk full?)", SpillPath());
   }
-  // A bucket's flushed samples, read back from the spill file in view order, as one chunk.
-  std::vector<std::vector<uint8_t>> Read(int64_t key) const {
-    std::vector<std::vector<uint8_t>> bytes(1, std::vector<uint8_t>(size_t(counts[size_t(key)]) * kSampleBytes));
+  // Reads a bucket's segments from the spill file in view order, each into dest(segment bytes)
+  // (at most the bucket's own size in all).
+  template <typename Dest>
+  void ReadSegments(int64_t key, const Dest& dest) const {
     std::ifstream in(SpillPath(), std::ios::binary);
     int64_t at = 0;
     for (const Segment& seg : segments[size_t(key)]) {
+      if (at + seg.bytes > counts[size_t(key)] * kSampleBytes) break;
       in.seekg(seg.offset);
-      if (at + seg.bytes <= int64_t(bytes[0].size()))
-        in.read(reinterpret_cast<char*>(bytes[0].data() + at), std::streamsize(seg.bytes));
+      in.read(reinterpret_cast<char*>(dest(seg.bytes)), std::streamsize(seg.bytes));
       if (!in) break;
       at += seg.bytes;
     }
-    if (!in || at != int64_t(bytes[0].size()))
+    if (!in || at != counts[size_t(key)] * kSampleBytes)
       throw Error("bucket spill file '{}' is shorter than the {} samples written to bucket {}", SpillPath(),
                   counts[size_t(key)], key);
+  }
+  // A bucket's flushed samples, as one chunk.
+  std::vector<std::vector<uint8_t>> Read(int64_t key) const {
+    std::vector<std::vector<uint8_t>> bytes(1, std::vector<uint8_t>(size_t(counts[size_t(key)]) * kSampleBytes));
+    uint8_t* next = bytes[0].data();
+    ReadSegments(key, [&](int64_t n) { return std::exchange(next, next + n); });
     return bytes;
+  }
+  // A bucket's flushed samples copied into a file of its own, one segment at a time (bounded
+  // memory), for a bucket too large to be read whole.
+  void CopyToFile(int64_t key, const std::string& path) const {
+    std::ofstream out(path, std::ios::binary | std::ios::trunc);
+    std::vector<uint8_t> seg;
+    ReadSegments(key, [&](int64_t n) {
+      if (!seg.empty()) out.write(reinterpret_cast<const char*>(seg.data()), std::streamsize(seg.size()));
+      seg.resize(size_t(n));
+      return seg.data();
+    });
+    out.write(reinterpret_cast<const char*>(seg.data()), std::streamsize(seg.size()));
+    out.close();
+    if (!out) throw Error("cannot write bucket file '{}' (disk full?)", path);
   }
   // Drops a bucket's segments once read: the kernel then need not write them back. Without it,
   // the spill file and the output together (2.7 GB for 676 views of 512x512) passed the point
@@ -355,7 +379,7 @@ void BucketLayout(const Dataset& ds, const std::vector<int>& frames, const RayCa
   // The counting grid of each object, from its padded bounds.
   std::vector<Vec3f> fineScale(nObjects);
   for (size_t o = 0; o < nObjects; ++o)
-    fineScale[o] = float(kFine) * buckets.grids[o].bounds.Extent().cwiseMax(1e-30f).cwiseInverse();
+    fineScale[o] = Buckets::Grid::CellScale(buckets.grids[o].bounds, kFine);
   int64_t totalPixels = 0;
   for (int f : frames) totalPixels += int64_t(ds.frames[size_t(f)].camera.width) * ds.frames[size_t(f)].camera.height;
   // At most maxRays rays whatever the data set's size (a hit is kept as 8 bytes, twice).
@@ -891,23 +915,9 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
         leaves.push_back(std::move(leaf));
         continue;
       }
-      // Too large: copied into a file of its own (bounded memory: one segment at a time) and
-      // split there.
+      // Too large: copied into a file of its own and split there.
       index.params["buckets_split"] = index.params["buckets_split"].get<int64_t>() + 1;
-      {
-        std::ifstream in(buckets.SpillPath(), std::ios::binary);
-        std::ofstream out(buckets.Path(key), std::ios::binary | std::ios::trunc);
-        std::vector<char> seg;
-        for (const Buckets::Segment& sg : buckets.segments[size_t(key)]) {
-          seg.resize(size_t(sg.bytes));
-          in.seekg(sg.offset);
-          in.read(seg.data(), std::streamsize(seg.size()));
-          if (!in) throw Error("bucket spill file '{}' is shorter than its index of bucket {}", buckets.SpillPath(), key);
-          out.write(seg.data(), std::streamsize(seg.size()));
-        }
-        out.close();
-        if (!out) throw Error("cannot write bucket file '{}' (disk full?)", buckets.Path(key));
-      }
+      buckets.CopyToFile(key, buckets.Path(key));
       SplitBucketFile(buckets.Path(key), count, leafCapacity, 0, [&](const std::string& path, int64_t n) {
         Leaf leaf;
         leaf.object = object;
