@@ -6,9 +6,10 @@
 // minibatches are balanced, pads blocks by repeating samples, and shuffles every block so any
 // prefix is a microbatch of the whole block. Improvements over the thesis:
 // - Median cut: at every node the widest dimension of the node's samples (largest extent, lowest
-//   dimension on ties) is split at the median with std::nth_element on an array of
-//   (coordinates, index) items (linear time; the thesis sorted, which it names as its bottleneck
-//   and failure point): the floor(m/2) smallest go left, the ceil(m/2) others right. Every node
+//   dimension on ties) is split at the median, found by Floyd and Rivest's sampling selection
+//   (expected linear time, std::nth_element as the fallback; the thesis sorted, which it names
+//   as its bottleneck and failure point): the floor(m/2) smallest go left, the ceil(m/2)
+//   others right, moved in one stable pass (ties by position). Every node
 //   of a level is split, down to the depth L = min{L : ceil(n / 2^L) <= blockSamples}, so all
 //   leaves share one depth and hold floor(n / 2^L) or ceil(n / 2^L) samples (repeated halving
 //   keeps sizes within one of each other), i.e. between ~blockSamples/2 and blockSamples.
@@ -70,13 +71,22 @@ Extent<D> ComputeExtent(const std::vector<Item<D>>& items, int64_t begin, int64_
   const int64_t m = end - begin, nChunks = (m + kChunk - 1) / kChunk;
   std::vector<Extent<D>> part(size_t(std::max<int64_t>(nChunks, 1)));
   ParallelFor(m, kChunk, [&](int64_t b, int64_t e) {
-    Extent<D> x;
-    for (int64_t i = begin + b; i < begin + e; ++i)
+    // Four independent running extents: one min/max chain per item would wait on its latency.
+    Extent<D> x[4];
+    int64_t i = begin + b;
+    for (; i + 4 <= begin + e; i += 4)
+      for (int j = 0; j < 4; ++j)
+        for (int k = 0; k < D; ++k) {
+          x[j].lo[k] = std::min(x[j].lo[k], items[size_t(i + j)].c[k]);
+          x[j].hi[k] = std::max(x[j].hi[k], items[size_t(i + j)].c[k]);
+        }
+    for (; i < begin + e; ++i)
       for (int k = 0; k < D; ++k) {
-        x.lo[k] = std::min(x.lo[k], items[size_t(i)].c[k]);
-        x.hi[k] = std::max(x.hi[k], items[size_t(i)].c[k]);
+        x[0].lo[k] = std::min(x[0].lo[k], items[size_t(i)].c[k]);
+        x[0].hi[k] = std::max(x[0].hi[k], items[size_t(i)].c[k]);
       }
-    part[size_t(b / kChunk)] = x;
+    for (int j = 1; j < 4; ++j) x[0].Extend(x[j]);
+    part[size_t(b / kChunk)] = x[0];
   });
   Extent<D> r;
   for (const Extent<D>& x : part) r.Extend(x);
@@ -96,23 +106,126 @@ struct SplitResult {
   std::vector<ChildSpec> children;
 };
 
+// The partition order of keys: NaN after +inf, so that the order is total (a NaN coordinate is
+// rejected later, when the block is made, but must not break the tree first).
+inline float OrderKey(float c) { return c != c ? std::numeric_limits<float>::infinity() : c; }
+
+// The k-th smallest (0-based) of the m keys key(i), exactly, by Floyd and Rivest's sampling
+// selection (CACM 18(3), 1975, "Expected time bounds for selection"): the order statistics of a
+// small sample bracket the answer, one pass keeps only the keys inside the bracket, and the
+// search goes on among those; if the bracket missed (rare) the whole set falls back to
+// std::nth_element. The sample size ~0.5 m^(2/3) and half-width 0.5 sqrt(ln m * s) are the
+// paper's. The pass is branch-free (count below, append inside); introselect's comparisons
+// were as unpredictable as coin tosses and cost more than the moves. The sample only affects
+// speed: the answer is the same for any sample.
+float SelectKthOf(std::vector<float> keys, int64_t k);
+
+template <typename Key>
+float SelectKth(int64_t m, int64_t k, const Key& key) {
+  thread_local std::vector<float> buffer[2], sample;
+  constexpr int64_t kSmall = 2048;
+  if (m <= kSmall) {
+    std::vector<float>& all = buffer[0];
+    all.resize(size_t(m));
+    for (int64_t i = 0; i < m; ++i) all[size_t(i)] = key(i);
+    std::nth_element(all.begin(), all.begin() + k, all.end());
+    return all[size_t(k)];
+  }
+  const int64_t s = std::min<int64_t>(m / 4, int64_t(0.5 * std::cbrt(double(m) * double(m))));
+  const int64_t delta = int64_t(std::ceil(0.5 * std::sqrt(std::log(double(m)) * double(s)))) + 1;
+  sample.resize(size_t(s));
+  for (int64_t j = 0; j < s; ++j) sample[size_t(j)] = key(j * m / s + int64_t(Mix64(uint64_t(j)) % uint64_t(m / s)));
+  std::sort(sample.begin(), sample.end());
+  const int64_t r = k * s / m;
+  const float lo = sample[size_t(std::max<int64_t>(0, r - delta))];
+  const float hi = sample[size_t(std::min<int64_t>(s - 1, r + delta))];
+  std::vector<float>& inside = buffer[1];
+  inside.resize(size_t(m));
+  int64_t below = 0, count = 0;
+  for (int64_t i = 0; i < m; ++i) {
+    // Bitwise & and |, not && and ||: the compiler must not make these branches.
+    const float t = key(i);
+    below += int64_t(t < lo);
+    inside[size_t(count)] = t;
+    count += int64_t(t >= lo) & int64_t(t <= hi);
+  }
+  if (k >= below && k < below + count) {
+    if (lo == hi) return lo;  // ties: every bracketed key is the answer
+    // Recurse among the bracketed keys while that halves the work at least (so the depth is
+    // logarithmic), else select among them directly.
+    if (count <= m / 2)
+      return SelectKthOf(std::vector<float>(inside.begin(), inside.begin() + count), k - below);
+    std::nth_element(inside.begin(), inside.begin() + (k - below), inside.begin() + count);
+    return inside[size_t(k - below)];
+  }
+  std::vector<float>& all = buffer[0];
+  all.resize(size_t(m));
+  for (int64_t i = 0; i < m; ++i) all[size_t(i)] = key(i);
+  std::nth_element(all.begin(), all.begin() + k, all.end());
+  return all[size_t(k)];
+}
+
+float SelectKthOf(std::vector<float> keys, int64_t k) {
+  return SelectKth(int64_t(keys.size()), k, [&](int64_t i) { return keys[size_t(i)]; });
+}
+
+// The median split of a node along its widest dimension: SelectKth finds the median key v, then
+// one stable pass moves the items from src to dst: keys < v and the first
+// (floor(m/2) - #keys < v) keys equal to v go left, the rest right. The left child gets exactly
+// floor(m/2) items, all <= v, the right the others, all >= v; ties are broken by position in
+// src, so the split does not depend on how any selection orders equal keys.
 template <int D>
-SplitResult SplitMedian(std::vector<Item<D>>& items, const PartitionNode& node) {
-  const Extent<D> x = ComputeExtent(items, node.begin, node.end);
+SplitResult SplitMedian(const std::vector<Item<D>>& src, std::vector<Item<D>>& dst, const PartitionNode& node) {
+  const Extent<D> x = ComputeExtent(src, node.begin, node.end);
   int dim = 0;
   for (int k = 1; k < D; ++k)
     if (x.hi[k] - x.lo[k] > x.hi[dim] - x.lo[dim]) dim = k;
-  const int64_t m = node.end - node.begin, mid = node.begin + m / 2;
-  auto first = items.begin() + node.begin, nth = items.begin() + mid, last = items.begin() + node.end;
-  std::nth_element(first, nth, last, [dim](const Item<D>& a, const Item<D>& b) { return a.c[dim] < b.c[dim]; });
+  const int64_t m = node.end - node.begin, half = m / 2, mid = node.begin + half;
+  const Item<D>* in = src.data() + node.begin;
+  const float v = SelectKth(m, half, [&](int64_t i) { return OrderKey(in[i].c[dim]); });
+  int64_t less = 0, equal = 0;
+  for (int64_t i = 0; i < m; ++i) {
+    const float key = OrderKey(in[i].c[dim]);
+    less += int64_t(key < v);
+    equal += int64_t(key == v);
+  }
+  // Left: every key < v and the first `ties` keys equal to v (less <= half <= less + equal).
+  const int64_t ties = half - less;
+  Item<D>* out = dst.data();
+  int64_t nLeft = 0;
+  // Branch-free (a sample's side is a coin toss): a 0/1 flag and a conditional move of the
+  // destination. The clamp keeps writes inside the node whatever happens; the check after
+  // the loop reports it.
+  // (GCC turns a ?: between the two destinations back into a branch; the mask keeps it out.)
+  auto place = [&](int64_t i, int64_t toLeft) {
+    const int64_t left = node.begin + nLeft, right = std::min(mid + (i - nLeft), node.end - 1);
+    out[right + ((left - right) & -toLeft)] = in[i];
+    nLeft += toLeft;
+  };
+  if (ties == 0) {
+    // Usual cases (continuous keys: one key equals v): the side follows from the key alone.
+    for (int64_t i = 0; i < m; ++i) place(i, int64_t(OrderKey(in[i].c[dim]) < v));
+  } else if (ties == equal) {
+    for (int64_t i = 0; i < m; ++i) place(i, int64_t(OrderKey(in[i].c[dim]) <= v));
+  } else {
+    int64_t tiesLeft = ties;
+    for (int64_t i = 0; i < m; ++i) {
+      const float key = OrderKey(in[i].c[dim]);
+      const int64_t tie = int64_t(key == v);
+      const int64_t toLeft = int64_t(key < v) | (tie & int64_t(tiesLeft > 0));
+      tiesLeft -= tie & toLeft;
+      place(i, toLeft);
+    }
+  }
+  SMOE_CHECK_EQ(nLeft, half);
   SplitResult r;
   r.splitDim = dim;
-  r.splitValue = double(items[size_t(mid)].c[dim]);
-  ChildSpec left, right;
-  left.begin = node.begin; left.end = mid; left.lo = node.lo; left.hi = node.hi; left.hi[size_t(dim)] = r.splitValue;
-  right.begin = mid; right.end = node.end; right.lo = node.lo; right.hi = node.hi; right.lo[size_t(dim)] = r.splitValue;
-  if (left.end > left.begin) r.children.push_back(left);   // empty only when blockSamples = 1
-  r.children.push_back(right);
+  r.splitValue = double(v);
+  ChildSpec lo, hi;
+  lo.begin = node.begin; lo.end = mid; lo.lo = node.lo; lo.hi = node.hi; lo.hi[size_t(dim)] = r.splitValue;
+  hi.begin = mid; hi.end = node.end; hi.lo = node.lo; hi.hi = node.hi; hi.lo[size_t(dim)] = r.splitValue;
+  if (lo.end > lo.begin) r.children.push_back(lo);   // empty only when blockSamples = 1
+  r.children.push_back(hi);
   return r;
 }
 
@@ -195,14 +308,11 @@ PartitionTree BuildTree(int64_t n, const Point& point, const PartitionParams& pa
 
   const bool median = params.type == PartitionType::MedianCut;
   const int medianDepth = median ? MedianCutDepth(n, params.blockSamples) : 0;
-  // The octree scatters each level into the other buffer (ping-pong): a node's items live in
-  // buffer[depth & 1]; the median cut works in place in buffer[0].
-  std::vector<Item<D>> scratch;
+  // Each level is scattered into the other buffer (ping-pong): a node's items live in
+  // buffer[depth & 1]; so does the median cut, which moves each node's items once.
+  std::vector<Item<D>> scratch(static_cast<size_t>(n));
   std::vector<uint8_t> codes;
-  if (!median) {
-    scratch.resize(size_t(n));
-    codes.resize(size_t(n));
-  }
+  if (!median) codes.resize(size_t(n));
   std::vector<Item<D>>* buffer[2] = {&items, &scratch};
 
   std::vector<int64_t> level{0};
@@ -213,7 +323,7 @@ PartitionTree BuildTree(int64_t n, const Point& point, const PartitionParams& pa
         const PartitionNode& node = tree.nodes[size_t(level[size_t(i)])];
         const int64_t m = node.end - node.begin;
         if (median) {
-          if (depth < medianDepth) splits[size_t(i)] = SplitMedian(items, node);
+          if (depth < medianDepth) splits[size_t(i)] = SplitMedian(*buffer[depth & 1], *buffer[(depth + 1) & 1], node);
         } else if (m > params.blockSamples && depth < params.maxDepth) {
           splits[size_t(i)] = SplitOctree(*buffer[depth & 1], *buffer[(depth + 1) & 1], codes, node);
         }
@@ -251,7 +361,7 @@ PartitionTree BuildTree(int64_t n, const Point& point, const PartitionParams& pa
   ParallelFor(int64_t(tree.leaves.size()), 16, [&](int64_t b, int64_t e) {
     for (int64_t l = b; l < e; ++l) {
       const PartitionNode& leaf = tree.nodes[size_t(tree.leaves[size_t(l)])];
-      const std::vector<Item<D>>& src = median ? items : *buffer[leaf.depth & 1];
+      const std::vector<Item<D>>& src = *buffer[leaf.depth & 1];
       for (int64_t i = leaf.begin; i < leaf.end; ++i) tree.order[size_t(i)] = int64_t(src[size_t(i)].index);
     }
   });

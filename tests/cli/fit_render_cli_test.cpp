@@ -55,11 +55,13 @@ TEST(FitRenderCli, FitWritesModelLogAndSummaryLast) {
   const auto& lastIteration = log["iterations"].back();
   ASSERT_TRUE(lastIteration.contains("validation_psnr")) << lastIteration.dump();
   EXPECT_NEAR(std::stod(m[2]), lastIteration["validation_psnr"].get<double>(), 0.005) << last;
-  // Golden value of this fixed pipeline (seed 3), recorded 2026-12-15; the tolerance absorbs
-  // float differences between CPUs (AVX2 or not), not a change of algorithm. (Another median
-  // selection, which put other samples together in blocks, gave 17.06 dB: the fit's minibatches
-  // follow the blocks.)
-  EXPECT_NEAR(std::stod(m[2]), 16.37, 0.5) << last;
+  // Golden value of this fixed pipeline (seed 3); the tolerance absorbs float differences
+  // between CPUs (AVX2 or not), not a change of algorithm. The fit's minibatches follow the
+  // blocks and the order inside them, so a new median selection moves it: 16.37 dB from
+  // 2026-12-15 (std::nth_element on the items), 17.06 dB with a histogram selection (tried,
+  // reverted), 17.45 dB since 2026-12-19 (sampling selection and a stable split, which keeps
+  // the same samples in each block, up to ties, in another order before the shuffle).
+  EXPECT_NEAR(std::stod(m[2]), 17.45, 0.5) << last;
 }
 
 TEST(FitRenderCli, SameSeedSameBytesForAnyThreadCount) {
