@@ -60,7 +60,12 @@ find_path(XXHASH_INCLUDE_DIR xxhash.h REQUIRED)
 find_library(XXHASH_LIBRARY xxhash REQUIRED)
 smoe_stage(core DEPS Eigen3::Eigen fmt::fmt PRIVATE_DEPS TBB::tbb ${XXHASH_LIBRARY})
 target_include_directories(smoe_core PRIVATE ${XXHASH_INCLUDE_DIR})
-smoe_stage(io DEPS smoe_core nlohmann_json::nlohmann_json PRIVATE_DEPS PNG::PNG ${CMAKE_DL_LIBS})
+# libdeflate (libdeflate-dev) inflates PNG image data 3.3x faster than zlib (src/io/png.cpp);
+# found directly, like xxHash.
+find_path(LIBDEFLATE_INCLUDE_DIR libdeflate.h REQUIRED)
+find_library(LIBDEFLATE_LIBRARY deflate REQUIRED)
+smoe_stage(io DEPS smoe_core nlohmann_json::nlohmann_json PRIVATE_DEPS PNG::PNG ${LIBDEFLATE_LIBRARY} ${CMAKE_DL_LIBS})
+target_include_directories(smoe_io PRIVATE ${LIBDEFLATE_INCLUDE_DIR})
 # OpenImageIO lives in a module loaded on first use (src/io/oiio_module.h): linking it into smoe
 # cost every process ~0.33 s of start-up for ~260 shared libraries.
 add_library(smoe_oiio MODULE ${CMAKE_SOURCE_DIR}/src/io/oiio/oiio_module.cpp)
@@ -114,6 +119,8 @@ if(SMOE_BUILD_TESTS)
       # tests/io/png_test.cpp writes its PNG fixtures with zlib (found by find_package(PNG)).
       if(stage STREQUAL "io")
         target_link_libraries(smoe_io_tests PRIVATE ZLIB::ZLIB)
+        # ...and compares the two PNG decoders of src/io/png.h, private to the io stage.
+        target_include_directories(smoe_io_tests PRIVATE ${CMAKE_SOURCE_DIR}/src)
       endif()
       # Asset tests are named Asset* and skipped from registration without the assets.
       if(SMOE_HAVE_ASSETS)

@@ -4,18 +4,30 @@
 // premultiplies for 16-bit output; smoe wants the stored values. Writing uses png_write_info,
 // png_write_image and png_write_end with libpng's default compression.
 //
+// The common layout (8- or 16-bit grey, grey + alpha, RGB or RGBA, not interlaced, no palette
+// or colour key) is read without libpng when the file is well formed: zlib's inflate was ~75 %
+// of libpng's decode time, and libdeflate inflates the same data 3.3x faster (169 views of
+// 512x512: 0.36-0.43 s against 0.11-0.13 s). Only the container and the row filters are
+// handled here (PNG specification, ISO/IEC 15948:2003 / W3C 2nd ed.: sec. 5 chunk layout and
+// CRC-32, sec. 9 filter types 0-4 and the Paeth predictor, sec. 11.2.2 IHDR); anything else --
+// other layouts, a CRC mismatch on a critical chunk, a truncated file, a bad stream or filter --
+// goes to libpng, which decodes it or says what is wrong, so errors read as they always did.
+//
 // libpng reports errors by longjmp to the jump buffer set with setjmp. A longjmp must not skip
 // C++ destructors, so each setjmp lives in a small function whose frame holds only plain data,
 // and the C++ objects (file bytes, pixel buffer, row pointers) are owned by the caller.
 #include "png.h"
 
+#include <libdeflate.h>
 #include <png.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <csetjmp>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <memory>
 
 #include "smoe/core/error.h"
 
@@ -91,27 +103,27 @@ std::vector<uint8_t> FileBytes(const std::string& path, size_t maxBytes = SIZE_M
   return bytes;
 }
 
-struct PngReader {
+struct LibpngRead {
   png_structp png = nullptr;
   png_infop info = nullptr;
-  PngReader() = default;
-  PngReader(const PngReader&) = delete;
-  PngReader& operator=(const PngReader&) = delete;
-  ~PngReader() { png_destroy_read_struct(&png, info ? &info : nullptr, nullptr); }
+  LibpngRead() = default;
+  LibpngRead(const LibpngRead&) = delete;
+  LibpngRead& operator=(const LibpngRead&) = delete;
+  ~LibpngRead() { png_destroy_read_struct(&png, info ? &info : nullptr, nullptr); }
 };
 
 // A read in progress: the file's bytes, libpng's structures reading them, and the header.
 struct PngDecoder {
   std::vector<uint8_t> bytes;
   Source src;
-  PngReader reader;
+  LibpngRead reader;
   Header header;
 };
 
 // Reads the file (or its first maxBytes) and its chunks up to the image data, or throws naming
 // the file.
-void Start(const std::string& path, PngDecoder& d, size_t maxBytes = SIZE_MAX) {
-  d.bytes = FileBytes(path, maxBytes);
+void Start(const std::string& path, PngDecoder& d, std::vector<uint8_t>&& bytes) {
+  d.bytes = std::move(bytes);
   if (d.bytes.size() < 8 || png_sig_cmp(d.bytes.data(), 0, 8) != 0)
     throw Error("cannot read image '{}': not a PNG file", path);
   d.src.bytes = d.bytes.data();
@@ -122,6 +134,168 @@ void Start(const std::string& path, PngDecoder& d, size_t maxBytes = SIZE_MAX) {
   if (!d.reader.info) throw Error("cannot read image '{}': libpng could not start", path);
   png_set_read_fn(d.reader.png, &d.src, ReadBytes);
   if (!ReadHeader(d.reader.png, d.reader.info, &d.header)) throw Error("cannot read image '{}': {}", path, d.src.error);
+}
+
+uint32_t Be32(const uint8_t* p) {
+  return (uint32_t(p[0]) << 24) | (uint32_t(p[1]) << 16) | (uint32_t(p[2]) << 8) | uint32_t(p[3]);
+}
+
+// libpng's default limits on a side (png_set_user_limits): past them libpng refuses the file.
+constexpr uint32_t kLibpngMaxSide = 1000000;
+
+struct Inflater {
+  libdeflate_decompressor* d = libdeflate_alloc_decompressor();
+  Inflater() = default;
+  Inflater(const Inflater&) = delete;
+  Inflater& operator=(const Inflater&) = delete;
+  ~Inflater() { libdeflate_free_decompressor(d); }
+};
+
+// The Paeth predictor (PNG sec. 9.4): of left a, above b and upper-left c, the one closest to
+// a + b - c, ties in the order a, b, c. Written with & and two selects so that it compiles to
+// conditional moves: which neighbour wins is data, not a predictable branch.
+inline int Paeth(int a, int b, int c) {
+  const int p = a + b - c, pa = std::abs(p - a), pb = std::abs(p - b), pc = std::abs(p - c);
+  const int bc = pb <= pc ? b : c;
+  return (int(pa <= pb) & int(pa <= pc)) ? a : bc;
+}
+
+// Reverses one row's filter (PNG sec. 9.2): x = filtered + predictor, bytes modulo 256, with
+// `prior` the previous unfiltered row (zeros for the first) and B bytes per whole pixel (a
+// template, so that the left and upper-left pixels stay in registers).
+template <size_t B>
+bool UnfilterRow(int type, const uint8_t* in, const uint8_t* prior, size_t n, uint8_t* x) {
+  uint8_t a[B] = {}, c[B] = {};  // left and upper-left bytes of the current pixel
+  switch (type) {
+    case 0:
+      std::memcpy(x, in, n);
+      return true;
+    case 1:
+      for (size_t i = 0; i < n; i += B)
+        for (size_t k = 0; k < B; ++k) a[k] = x[i + k] = uint8_t(in[i + k] + a[k]);
+      return true;
+    case 2:
+      for (size_t i = 0; i < n; ++i) x[i] = uint8_t(in[i] + prior[i]);
+      return true;
+    case 3:
+      for (size_t i = 0; i < n; i += B)
+        for (size_t k = 0; k < B; ++k) a[k] = x[i + k] = uint8_t(in[i + k] + (a[k] + prior[i + k]) / 2);
+      return true;
+    case 4:
+      for (size_t i = 0; i < n; i += B)
+        for (size_t k = 0; k < B; ++k) {
+          const uint8_t b = prior[i + k];
+          a[k] = x[i + k] = uint8_t(in[i + k] + Paeth(a[k], b, c[k]));
+          c[k] = b;
+        }
+      return true;
+    default:
+      return false;
+  }
+}
+
+// The bytes per pixel of the layouts the fast path takes: 1, 2, 3, 4 (8-bit), 2, 4, 6, 8 (16-bit).
+bool Unfilter(int type, const uint8_t* in, const uint8_t* prior, size_t n, size_t bpp, uint8_t* x) {
+  switch (bpp) {
+    case 1: return UnfilterRow<1>(type, in, prior, n, x);
+    case 2: return UnfilterRow<2>(type, in, prior, n, x);
+    case 3: return UnfilterRow<3>(type, in, prior, n, x);
+    case 4: return UnfilterRow<4>(type, in, prior, n, x);
+    case 6: return UnfilterRow<6>(type, in, prior, n, x);
+    case 8: return UnfilterRow<8>(type, in, prior, n, x);
+    default: return false;
+  }
+}
+
+// The fast path: decodes `bytes` into *out when the file is a well-formed PNG of a layout it
+// handles (see the top of this file); false sends the file to libpng.
+bool ReadPngFast(const std::vector<uint8_t>& bytes, int64_t maxPixels, PngPixels* out) {
+  const size_t n = bytes.size();
+  if (n < 8 || png_sig_cmp(bytes.data(), 0, 8) != 0) return false;
+  struct Span {
+    const uint8_t* data;
+    size_t size;
+  };
+  std::vector<Span> idat;
+  uint32_t w = 0, h = 0;
+  int depth = 0, colour = -1;
+  bool header = false, idatEnded = false;
+  for (size_t p = 8;;) {
+    if (n - p < 12) return false;  // truncated
+    const uint32_t len = Be32(&bytes[p]);
+    if (len > 0x7fffffffu || n - p - 12 < len) return false;
+    const uint8_t* type = &bytes[p + 4];
+    const uint8_t* data = type + 4;
+    auto is = [&](const char* t) { return std::memcmp(type, t, 4) == 0; };
+    const bool critical = (type[0] & 0x20) == 0;  // upper-case first letter (sec. 5.4)
+    // libpng checks critical chunks' CRCs and drops ancillary chunks that fail theirs.
+    if (critical && libdeflate_crc32(0, type, size_t(len) + 4) != Be32(data + len)) return false;
+    if (!header) {
+      if (!is("IHDR") || len != 13) return false;
+      w = Be32(data);
+      h = Be32(data + 4);
+      depth = data[8];
+      colour = data[9];
+      if (data[10] != 0 || data[11] != 0 || data[12] != 0) return false;  // compression, filter, interlace
+      header = true;
+    } else if (is("IDAT")) {
+      if (idatEnded) return false;
+      idat.push_back({data, len});
+    } else {
+      if (!idat.empty()) idatEnded = true;
+      if (is("IEND")) break;
+      if (critical || is("tRNS")) return false;  // PLTE, unknown critical chunks, colour keys
+    }
+    p += 12 + size_t(len);
+  }
+  const int channels = colour == 0 ? 1 : colour == 4 ? 2 : colour == 2 ? 3 : colour == 6 ? 4 : 0;
+  if (idat.empty() || channels == 0 || (depth != 8 && depth != 16) || w == 0 || h == 0 || w > kLibpngMaxSide ||
+      h > kLibpngMaxSide || int64_t(w) * int64_t(h) > maxPixels)
+    return false;
+
+  const size_t bpp = size_t(channels) * size_t(depth / 8), rowBytes = size_t(w) * bpp;
+  const size_t rawBytes = size_t(h) * (rowBytes + 1);  // a filter byte before every row
+  std::vector<uint8_t> joined;
+  const uint8_t* z = idat[0].data;
+  size_t zBytes = idat[0].size;
+  if (idat.size() > 1) {
+    for (const Span& c : idat) joined.insert(joined.end(), c.data, c.data + c.size);
+    z = joined.data();
+    zBytes = joined.size();
+  }
+  thread_local Inflater inflater;
+  if (!inflater.d) return false;
+  std::vector<uint8_t> raw(rawBytes);
+  size_t got = 0;
+  if (libdeflate_zlib_decompress(inflater.d, z, zBytes, raw.data(), rawBytes, &got) != LIBDEFLATE_SUCCESS ||
+      got != rawBytes)
+    return false;
+
+  PngPixels img;
+  img.width = int(w);
+  img.height = int(h);
+  img.channels = channels;
+  img.bits = depth;
+  uint8_t* base;
+  if (depth == 8) {
+    img.data8.resize(size_t(w) * h * size_t(channels));
+    base = img.data8.data();
+  } else {
+    img.data16.resize(size_t(w) * h * size_t(channels));
+    base = reinterpret_cast<uint8_t*>(img.data16.data());
+  }
+  const std::vector<uint8_t> zeros(rowBytes, 0);
+  for (uint32_t y = 0; y < h; ++y) {
+    const uint8_t* in = raw.data() + size_t(y) * (rowBytes + 1);
+    uint8_t* row = base + size_t(y) * rowBytes;
+    if (!Unfilter(in[0], in + 1, y == 0 ? zeros.data() : row - rowBytes, rowBytes, bpp, row)) return false;
+  }
+  // Rows are filtered in PNG's big-endian byte order; swap once they all are unfiltered.
+  const uint16_t one = 1;
+  if (depth == 16 && *reinterpret_cast<const uint8_t*>(&one) == 1)
+    for (uint16_t& v : img.data16) v = uint16_t((v >> 8) | (v << 8));
+  *out = std::move(img);
+  return true;
 }
 
 struct PngWriter {
@@ -173,14 +347,14 @@ PngPixels ReadPngHeader(const std::string& path) {
   {
     PngDecoder d;
     try {
-      Start(path, d, kPrefix);
+      Start(path, d, FileBytes(path, kPrefix));
       return header(d);
     } catch (const Error&) {
       if (d.bytes.size() < kPrefix) throw;  // that was the whole file
     }
   }
   PngDecoder whole;
-  Start(path, whole);
+  Start(path, whole, FileBytes(path));
   return header(whole);
 }
 
@@ -211,9 +385,15 @@ void WritePng(const std::string& path, int width, int height, int channels, int 
   if (closed != 0) throw Error("cannot write image '{}': {} (disk full?)", path, std::strerror(errno));
 }
 
-PngPixels ReadPng(const std::string& path, int64_t maxPixels) {
+PngPixels ReadPng(const std::string& path, int64_t maxPixels, PngReader how) {
+  std::vector<uint8_t> bytes = FileBytes(path);
+  if (how != PngReader::Libpng) {
+    PngPixels fast;
+    if (ReadPngFast(bytes, maxPixels, &fast)) return fast;
+    if (how == PngReader::Fast) throw Error("cannot read image '{}' without libpng", path);
+  }
   PngDecoder d;
-  Start(path, d);
+  Start(path, d, std::move(bytes));
   const Header& h = d.header;
   if (h.width == 0 || h.height == 0 || h.channels < 1 || h.channels > 4 || (h.bits != 8 && h.bits != 16))
     throw Error("cannot read image '{}': unsupported PNG layout ({}x{}, {} channels of {} bits)", path, h.width,

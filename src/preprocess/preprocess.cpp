@@ -763,11 +763,12 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   const int kBucketsInFlight = 2;
   const int64_t leafCapacity = params.maxBucketSamples > 0 ? params.maxBucketSamples
                                                            : std::max<int64_t>(params.partition.blockSamples, planCapacity / kBucketsInFlight);
-  // A view in flight holds its decoded image (float RGB, plus the 8-bit decode buffer),
+  // A view in flight holds its decoded image (float RGB, plus the 8-bit decode buffer and the
+  // inflated rows before unfiltering, and the file's compressed bytes: ~1.5 bytes a pixel),
   // the depth and ID maps when they are read, per pixel at most one stored sample and its grouped
   // copy, keys and order, object ID, and quantised miss colour.
   const bool useDepth = params.depth == DepthSource::Dataset;
-  const int64_t bytesPerViewPixel = 12 + 3 + 1 + (useDepth ? 4 + 2 : 0) + 4 + 6 +
+  const int64_t bytesPerViewPixel = 12 + 3 + 3 + 2 + 1 + (useDepth ? 4 + 2 : 0) + 4 + 6 +
                                     2 * kSampleBytes + 8 + 4;
   const int batch = int(std::clamp<int64_t>(budget / 8 * 5 / std::max<int64_t>(1, maxPixels * bytesPerViewPixel), 1,
                                             std::max(1, 2 * MaxThreads())));
