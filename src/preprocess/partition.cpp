@@ -36,6 +36,9 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#if defined(__SSE__)
+#include <immintrin.h>
+#endif
 
 #include "smoe/core/error.h"
 #include "smoe/core/parallel.h"
@@ -71,6 +74,43 @@ Extent<D> ComputeExtent(const std::vector<Item<D>>& items, int64_t begin, int64_
   const int64_t m = end - begin, nChunks = (m + kChunk - 1) / kChunk;
   std::vector<Extent<D>> part(size_t(std::max<int64_t>(nChunks, 1)));
   ParallelFor(m, kChunk, [&](int64_t b, int64_t e) {
+#if defined(__SSE__)
+    if constexpr (D == 3) {
+      // An item is 16 bytes (x, y, z, index): one vector, the last lane ignored. min_ps(v, acc)
+      // is (v < acc ? v : acc), what std::min(acc, v) computes, NaN and signed zeros included.
+      static_assert(sizeof(Item<3>) == 16);
+      const __m128 inf = _mm_set1_ps(std::numeric_limits<float>::infinity()), minf = _mm_set1_ps(-std::numeric_limits<float>::infinity());
+      __m128 lo0 = inf, lo1 = inf, hi0 = minf, hi1 = minf;  // two chains, for the latency
+      const float* p = items[size_t(begin + b)].c;
+      const int64_t n = e - b;
+      int64_t i = 0;
+      for (; i + 2 <= n; i += 2) {
+        const __m128 v0 = _mm_loadu_ps(p + 4 * i), v1 = _mm_loadu_ps(p + 4 * i + 4);
+        lo0 = _mm_min_ps(v0, lo0);
+        hi0 = _mm_max_ps(v0, hi0);
+        lo1 = _mm_min_ps(v1, lo1);
+        hi1 = _mm_max_ps(v1, hi1);
+      }
+      if (i < n) {
+        const __m128 v0 = _mm_loadu_ps(p + 4 * i);
+        lo0 = _mm_min_ps(v0, lo0);
+        hi0 = _mm_max_ps(v0, hi0);
+      }
+      alignas(16) float l[2][4], h[2][4];
+      _mm_store_ps(l[0], lo0);
+      _mm_store_ps(l[1], lo1);
+      _mm_store_ps(h[0], hi0);
+      _mm_store_ps(h[1], hi1);
+      Extent<D> x;
+      for (int j = 0; j < 2; ++j)
+        for (int k = 0; k < 3; ++k) {
+          x.lo[k] = std::min(x.lo[k], l[j][k]);
+          x.hi[k] = std::max(x.hi[k], h[j][k]);
+        }
+      part[size_t(b / kChunk)] = x;
+      return;
+    }
+#endif
     // Four independent running extents: one min/max chain per item would wait on its latency.
     Extent<D> x[4];
     int64_t i = begin + b;
@@ -110,6 +150,22 @@ struct SplitResult {
 // rejected later, when the block is made, but must not break the tree first).
 inline float OrderKey(float c) { return c != c ? std::numeric_limits<float>::infinity() : c; }
 
+// The k-th smallest key and how many keys are smaller than it and equal to it.
+struct Selected {
+  float value = 0;
+  int64_t less = 0, equal = 0;
+};
+
+Selected CountAround(const float* keys, int64_t m, float v) {
+  Selected r;
+  r.value = v;
+  for (int64_t i = 0; i < m; ++i) {
+    r.less += int64_t(keys[i] < v);
+    r.equal += int64_t(keys[i] == v);
+  }
+  return r;
+}
+
 // The k-th smallest (0-based) of the m keys key(i), exactly, by Floyd and Rivest's sampling
 // selection (CACM 18(3), 1975, "Expected time bounds for selection"): the order statistics of a
 // small sample bracket the answer, one pass keeps only the keys inside the bracket, and the
@@ -117,20 +173,22 @@ inline float OrderKey(float c) { return c != c ? std::numeric_limits<float>::inf
 // std::nth_element. The sample size ~0.5 m^(2/3) and half-width 0.5 sqrt(ln m * s) are the
 // paper's. The pass is branch-free (count below, append inside); introselect's comparisons
 // were as unpredictable as coin tosses and cost more than the moves. The sample only affects
-// speed: the answer is the same for any sample.
-float SelectKthOf(std::vector<float> keys, int64_t k);
+// speed: the answer is the same for any sample. The counts come from the bracketed keys, so the
+// split needs no pass of its own to count.
+Selected SelectKthOf(std::vector<float> keys, int64_t k);
 
 template <typename Key>
-float SelectKth(int64_t m, int64_t k, const Key& key) {
+Selected SelectKth(int64_t m, int64_t k, const Key& key) {
   thread_local std::vector<float> buffer[2], sample;
-  constexpr int64_t kSmall = 2048;
-  if (m <= kSmall) {
+  auto directly = [&]() {
     std::vector<float>& all = buffer[0];
     all.resize(size_t(m));
     for (int64_t i = 0; i < m; ++i) all[size_t(i)] = key(i);
     std::nth_element(all.begin(), all.begin() + k, all.end());
-    return all[size_t(k)];
-  }
+    return CountAround(all.data(), m, all[size_t(k)]);
+  };
+  constexpr int64_t kSmall = 2048;
+  if (m <= kSmall) return directly();
   const int64_t s = std::min<int64_t>(m / 4, int64_t(0.5 * std::cbrt(double(m) * double(m))));
   const int64_t delta = int64_t(std::ceil(0.5 * std::sqrt(std::log(double(m)) * double(s)))) + 1;
   sample.resize(size_t(s));
@@ -149,23 +207,26 @@ float SelectKth(int64_t m, int64_t k, const Key& key) {
     inside[size_t(count)] = t;
     count += int64_t(t >= lo) & int64_t(t <= hi);
   }
-  if (k >= below && k < below + count) {
-    if (lo == hi) return lo;  // ties: every bracketed key is the answer
+  if (k < below || k >= below + count) return directly();  // the bracket missed
+  // Every key equal to the answer lies in the bracket, and every key below it is either below
+  // the bracket or a bracketed key below it.
+  Selected inner;
+  if (lo == hi) {
+    inner.value = lo;  // ties: every bracketed key is the answer
+    inner.equal = count;
+  } else if (count <= m / 2) {
     // Recurse among the bracketed keys while that halves the work at least (so the depth is
     // logarithmic), else select among them directly.
-    if (count <= m / 2)
-      return SelectKthOf(std::vector<float>(inside.begin(), inside.begin() + count), k - below);
+    inner = SelectKthOf(std::vector<float>(inside.begin(), inside.begin() + count), k - below);
+  } else {
     std::nth_element(inside.begin(), inside.begin() + (k - below), inside.begin() + count);
-    return inside[size_t(k - below)];
+    inner = CountAround(inside.data(), count, inside[size_t(k - below)]);
   }
-  std::vector<float>& all = buffer[0];
-  all.resize(size_t(m));
-  for (int64_t i = 0; i < m; ++i) all[size_t(i)] = key(i);
-  std::nth_element(all.begin(), all.begin() + k, all.end());
-  return all[size_t(k)];
+  inner.less += below;
+  return inner;
 }
 
-float SelectKthOf(std::vector<float> keys, int64_t k) {
+Selected SelectKthOf(std::vector<float> keys, int64_t k) {
   return SelectKth(int64_t(keys.size()), k, [&](int64_t i) { return keys[size_t(i)]; });
 }
 
@@ -182,13 +243,9 @@ SplitResult SplitMedian(const std::vector<Item<D>>& src, std::vector<Item<D>>& d
     if (x.hi[k] - x.lo[k] > x.hi[dim] - x.lo[dim]) dim = k;
   const int64_t m = node.end - node.begin, half = m / 2, mid = node.begin + half;
   const Item<D>* in = src.data() + node.begin;
-  const float v = SelectKth(m, half, [&](int64_t i) { return OrderKey(in[i].c[dim]); });
-  int64_t less = 0, equal = 0;
-  for (int64_t i = 0; i < m; ++i) {
-    const float key = OrderKey(in[i].c[dim]);
-    less += int64_t(key < v);
-    equal += int64_t(key == v);
-  }
+  const Selected sel = SelectKth(m, half, [&](int64_t i) { return OrderKey(in[i].c[dim]); });
+  const float v = sel.value;
+  const int64_t less = sel.less, equal = sel.equal;
   // Left: every key < v and the first `ties` keys equal to v (less <= half <= less + equal).
   const int64_t ties = half - less;
   Item<D>* out = dst.data();

@@ -641,7 +641,7 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
         // Pixels x with x + 0.5 in [u0, u1].
         const double a = std::max(0.0, std::ceil(r.u0 - 0.5)), b = std::min(double(W) - 1, std::floor(r.u1 - 0.5));
         if (a > b) continue;
-        for (double x = a; x <= b; ++x) reach[size_t(x)] = 1;
+        std::fill(reach.begin() + long(a), reach.begin() + long(b) + 1, uint8_t(1));
         first = std::min(first, int(a));
         last = std::max(last, int(b));
       }
