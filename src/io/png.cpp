@@ -29,6 +29,7 @@
 #include <fstream>
 #include <memory>
 
+#include "smoe/core/buffer.h"
 #include "smoe/core/error.h"
 
 namespace smoe {
@@ -265,7 +266,7 @@ bool ReadPngFast(const std::vector<uint8_t>& bytes, int64_t maxPixels, PngPixels
   }
   thread_local Inflater inflater;
   if (!inflater.d) return false;
-  std::vector<uint8_t> raw(rawBytes);
+  UninitVector<uint8_t> raw(rawBytes);  // written in full by the inflate (checked below)
   size_t got = 0;
   if (libdeflate_zlib_decompress(inflater.d, z, zBytes, raw.data(), rawBytes, &got) != LIBDEFLATE_SUCCESS ||
       got != rawBytes)

@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include "smoe/core/buffer.h"
+
 namespace smoe {
 
 /// A decoded PNG as stored: palette expanded to RGB, tRNS to an alpha channel, 1/2/4-bit grey
@@ -15,7 +17,7 @@ struct PngPixels {
   int width = 0, height = 0;
   int channels = 0;  ///< 1 grey, 2 grey + alpha, 3 RGB, 4 RGBA.
   int bits = 8;      ///< 8 or 16.
-  std::vector<uint8_t> data8;    ///< bits == 8: width * height * channels, rows top to bottom.
+  UninitVector<uint8_t> data8;         ///< bits == 8: width * height * channels, rows top to bottom.
   std::vector<uint16_t> data16;  ///< bits == 16: same layout, native byte order.
 };
 

@@ -667,7 +667,7 @@ void PartitionEncoded(std::vector<std::vector<uint8_t>>&& records, int objectId,
     // block's slots then index this small buffer. The flags become what EncodeSample writes:
     // the repeat bit alone.
     const int64_t m = node.end - node.begin;
-    std::vector<uint8_t> leaf(size_t(m) * kSampleBytes);
+    UninitVector<uint8_t> leaf(size_t(m) * kSampleBytes);
     for (int64_t k = 0; k < m; ++k) {
       uint8_t* out = leaf.data() + k * kSampleBytes;
       std::memcpy(out, record + tree.order[size_t(node.begin + k)] * kSampleBytes, kSampleBytes);

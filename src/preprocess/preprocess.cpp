@@ -68,7 +68,7 @@ struct MissHistogram {
   std::vector<uint64_t> bins = std::vector<uint64_t>(3 * 65536, 0);
   int64_t count = 0;
   // MissCode (r, g, b) triples, as the reprojection workers quantise them.
-  void AddCodes(const std::vector<uint16_t>& codes) {
+  void AddCodes(const UninitVector<uint16_t>& codes) {
     for (size_t i = 0; i + 2 < codes.size(); i += 3)
       ++bins[codes[i]], ++bins[65536 + size_t(codes[i + 1])], ++bins[2 * 65536 + size_t(codes[i + 2])];
     count += int64_t(codes.size() / 3);
@@ -832,7 +832,7 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
         v = ReprojectView(ds, frames[size_t(i)], caster, params, planar, objectMap, /*decode=*/false);
         GroupForBuckets(buckets, v);
         slotMiss[size_t(i % batch)].AddCodes(v.missCodes);
-        v.missCodes = std::vector<uint16_t>();
+        v.missCodes = UninitVector<uint16_t>();
         std::vector<int64_t>& perObject = slotObjects[size_t(i % batch)];
         std::fill(perObject.begin(), perObject.end(), 0);
         for (int32_t o : v.objectIds) ++perObject[size_t(o)];

@@ -429,7 +429,7 @@ int SamplesWriter::AddEncoded(std::vector<EncodedBlock>& encoded) {
     if (!st.out) throw Error("{}: write failed at block {} (disk full?)", FilePath(st.folder, info.file), index);
     st.fileBytes.back() += info.bytes;
     st.blocks.push_back(std::move(info));
-    e.bytes = std::vector<uint8_t>();
+    e.bytes = UninitVector<uint8_t>();
   }
   return first;
 }

@@ -38,7 +38,7 @@ struct ViewSamples {
   int64_t pixels = 0, skippedMiss = 0, skippedMasked = 0, skippedInvalidDepth = 0, skippedOutsideFov = 0;
   /// Colours of the pixels whose rays miss the proxy, for the background estimate: (r, g, b)
   /// triples quantised to 16 bits (exact median in Preprocess).
-  std::vector<uint16_t> missCodes;
+  UninitVector<uint16_t> missCodes;
   /// The samples in their stored form (kSampleBytes each, samples.h), in pixel order. Out of
   /// core the driver regroups them into runs of one bucket each, run r = [runStarts[r],
   /// runStarts[r + 1]).

@@ -38,6 +38,7 @@
 #include <string>
 #include <vector>
 
+#include "smoe/core/buffer.h"
 #include "smoe/core/hash.h"
 #include "smoe/core/math.h"
 
@@ -122,7 +123,7 @@ Vec3f EncodedPosition(const uint8_t* in);
 /// encoded and checksummed in parallel and appended in order with SamplesWriter::AddEncoded.
 struct EncodedBlock {
   BlockInfo info;
-  std::vector<uint8_t> bytes;
+  UninitVector<uint8_t> bytes;  ///< Written in full once sized: not zeroed first.
   std::string error;
 };
 /// Encodes and checksums one block (bounds and padding count recomputed from its samples).
