@@ -69,9 +69,24 @@ struct MissHistogram {
   int64_t count = 0;
   // MissCode (r, g, b) triples, as the reprojection workers quantise them.
   void AddCodes(const UninitVector<uint16_t>& codes) {
-    for (size_t i = 0; i + 2 < codes.size(); i += 3)
-      ++bins[codes[i]], ++bins[65536 + size_t(codes[i + 1])], ++bins[2 * 65536 + size_t(codes[i + 2])];
-    count += int64_t(codes.size() / 3);
+    // Per channel, a run of one code (a plain background) is added once: one increment per
+    // pixel of the same bin would wait on the previous one each time.
+    const size_t n = codes.size() / 3 * 3;
+    for (size_t c = 0; c < 3 && c < n; ++c) {
+      uint64_t* bin = bins.data() + c * 65536;
+      uint16_t code = codes[c];
+      uint64_t run = 0;
+      for (size_t i = c; i < n; i += 3) {
+        if (codes[i] != code) {
+          bin[code] += run;
+          code = codes[i];
+          run = 0;
+        }
+        ++run;
+      }
+      bin[code] += run;
+    }
+    count += int64_t(n / 3);
   }
   void Add(const MissHistogram& o) {
     for (size_t i = 0; i < bins.size(); ++i) bins[i] += o.bins[i];
@@ -356,7 +371,7 @@ void GroupForBuckets(const Buckets& buckets, ViewSamples& v) {
     v.runStarts.push_back(v.runStarts.back() + next[k + 1]);
   }
   for (size_t k = 1; k < next.size(); ++k) next[k] += next[k - 1];
-  std::vector<uint8_t> grouped(n * kSampleBytes);
+  UninitVector<uint8_t> grouped(n * kSampleBytes);
   for (size_t s = 0; s < n; ++s)
     std::memcpy(grouped.data() + size_t(next[keys[s]]++) * kSampleBytes, v.encoded.data() + s * kSampleBytes, kSampleBytes);
   v.encoded = std::move(grouped);

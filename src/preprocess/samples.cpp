@@ -299,9 +299,6 @@ Sample DecodeSample(const uint8_t* in) {
   return s;
 }
 
-uint16_t EncodedSampleFlags(const uint8_t* in) { return GetU16(in + 22); }
-
-Vec3f EncodedPosition(const uint8_t* in) { return Vec3f(GetF32(in), GetF32(in + 4), GetF32(in + 8)); }
 
 
 std::string BlockFileName(int i) { return fmt::format("blocks-{:03d}.bin", i); }

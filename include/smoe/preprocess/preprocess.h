@@ -42,7 +42,7 @@ struct ViewSamples {
   /// The samples in their stored form (kSampleBytes each, samples.h), in pixel order. Out of
   /// core the driver regroups them into runs of one bucket each, run r = [runStarts[r],
   /// runStarts[r + 1]).
-  std::vector<uint8_t> encoded;
+  UninitVector<uint8_t> encoded;
   std::vector<int64_t> runKeys, runStarts;
 };
 

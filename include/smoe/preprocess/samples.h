@@ -32,6 +32,7 @@
 /// A reader refuses a newer version, a block whose bytes are not count x 24, an object ID out of
 /// range, a file name with a folder in it, and a file too short for a block it lists.
 #include <cstdint>
+#include <cstring>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -112,10 +113,20 @@ void EncodeSample(const Sample& s, uint8_t* out);
 void EncodeSamples(const Sample* samples, size_t n, uint8_t* out);
 /// Decodes kSampleBytes bytes; the direction is unit length, the colour in [0, 1].
 Sample DecodeSample(const uint8_t* in);
-/// The flag bits of an encoded sample (DecodeSample keeps only bit 0).
-uint16_t EncodedSampleFlags(const uint8_t* in);
-/// The position of an encoded sample (its first 12 bytes), without decoding the rest.
-Vec3f EncodedPosition(const uint8_t* in);
+/// The flag bits of an encoded sample (DecodeSample keeps only bit 0). Inline: the partition
+/// and the bucket grouping read them for every sample.
+inline uint16_t EncodedSampleFlags(const uint8_t* in) { return uint16_t(in[22] | (uint16_t(in[23]) << 8)); }
+/// The position of an encoded sample (its first 12 bytes, three little-endian floats), without
+/// decoding the rest.
+inline Vec3f EncodedPosition(const uint8_t* in) {
+  float xyz[3];
+  for (int k = 0; k < 3; ++k) {
+    const uint8_t* p = in + 4 * k;
+    const uint32_t v = uint32_t(p[0]) | (uint32_t(p[1]) << 8) | (uint32_t(p[2]) << 16) | (uint32_t(p[3]) << 24);
+    std::memcpy(&xyz[k], &v, 4);
+  }
+  return Vec3f(xyz[0], xyz[1], xyz[2]);
+}
 
 
 /// A block in its stored form with its index entry (file and offset not yet known), or the
