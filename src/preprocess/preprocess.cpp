@@ -797,8 +797,10 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   // core spilled to disk. In memory they are capped at kMemoryBucketSamples, so that each tree
   // is built within the caches (a tree over a whole object of millions of samples took twice as
   // long per sample, its passes bound by memory bandwidth); a set that fits in one bucket per
-  // object gives the same blocks either way.
-  constexpr int64_t kMemoryBucketSamples = int64_t(1) << 19;
+  // object gives the same blocks either way. 256k: (a) of BENCHMARKS.md took 1.12-1.27 s with
+  // 24.1 % padding, against 1.24-1.57 s and 25.3 % at 512k and 1.16-1.25 s but 28.7 % at 128k
+  // (smaller buckets: fewer levels per tree, but more leaves cut short at bucket borders).
+  constexpr int64_t kMemoryBucketSamples = int64_t(1) << 18;
   Buckets buckets;
   buckets.folder = (fs::path(outFolder) / ".buckets").string();
   if (!inMemory) {
