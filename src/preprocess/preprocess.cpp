@@ -377,18 +377,21 @@ void GroupForBuckets(const Buckets& buckets, ViewSamples& v) {
   v.encoded = std::move(grouped);
 }
 
-// The bucket layout (Buckets::grids), from an estimate of where the samples will land. A sparse first pass casts the rays of every stride-th pixel of every stride-th row of
-// every view against the proxy (no image is read; with --depth dataset the proxy stands in for
-// the depth maps) and counts the hits per cell of each object's grid, a hit standing for
-// stride^2 samples. Each object's grid has 2^D cells per axis, D from its estimated samples
-// (surfaces fill ~4^D of the 8^D cells, so D ~ log4(samples / target) + 1, at most 6); an octree
-// over the cells is split while a node's estimate exceeds `target`, and consecutive sibling
-// leaves are merged while their sum stays within it, so that buckets neither overflow (which
-// would cost a split on disk, SplitBucketFile) nor fragment into many nearly empty ones (each
-// of which would be padded to a whole block). Counts are integers, so the layout does not depend
-// on the thread count.
+// The bucket layout (Buckets::grids), from an estimate of where the samples will land. A sparse
+// first pass casts the rays of every stride-th pixel of every stride-th row of every view
+// against the proxy (no image is read; with --depth dataset the proxy stands in for the depth
+// maps) and counts the hits per cell of each object's grid, a hit standing for stride^2
+// samples. An object whose estimate is within `target` is one bucket. Otherwise its grid has 2^D
+// cells per axis, D from its estimated samples (surfaces fill ~4^D of the 8^D cells, so
+// D ~ log4(samples / target) + 3 gives ~64 cells to a bucket, at most 6), and the cells, in
+// octree (Morton) order, are cut into runs of at most `target` estimated samples by dynamic
+// programming over the non-empty cells, minimising the padding of the blocks the runs will
+// make (BucketPaddingCost): a bucket of 0.92 x 2^L blocks pads 8 %, one of 1.05 x 2^L almost
+// 50 %. Runs of the octree order are unions of octree cells, so buckets stay compact. Buckets
+// within `target` seldom overflow (which would cost a split on disk, SplitBucketFile). Counts
+// are integers, so the layout does not depend on the thread count.
 void BucketLayout(const Dataset& ds, const std::vector<int>& frames, const RayCaster& caster, int64_t target,
-                  int64_t maxRays, Buckets& buckets) {
+                  int64_t blockSamples, int64_t maxRays, Buckets& buckets) {
   constexpr int kFineLevels = 6, kFine = 1 << kFineLevels;  // counting grid: 64 cells per axis
   const size_t nObjects = buckets.grids.size();
   // The counting grid of each object, from its padded bounds.
@@ -440,10 +443,15 @@ void BucketLayout(const Dataset& ds, const std::vector<int>& frames, const RayCa
     const size_t first = at;
     while (at < all.size() && all[at] / (int64_t(kFine) * kFine * kFine) == int64_t(o)) ++at;
     const int64_t estimate = int64_t(at - first) * weight;
+    Buckets::Grid& g = buckets.grids[o];
+    if (estimate <= target) {
+      g.SetCells(1);
+      g.bucketOfCell.assign(1, nextBucket++);
+      continue;
+    }
     int levels = 0;
     while (levels < kFineLevels && (int64_t(1) << (2 * levels)) * target < estimate) ++levels;
-    if (estimate > target) levels = std::min(kFineLevels, levels + 1);
-    Buckets::Grid& g = buckets.grids[o];
+    levels = std::min(kFineLevels, levels + 3);
     g.SetCells(1 << levels);
     const size_t nCells = size_t(g.cells) * g.cells * g.cells;
     std::vector<int64_t> count(nCells, 0);
@@ -453,44 +461,32 @@ void BucketLayout(const Dataset& ds, const std::vector<int>& frames, const RayCa
       const int64_t fx = fine % kFine, fy = (fine / kFine) % kFine, fz = fine / (int64_t(kFine) * kFine);
       count[size_t((((fz >> shift) * g.cells) + (fy >> shift)) * g.cells + (fx >> shift))] += weight;
     }
-    g.bucketOfCell.assign(nCells, 0);
-    // The octree over the cells: a node is the cube of `size` cells at (x0, y0, z0).
-    const auto sum = [&](int x0, int y0, int z0, int size) {
-      int64_t c = 0;
-      for (int z = z0; z < z0 + size; ++z)
-        for (int y = y0; y < y0 + size; ++y)
-          for (int x = x0; x < x0 + size; ++x) c += count[size_t((int64_t(z) * g.cells + y) * g.cells + x)];
-      return c;
-    };
-    const auto assign = [&](int x0, int y0, int z0, int size, uint32_t bucket) {
-      for (int z = z0; z < z0 + size; ++z)
-        for (int y = y0; y < y0 + size; ++y)
-          for (int x = x0; x < x0 + size; ++x) g.bucketOfCell[size_t((int64_t(z) * g.cells + y) * g.cells + x)] = bucket;
-    };
-    std::function<void(int, int, int, int)> split = [&](int x0, int y0, int z0, int size) {
-      const int half = size / 2;
-      int64_t runCount = 0;
-      bool runOpen = false;
-      for (int c = 0; c < 8; ++c) {
-        const int cx = x0 + (c & 1 ? half : 0), cy = y0 + (c & 2 ? half : 0), cz = z0 + (c & 4 ? half : 0);
-        const int64_t n = sum(cx, cy, cz, half);
-        if (n > target && half > 1) {
-          runOpen = false;
-          split(cx, cy, cz, half);
-          continue;
-        }
-        // A leaf: joins the run of leaves before it while their sum stays within the target.
-        if (!runOpen || runCount + n > target) {
-          runOpen = true;
-          runCount = 0;
-          ++nextBucket;
-        }
-        runCount += n;
-        assign(cx, cy, cz, half, nextBucket - 1);
+    // cellAt[m]: the cell of Morton code m (bit 3l + k of m is bit l of coordinate k).
+    std::vector<uint32_t> cellAt(nCells);
+    for (size_t m = 0; m < nCells; ++m) {
+      int64_t c[3] = {0, 0, 0};
+      for (int l = 0; l < levels; ++l)
+        for (int k = 0; k < 3; ++k) c[k] |= int64_t((m >> (3 * l + k)) & 1) << l;
+      cellAt[m] = uint32_t((c[2] * g.cells + c[1]) * g.cells + c[0]);
+    }
+    std::vector<size_t> full;          // Morton codes of the non-empty cells
+    std::vector<int64_t> estimates;    // and their estimated samples
+    for (size_t m = 0; m < nCells; ++m)
+      if (count[cellAt[m]] > 0) {
+        full.push_back(m);
+        estimates.push_back(count[cellAt[m]]);
       }
-    };
-    if (estimate <= target || g.cells == 1) assign(0, 0, 0, g.cells, nextBucket++);
-    else split(0, 0, 0, g.cells);
+    const std::vector<size_t> starts = CutIntoBuckets(estimates, target, blockSamples);
+    // A run owns the Morton codes from its first non-empty cell to the next run's (the empty
+    // cells before the first run go to it): every cell has a bucket.
+    g.bucketOfCell.assign(nCells, 0);
+    size_t run = 0;
+    const uint32_t firstBucket = nextBucket;
+    for (size_t m = 0; m < nCells; ++m) {
+      while (run + 1 < starts.size() && m >= full[starts[run + 1]]) ++run;
+      g.bucketOfCell[cellAt[m]] = firstBucket + uint32_t(run);
+    }
+    nextBucket += uint32_t(std::max<size_t>(starts.size(), 1));
   }
   buckets.objectOfBucket.assign(nextBucket, 0);
   for (size_t o = 0; o < nObjects; ++o)
@@ -569,6 +565,41 @@ void SplitBucketFile(const std::string& path, int64_t count, int64_t capacity, i
 }
 
 }  // namespace
+
+// The padding cost of a bucket of n estimated samples, for BucketLayout: its median-cut tree
+// has 2^L leaves, L the least with ceil(n / 2^L) <= blockSamples (MedianCutDepth), each padded
+// to blockSamples. L is taken for 6 % more samples than estimated (the sparse pass's error is a
+// few per cent for a bucket of tens of thousands of samples; one sample too many doubles the
+// leaves), and every bucket costs a quarter block more (a tree, a read), so that equal padding
+// prefers fewer buckets.
+int64_t BucketPaddingCost(int64_t n, int64_t blockSamples) {
+  const int64_t leaves = int64_t(1) << MedianCutDepth(n + n * 6 / 100, blockSamples);
+  return leaves * blockSamples - n + blockSamples / 4;
+}
+
+std::vector<size_t> CutIntoBuckets(const std::vector<int64_t>& estimates, int64_t target, int64_t blockSamples) {
+  // best[j]: least cost of cutting estimates[0, j) into runs; from[j]: where its last run starts.
+  const size_t n = estimates.size();
+  std::vector<int64_t> best(n + 1, std::numeric_limits<int64_t>::max());
+  std::vector<size_t> from(n + 1, 0);
+  best[0] = 0;
+  for (size_t j = 1; j <= n; ++j) {
+    int64_t samples = 0;
+    for (size_t i = j; i-- > 0;) {
+      samples += estimates[i];
+      if (samples > target && i + 1 < j) break;  // a cell over the target is a run alone
+      const int64_t cost = best[i] + BucketPaddingCost(samples, blockSamples);
+      if (cost < best[j]) {
+        best[j] = cost;
+        from[j] = i;
+      }
+    }
+  }
+  std::vector<size_t> starts;
+  for (size_t j = n; j > 0; j = from[j]) starts.push_back(from[j]);
+  std::reverse(starts.begin(), starts.end());
+  return starts;
+}
 
 ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, const PreprocessParams& params,
                           bool planarDepth, const std::vector<int>& objectMap, bool decode) {
@@ -818,7 +849,7 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
     // the capacity costs a split on disk. At most 16 bytes of hits per ray, a quarter of
     // --memory, and no more than 4 M rays.
     const int64_t capacity = inMemory ? std::min(leafCapacity, kMemoryBucketSamples) : leafCapacity;
-    BucketLayout(ds, frames, caster, std::max<int64_t>(1, capacity / 2),
+    BucketLayout(ds, frames, caster, std::max<int64_t>(1, capacity / 2), params.partition.blockSamples,
                  std::clamp<int64_t>(params.memoryBytes / 64, int64_t(1) << 18, int64_t(1) << 22), buckets);
   } else {
     for (int o = 0; o < nObjects; ++o) {

@@ -4,7 +4,9 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <limits>
 #include <map>
+#include <numeric>
 #include <tuple>
 
 #include "smoe/capture/capture.h"
@@ -12,6 +14,7 @@
 #include "smoe/core/error.h"
 #include "smoe/core/memory.h"
 #include "smoe/core/parallel.h"
+#include "smoe/core/rng.h"
 #include "smoe/io/image.h"
 #include "smoe/scene/mesh_gen.h"
 #include "test_util.h"
@@ -268,6 +271,91 @@ TEST(Preprocess, OutOfCoreHoldsTheSameSamplesAsInMemory) {
   const SamplesIndex a = ReadSamplesIndex(mem), b = ReadSamplesIndex(one);
   ASSERT_EQ(a.blocks.size(), b.blocks.size());
   for (size_t i = 0; i < a.blocks.size(); ++i) EXPECT_EQ(a.blocks[i].checksum, b.blocks[i].checksum);
+}
+
+// The bucket layout's cut of cells into runs: the margin of BucketPaddingCost, the exact least
+// cost (against every way of cutting short sequences), and far less padding than merging
+// cells greedily while they fit, which the layout did before.
+TEST(Preprocess, BucketCutIsTheLeastPaddingWithinTheTarget) {
+  // 120 samples with 6 % more still fit one block of 128; 125 do not (two blocks).
+  EXPECT_EQ(BucketPaddingCost(120, 128), 128 - 120 + 32);
+  EXPECT_EQ(BucketPaddingCost(125, 128), 256 - 125 + 32);
+  const int64_t target = 1000, B = 128;
+  auto runSums = [](const std::vector<int64_t>& e, const std::vector<size_t>& starts) {
+    std::vector<int64_t> sums;
+    for (size_t r = 0; r < starts.size(); ++r) {
+      const size_t end = r + 1 < starts.size() ? starts[r + 1] : e.size();
+      int64_t s = 0;
+      for (size_t i = starts[r]; i < end; ++i) s += e[i];
+      sums.push_back(s);
+    }
+    return sums;
+  };
+  auto costOf = [&](const std::vector<int64_t>& sums) {
+    int64_t c = 0;
+    for (int64_t s : sums) c += BucketPaddingCost(s, B);
+    return c;
+  };
+  Rng rng(11);
+  for (int trial = 0; trial < 300; ++trial) {
+    const size_t n = 1 + rng.UniformInt(11);
+    std::vector<int64_t> e(n);
+    for (int64_t& x : e) x = 1 + int64_t(rng.UniformInt(trial % 10 == 0 ? 1200 : 500));
+    const std::vector<size_t> starts = CutIntoBuckets(e, target, B);
+    ASSERT_FALSE(starts.empty());
+    EXPECT_EQ(starts[0], 0u);
+    for (size_t r = 1; r < starts.size(); ++r) ASSERT_LT(starts[r - 1], starts[r]);
+    ASSERT_LT(starts.back(), n);
+    const std::vector<int64_t> sums = runSums(e, starts);
+    for (size_t r = 0; r < sums.size(); ++r) {
+      const size_t end = r + 1 < starts.size() ? starts[r + 1] : n;
+      if (end - starts[r] > 1) {
+        EXPECT_LE(sums[r], target);
+      }
+    }
+    // Every cut set (bit i: a run starts at cell i + 1) that keeps runs within the target.
+    int64_t least = std::numeric_limits<int64_t>::max();
+    for (uint32_t mask = 0; mask < (1u << (n - 1)); ++mask) {
+      std::vector<size_t> s{0};
+      for (size_t i = 0; i + 1 < n; ++i)
+        if (mask & (1u << i)) s.push_back(i + 1);
+      const std::vector<int64_t> sm = runSums(e, s);
+      bool ok = true;
+      for (size_t r = 0; r < sm.size(); ++r) {
+        const size_t end = r + 1 < s.size() ? s[r + 1] : n;
+        ok = ok && (sm[r] <= target || end - s[r] == 1);
+      }
+      if (ok) least = std::min(least, costOf(sm));
+    }
+    EXPECT_EQ(costOf(sums), least) << "trial " << trial;
+  }
+  // A long object: the padding (of exact counts) against greedy merging within a target that is
+  // no power-of-two number of blocks (here 11.7 blocks: greedy runs of ~1450 samples make 16
+  // leaves of ~90).
+  const int64_t longTarget = 1500;
+  std::vector<int64_t> cells(3000);
+  for (int64_t& x : cells) x = 20 + int64_t(rng.UniformInt(200));
+  auto padding = [&](const std::vector<int64_t>& sums) {
+    int64_t p = 0;
+    for (int64_t s : sums) p += (int64_t(1) << MedianCutDepth(s, B)) * B - s;
+    return p;
+  };
+  std::vector<size_t> greedy{0};
+  int64_t run = 0;
+  for (size_t i = 0; i < cells.size(); ++i) {
+    if (run + cells[i] > longTarget && i > 0) {
+      greedy.push_back(i);
+      run = 0;
+    }
+    run += cells[i];
+  }
+  const int64_t total = std::accumulate(cells.begin(), cells.end(), int64_t(0));
+  const double cut = double(padding(runSums(cells, CutIntoBuckets(cells, longTarget, B)))) / double(total);
+  const double merged = double(padding(runSums(cells, greedy))) / double(total);
+  // The cut aims at runs of at most 1 / 1.06 of a power-of-two number of blocks, and cells of
+  // ~120 samples make runs end up to a cell short of that: ~10 % (greedy: 43 %).
+  EXPECT_LT(cut, 0.15) << "greedy " << merged;
+  EXPECT_LT(cut, merged / 3) << "greedy " << merged;
 }
 
 TEST(Preprocess, SameBytesForAnyThreadCount) {

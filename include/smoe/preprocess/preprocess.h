@@ -52,6 +52,17 @@ struct ViewSamples {
 ViewSamples ReprojectView(const Dataset& dataset, int frame, const RayCaster& proxy, const PreprocessParams& params,
                           bool planarDepth, const std::vector<int>& objectMap, bool decode = true);
 
+/// The out-of-core bucket layout's cost of a bucket of n estimated samples: the padding its
+/// median-cut blocks would get (taken for 6 % more samples, the estimate's error) plus a quarter
+/// block per bucket (preprocess.cpp, BucketLayout).
+int64_t BucketPaddingCost(int64_t n, int64_t blockSamples);
+/// The bucket layout's cut of an object's non-empty cells, in octree order with their estimated
+/// samples, into consecutive runs (one bucket each): every run within `target` samples (a single
+/// cell over it is a run alone) and the sum of BucketPaddingCost over the runs least (dynamic
+/// programming, O(cells x cells per run)). Returns each run's first cell, 0 first; empty input,
+/// no runs.
+std::vector<size_t> CutIntoBuckets(const std::vector<int64_t>& estimates, int64_t target, int64_t blockSamples);
+
 /// Whole preprocessing run; returns the index that was written into outFolder.
 SamplesIndex Preprocess(const Dataset& dataset, const Scene& proxy, const PreprocessParams& params,
                         const std::string& outFolder);
