@@ -778,14 +778,29 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   const int64_t bytesPerSample = int64_t(sizeof(Sample)) * 2 + kSampleBytes + 16;
   // What the process holds before any work (code and the shared libraries it maps: ~10 MiB when
   // only PNG files were read, ~130 MiB once smoe's OpenImageIO module is loaded, for EXR depth
-  // say; the proxy and Embree's BVH are built by now) counts
-  // towards peak RSS. The partition's plan (bucket layout, leaf sizes, in memory or not) shapes the
-  // blocks, so it must not depend on what this run happens to measure (the same input and
-  // --memory must give the same bytes): it assumes kPlanBaseBytes for that part. The measured
-  // value (plus 32 MiB of allocator slack) only sizes what does not change the output: the views
-  // in flight and when bucket bytes are flushed.
-  constexpr int64_t kPlanBaseBytes = int64_t(176) << 20;
-  const int64_t planBudget = std::max<int64_t>(params.memoryBytes - kPlanBaseBytes, params.memoryBytes / 4);
+  // say; the proxy and Embree's BVH are built by now) counts towards peak RSS. The partition's
+  // plan (bucket layout, leaf sizes, in memory or not) shapes the blocks, so it must not depend
+  // on what this run happens to measure (the same input and --memory must give the same bytes):
+  // it assumes planBase for that part, from the input alone: 48 MiB, 128 MiB more when a file
+  // the frames read is not a .png (OpenImageIO reads it), and 256 bytes per proxy triangle
+  // (mesh and Embree's BVH, ~100 bytes measured). The measured value (plus 32 MiB of allocator
+  // slack) only sizes what does not change the output: the views in flight and when bucket
+  // bytes are flushed. (A fixed 176 MiB before 2026-12-19 left a PNG data set at --memory 256M
+  // a plan of 80 MiB, and a peak RSS of 66 MiB.)
+  const bool readsDepth = params.depth == DepthSource::Dataset;
+  bool pngOnly = true;
+  for (int f : frames) {
+    const Frame& fr = ds.frames[size_t(f)];
+    for (const std::string* path : {&fr.imagePath, &fr.maskPath, &fr.depthPath, &fr.objectIdPath}) {
+      const bool read = path == &fr.imagePath || path == &fr.maskPath || readsDepth;
+      std::string ext = fs::path(*path).extension().string();
+      for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+      if (read && !path->empty() && ext != ".png") pngOnly = false;
+    }
+  }
+  const int64_t planBase = (int64_t(48) << 20) + (pngOnly ? 0 : int64_t(128) << 20) +
+                           int64_t(proxyScene.TriangleCount()) * 256;
+  const int64_t planBudget = std::max<int64_t>(params.memoryBytes - planBase, params.memoryBytes / 4);
   const int64_t startRss = ResidentBytes();
   const int64_t baseBytes = std::max<int64_t>(int64_t(48) << 20, startRss + (int64_t(32) << 20));
   const int64_t measuredBudget = std::max<int64_t>(params.memoryBytes - baseBytes, params.memoryBytes / 4);
@@ -794,11 +809,11 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
                "preprocess: warning: --memory {} MiB leaves little beside the {} MiB the process holds before any work; "
                "the working set is held to {} MiB and peak RSS may exceed the bound\n",
                params.memoryBytes >> 20, startRss >> 20, measuredBudget >> 20);
-  else if (baseBytes > kPlanBaseBytes && planBudget < params.memoryBytes / 2)
+  else if (baseBytes > planBase && planBudget < params.memoryBytes / 2)
     fmt::print(stderr,
                "preprocess: warning: the process holds {} MiB before any work, {} MiB more than the partition plan assumes; "
                "peak RSS may exceed --memory by up to that much\n",
-               startRss >> 20, (baseBytes - kPlanBaseBytes) >> 20);
+               startRss >> 20, (baseBytes - planBase) >> 20);
   const int64_t budget = std::min(planBudget, measuredBudget);
   // Reprojection holds the views in flight (up to 5/8 of the budget) and the pending bucket
   // bytes (flushed past a quarter); partitioning, which comes after, holds a bucket (half).
