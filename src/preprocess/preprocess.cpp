@@ -71,21 +71,21 @@ struct MissHistogram {
   void AddCodes(const UninitVector<uint16_t>& codes) {
     // Per channel, a run of one code (a plain background) is added once: one increment per
     // pixel of the same bin would wait on the previous one each time.
+    // One pass over the (r, g, b) triples, a run per channel.
     const size_t n = codes.size() / 3 * 3;
-    for (size_t c = 0; c < 3 && c < n; ++c) {
-      uint64_t* bin = bins.data() + c * 65536;
-      uint16_t code = codes[c];
-      uint64_t run = 0;
-      for (size_t i = c; i < n; i += 3) {
-        if (codes[i] != code) {
-          bin[code] += run;
-          code = codes[i];
-          run = 0;
+    if (n == 0) return;
+    uint16_t code[3] = {codes[0], codes[1], codes[2]};
+    uint64_t run[3] = {0, 0, 0};
+    for (size_t i = 0; i < n; i += 3)
+      for (size_t c = 0; c < 3; ++c) {
+        if (codes[i + c] != code[c]) {
+          bins[c * 65536 + code[c]] += run[c];
+          code[c] = codes[i + c];
+          run[c] = 0;
         }
-        ++run;
+        ++run[c];
       }
-      bin[code] += run;
-    }
+    for (size_t c = 0; c < 3; ++c) bins[c * 65536 + code[c]] += run[c];
     count += int64_t(n / 3);
   }
   void Add(const MissHistogram& o) {
