@@ -644,7 +644,7 @@ void WriteTransforms(const Dataset& d, const std::string& path) {
   WriteFileAtomically(path, j.dump(2) + "\n");
 }
 
-FrameImages LoadFrame(const Dataset& d, int index, bool depth, bool ids, bool mask, bool strictDepth) {
+FrameImages LoadFrame(const Dataset& d, int index, bool depth, bool ids, bool mask, bool strictDepth, bool bytes) {
   if (index < 0 || size_t(index) >= d.frames.size())
     throw Error("'{}': frame {} does not exist ({} frames)", d.sourceFile, index, d.frames.size());
   const Frame& f = d.frames[size_t(index)];
@@ -656,40 +656,50 @@ FrameImages LoadFrame(const Dataset& d, int index, bool depth, bool ids, bool ma
   out.height = cam.height;
   const size_t nPix = size_t(cam.width) * cam.height;
 
-  ImageF img = InFrame(where, [&] { return ReadImage(f.imagePath); });
-  CheckFrameSize(where, "image", f.imagePath, img.width, img.height, cam);
-  const ColourChannels ch = PickColour(img);
-  const Vec3f bg = d.background.value_or(Vec3f(1, 1, 1));
-  const bool linear = Extension(f.imagePath) == ".exr" || Extension(f.imagePath) == ".hdr";
-  // Opaque display-space RGB (every PNG a capture writes): the composite below would give
-  // clamp(c * 1 + bg * 0) = c for c in [0, 1], so the pixels are the colours as read.
-  // (The range test is one branch-free pass, which the compiler vectorises; std::all_of's early
-  // exit kept it scalar, 2 % of preprocessing's time.)
-  const auto inUnitRange = [](const std::vector<float>& v) {
-    int outside = 0;
-    for (float x : v) outside |= int(!(x >= 0.f)) | int(!(x <= 1.f));
-    return outside == 0;
-  };
-  const bool asRead = !linear && ch.a < 0 && img.channels == 3 && ch.r == 0 && ch.g == 1 && ch.b == 2 &&
-                      f.depthPath != f.imagePath && inUnitRange(img.pixels);
-  if (asRead)
-    out.rgb = std::move(img.pixels);
-  else
-    out.rgb.resize(nPix * 3);
-  for (size_t p = 0; !asRead && p < nPix; ++p) {
-    const float* px = &img.pixels[p * size_t(img.channels)];
-    const float a = ch.a >= 0 ? std::clamp(px[ch.a], 0.f, 1.f) : 1.f;
-    const float c[3] = {px[ch.r], px[ch.g], px[ch.b]};
-    for (int k = 0; k < 3; ++k) {
-      float v;
-      if (linear) {
-        // EXR colours are premultiplied by alpha (OpenEXR convention): composite in linear light.
-        v = LinearToSrgb(c[k] + SrgbToLinear(bg[k]) * (1 - a));
-      } else {
-        // PNG stores straight alpha; NeRF-synthetic composites in display space (rgb a + bg (1 - a)).
-        v = std::clamp(c[k] * a + bg[k] * (1 - a), 0.f, 1.f);
+  // An 8-bit RGB PNG, for a caller that takes bytes: the samples as stored, without the float
+  // copy (the same colours: an opaque image in [0, 1] is used as read, below).
+  ImageF img;
+  int w8 = 0, h8 = 0;
+  const bool asBytes = bytes && f.depthPath != f.imagePath && Extension(f.imagePath) != ".exr" &&
+                       Extension(f.imagePath) != ".hdr" &&
+                       InFrame(where, [&] { return ReadPngRgb8(f.imagePath, w8, h8, out.rgb8); });
+  if (asBytes) CheckFrameSize(where, "image", f.imagePath, w8, h8, cam);
+  if (!asBytes) {
+    img = InFrame(where, [&] { return ReadImage(f.imagePath); });
+    CheckFrameSize(where, "image", f.imagePath, img.width, img.height, cam);
+    const ColourChannels ch = PickColour(img);
+    const Vec3f bg = d.background.value_or(Vec3f(1, 1, 1));
+    const bool linear = Extension(f.imagePath) == ".exr" || Extension(f.imagePath) == ".hdr";
+    // Opaque display-space RGB (every PNG a capture writes): the composite below would give
+    // clamp(c * 1 + bg * 0) = c for c in [0, 1], so the pixels are the colours as read.
+    // (The range test is one branch-free pass, which the compiler vectorises; std::all_of's early
+    // exit kept it scalar, 2 % of preprocessing's time.)
+    const auto inUnitRange = [](const std::vector<float>& v) {
+      int outside = 0;
+      for (float x : v) outside |= int(!(x >= 0.f)) | int(!(x <= 1.f));
+      return outside == 0;
+    };
+    const bool asRead = !linear && ch.a < 0 && img.channels == 3 && ch.r == 0 && ch.g == 1 && ch.b == 2 &&
+                        f.depthPath != f.imagePath && inUnitRange(img.pixels);
+    if (asRead)
+      out.rgb = std::move(img.pixels);
+    else
+      out.rgb.resize(nPix * 3);
+    for (size_t p = 0; !asRead && p < nPix; ++p) {
+      const float* px = &img.pixels[p * size_t(img.channels)];
+      const float a = ch.a >= 0 ? std::clamp(px[ch.a], 0.f, 1.f) : 1.f;
+      const float c[3] = {px[ch.r], px[ch.g], px[ch.b]};
+      for (int k = 0; k < 3; ++k) {
+        float v;
+        if (linear) {
+          // EXR colours are premultiplied by alpha (OpenEXR convention): composite in linear light.
+          v = LinearToSrgb(c[k] + SrgbToLinear(bg[k]) * (1 - a));
+        } else {
+          // PNG stores straight alpha; NeRF-synthetic composites in display space (rgb a + bg (1 - a)).
+          v = std::clamp(c[k] * a + bg[k] * (1 - a), 0.f, 1.f);
+        }
+        out.rgb[p * 3 + size_t(k)] = v;
       }
-      out.rgb[p * 3 + size_t(k)] = v;
     }
   }
 

@@ -115,15 +115,6 @@ void WritePngFile(const std::string& path, int width, int height, int channels, 
   });
 }
 
-const std::array<float, 256>& ByteToFloat() {
-  static const std::array<float, 256> table = [] {
-    std::array<float, 256> t{};
-    for (int i = 0; i < 256; ++i) t[size_t(i)] = float(i) / 255.f;
-    return t;
-  }();
-  return table;
-}
-
 }  // namespace
 
 ImageInfo ReadImageInfo(const std::string& path) {
@@ -141,6 +132,27 @@ ImageInfo ReadImageInfo(const std::string& path) {
   }
   Check(Oiio(path).readInfo(path, info));
   return info;
+}
+
+const std::array<float, 256>& ByteToFloat() {
+  static const std::array<float, 256> table = [] {
+    std::array<float, 256> t{};
+    for (int i = 0; i < 256; ++i) t[size_t(i)] = float(i) / 255.f;
+    return t;
+  }();
+  return table;
+}
+
+bool ReadPngRgb8(const std::string& path, int& width, int& height, UninitVector<uint8_t>& rgb) {
+  CheckReadable(path);
+  if (!IsPngFile(path)) return false;
+  const PngPixels header = ReadPngHeader(path);
+  if (header.bits != 8 || header.channels != 3) return false;
+  PngPixels png = ReadPng(path, kMaxPixels);
+  width = png.width;
+  height = png.height;
+  rgb = std::move(png.data8);
+  return true;
 }
 
 ImageF ReadImage(const std::string& path) {

@@ -33,6 +33,7 @@
 #include "smoe/core/memory.h"
 #include "smoe/core/parallel.h"
 #include "smoe/core/progress.h"
+#include "smoe/io/image.h"
 
 namespace smoe {
 namespace fs = std::filesystem;
@@ -606,7 +607,17 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   const Frame& f = ds.frames[frame];
   const Camera& cam = f.camera;
   const bool useDepth = params.depth == DepthSource::Dataset;
-  const FrameImages img = LoadFrame(ds, frame, useDepth, useDepth, true, /*strictDepth=*/false);
+  const FrameImages img = LoadFrame(ds, frame, useDepth, useDepth, true, /*strictDepth=*/false, /*bytes=*/true);
+  // Colours of an 8-bit image come as bytes: floats and miss codes by table (the same values as
+  // from floats: ByteToFloat is ReadImage's x / 255).
+  const bool bytes = !img.rgb8.empty();
+  const std::array<float, 256>& toFloat = ByteToFloat();
+  std::array<uint16_t, 256> missOfByte;
+  for (int v = 0; v < 256; ++v) missOfByte[size_t(v)] = MissCode(toFloat[size_t(v)]);
+  const auto colourAt = [&](size_t p) {
+    if (bytes) return Vec3f(toFloat[img.rgb8[3 * p]], toFloat[img.rgb8[3 * p + 1]], toFloat[img.rgb8[3 * p + 2]]);
+    return Vec3f(img.rgb[3 * p], img.rgb[3 * p + 1], img.rgb[3 * p + 2]);
+  };
   if (useDepth && img.depthMeters.empty())
     throw Error("{}: frame {} '{}' has no depth map, but --depth dataset needs one", ds.sourceFile, frame, f.filePath);
   const float diag = proxy.scene().Bounds().Diagonal();
@@ -643,6 +654,11 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   const auto addMiss = [&](const Vec3f& color) {
     ++out.skippedMiss;
     for (int k = 0; k < 3; ++k) *missCode++ = MissCode(color[k]);
+  };
+  const auto addMissAt = [&](size_t p) {
+    if (!bytes) return addMiss(colourAt(p));
+    ++out.skippedMiss;
+    for (int k = 0; k < 3; ++k) *missCode++ = missOfByte[img.rgb8[3 * p + size_t(k)]];
   };
   dirs.reserve(W);
   rayPixel.reserve(W);
@@ -702,7 +718,7 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
       if (useDepth && !ValidDepth(img.depthMeters[p])) { ++out.skippedInvalidDepth; continue; }
       if (!inside[size_t(x)]) { ++out.skippedOutsideFov; continue; }
       if (!reach[size_t(x)]) {
-        addMiss(Vec3f(img.rgb[3 * p], img.rgb[3 * p + 1], img.rgb[3 * p + 2]));
+        addMissAt(p);
         continue;
       }
       dirs.push_back(rowDirs[size_t(x)]);
@@ -715,7 +731,7 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
     for (size_t r = 0; r < dirs.size(); ++r) {
       const int x = rayPixel[r];
       const size_t p = size_t(y) * cam.width + x;
-      const Vec3f color(img.rgb[3 * p], img.rgb[3 * p + 1], img.rgb[3 * p + 2]);
+      const Vec3f color = colourAt(p);
       const Vec3f dirToCamera = (-dirs[r]).cast<float>();
       if (!useDepth) {
         if (hitObject[r] < 0) addMiss(color);

@@ -450,6 +450,39 @@ TEST(Dataset, LoadFrameConvertsEverything) {
   EXPECT_CONTAINS(ErrorOf([&] { LoadFrame(d, 2); }), "frame 2");
 }
 
+// LoadFrame's bytes = true (preprocessing): an 8-bit RGB PNG comes as its stored bytes, whose
+// ByteToFloat values are exactly the floats LoadFrame gives otherwise; RGBA (composited) and
+// 16-bit images still come as floats.
+TEST(Dataset, LoadFrameGivesBytesOfAnEightBitRgbImage) {
+  const std::string dir = test::TempDir();
+  const int w = 4, h = 3;
+  std::vector<uint8_t> rgb(size_t(w) * h * 3), rgba(size_t(w) * h * 4, 255);
+  std::vector<uint16_t> rgb16(size_t(w) * h * 3);
+  for (size_t i = 0; i < rgb.size(); ++i) rgb[i] = uint8_t(i * 23 + 7);
+  for (size_t i = 0; i < rgb16.size(); ++i) rgb16[i] = uint16_t(i * 5003);
+  rgba[3] = 100;
+  WritePng8(dir + "/images/frame_00000.png", w, h, 3, rgb);
+  WritePng8(dir + "/images/frame_00001.png", w, h, 4, rgba);
+  WritePng16(dir + "/images/frame_00002.png", w, h, 3, rgb16);
+  WriteJson(dir + "/transforms.json", MinimalTransforms(3));
+  const Dataset d = ReadDataset(dir, true);
+  const FrameImages bytes = LoadFrame(d, 0, false, false, false, true, true);
+  const FrameImages floats = LoadFrame(d, 0, false, false, false);
+  EXPECT_TRUE(bytes.rgb.empty());
+  ASSERT_EQ(bytes.rgb8.size(), rgb.size());
+  ASSERT_EQ(floats.rgb.size(), rgb.size());
+  for (size_t i = 0; i < rgb.size(); ++i) {
+    EXPECT_EQ(bytes.rgb8[i], rgb[i]) << i;
+    EXPECT_EQ(ByteToFloat()[bytes.rgb8[i]], floats.rgb[i]) << i;
+  }
+  for (int f : {1, 2}) {
+    const FrameImages a = LoadFrame(d, f, false, false, false, true, true), b = LoadFrame(d, f, false, false, false);
+    EXPECT_TRUE(a.rgb8.empty()) << f;
+    EXPECT_EQ(a.rgb, b.rgb) << f;
+    EXPECT_EQ(a.rgb.size(), size_t(w) * h * 3) << f;
+  }
+}
+
 TEST(Dataset, DepthUnitApplies) {
   SmallSet s = MakeSmallSet();
   s.j["depth_unit"] = 0.01;

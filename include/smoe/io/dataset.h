@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "smoe/core/buffer.h"
 #include "smoe/core/camera.h"
 #include "smoe/core/math.h"
 
@@ -75,6 +76,9 @@ struct FrameImages {
   int width = 0, height = 0;
   std::vector<float> rgb;           ///< width*height*3, display sRGB in [0,1] (RGBA composited onto the
                                     ///< background, or white when none is declared; EXR converted from linear).
+  /// Instead of rgb (then empty), when LoadFrame was asked for bytes and the image is an 8-bit
+  /// RGB PNG: its samples as stored, width*height*3; the colour is ByteToFloat() of each.
+  UninitVector<uint8_t> rgb8;
   std::vector<float> depthMeters;   ///< Metres, in the data set's depth_type; 0 = no depth; empty when none.
   std::vector<uint8_t> mask;        ///< 1 = use, 0 = ignore; empty when none.
   std::vector<uint16_t> objectIds;  ///< 0 = none, ID + 1 else; empty when none.
@@ -85,8 +89,9 @@ struct FrameImages {
 /// pixel) and object IDs beyond `objects` (Blender's 1e10 background becomes 0). Depth comes from
 /// a 16-bit PNG or the EXR channel "Z" (else its only channel); thread safe.
 /// strictDepth = false keeps invalid depth values (NaN, inf, negative) as they are for the caller to
-/// skip and count (preprocess) instead of throwing.
+/// skip and count (preprocess) instead of throwing. bytes = true fills rgb8 instead of rgb when
+/// the image is an 8-bit RGB PNG (opaque, so its colours are the samples as stored).
 FrameImages LoadFrame(const Dataset& dataset, int frame, bool depth = true, bool ids = true, bool mask = true,
-                      bool strictDepth = true);
+                      bool strictDepth = true, bool bytes = false);
 
 }  // namespace smoe

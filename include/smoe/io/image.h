@@ -1,9 +1,12 @@
 #pragma once
 /// Image files: PNG through libpng (src/io/png.cpp), other formats (EXR, HDR, ...) through
 /// OpenImageIO in a module loaded on first use (src/io/oiio_module.h, src/io/oiio/).
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
+
+#include "smoe/core/buffer.h"
 
 namespace smoe {
 
@@ -30,6 +33,13 @@ ImageInfo ReadImageInfo(const std::string& path);
 /// float formats are returned as stored, and so is alpha (PNG: straight, EXR: premultiplied).
 /// Throws smoe::Error naming the file.
 ImageF ReadImage(const std::string& path);
+/// An 8-bit RGB PNG file's samples as stored (width * height * 3 bytes, rows top to bottom), for
+/// callers that would turn ReadImage's x / 255 straight back into integers (preprocessing
+/// quantises every colour): false, with only the header read, when the file is anything else
+/// (read it with ReadImage then). Throws smoe::Error naming the file when it cannot be read.
+bool ReadPngRgb8(const std::string& path, int& width, int& height, UninitVector<uint8_t>& rgb);
+/// x / 255 for x = 0..255: the floats ReadImage returns for 8-bit samples.
+const std::array<float, 256>& ByteToFloat();
 /// Reads a 16-bit integer image's first channel as raw values (object IDs, PNG depth); throws
 /// naming the file for any other pixel type (it never rescales 8-bit values).
 std::vector<uint16_t> ReadImageU16(const std::string& path, int& width, int& height);
