@@ -7,8 +7,9 @@
 #   BENCH_FIT_LARGE=0, BENCH_RD=0, BENCH_PROXY=0 skip the fit convergence / render tables
 #                 (bench/fit_render.sh), the rate-distortion table (bench/rd.sh, ~6 min) and the
 #                 proxy sweep (bench/proxy.sh, ~4 min).
-#   BENCH_SECTIONS="preprocess partition samples" (any of them) re-measures only those sections
-#                 and replaces them in the existing BENCHMARKS.md.
+#   BENCH_SECTIONS="preprocess partition samples fit rd proxy" (any of them) re-measures only
+#                 those sections (fit: bench/fit_render.sh's three) and replaces them in the
+#                 existing BENCHMARKS.md.
 #   TMPDIR        where the temporary data sets and SAMPLES go (removed at exit).
 # Needs GNU time (/usr/bin/time, Debian package `time`, in scripts/install-deps.sh) for the peak
 # resident memory of preprocessing.
@@ -63,13 +64,15 @@ preprocess_row() {
   ooc=$(grep -q '"out_of_core": *true' "$out/index.json" && echo "out of core" || echo "in memory")
   local nb
   nb=$(python3 -c "import json, sys; p = json.load(open(sys.argv[1]))['params']; print('%d (%d)' % (p['buckets'], p['buckets_split']))" "$out/index.json")
+  local pad
+  pad=$(python3 -c "import json, sys; b = json.load(open(sys.argv[1]))['blocks']; print('%.1f %%' % (100.0 * sum(x['padding'] for x in b) / sum(x['count'] for x in b)))" "$out/index.json")
   awk -v name="$name" -v views="$views" -v mem="$memory" -v ooc="$ooc" -v t="$secs" -v kb="$rss_kb" \
-      -v n="$samples" -v px="$pixels" -v blocks="$blocks" -v bound="$bound" -v cpu="$cpu" -v nb="$nb" 'BEGIN {
+      -v n="$samples" -v px="$pixels" -v blocks="$blocks" -v bound="$bound" -v cpu="$cpu" -v nb="$nb" -v pad="$pad" 'BEGIN {
     rss = kb * 1024; mib = rss / 1048576
     samples_ok = (n / t >= 10e6) ? "yes" : sprintf("no (%.1fx short)", 10e6 / (n / t))
     rss_ok = (rss < bound) ? "yes" : "no"
-    printf "| %s | %d | %.1f M | %.2f M | %d | %s | `--memory %s` (%s) | %.1f s | %s | %.2f M/s | %.2f M/s | %s | %.0f MiB | %s |\n",
-      name, views, px / 1e6, n / 1e6, blocks, nb, mem, ooc, t, cpu, px / t / 1e6, n / t / 1e6, samples_ok, mib, rss_ok }'
+    printf "| %s | %d | %.1f M | %.2f M | %d | %s | %s | `--memory %s` (%s) | %.2f s | %s | %.2f M/s | %.2f M/s | %s | %.0f MiB | %s |\n",
+      name, views, px / 1e6, n / 1e6, blocks, pad, nb, mem, ooc, t, cpu, px / t / 1e6, n / t / 1e6, samples_ok, mib, rss_ok }'
   rm -rf "$out"
 }
 
@@ -89,16 +92,17 @@ preprocess_section() {
   echo "CPU use is (user + system time) / wall time (200 % = both cores busy). pixels/s counts training pixels reprojected,"
   echo "samples/s the samples written (pixels whose ray hits the proxy)."
   echo "\"In memory\" gives a bound large enough that no sample goes to disk (\`--memory 16G\`; objects are still partitioned in"
-  echo "spatial buckets of at most 512k samples). The buckets column is \`buckets\` (\`buckets_split\` of them split again on disk)"
-  echo "from the SAMPLES index. $THREADS threads (the default, all cores), $DATE."
+  echo "spatial buckets of at most 256k samples). The buckets column is \`buckets\` (\`buckets_split\` of them split again on disk)"
+  echo "from the SAMPLES index; padding is the share of stored samples that repeat another of their block (blocks are padded"
+  echo "to 4096). $THREADS threads (the default, all cores), $DATE."
   echo "Target (issue 3): at least 10 M samples/s and peak RSS under the \`--memory\` bound."
   echo
   cap169=$(capture_set 169 "$TMP/set169")
   echo "Commands: \`smoe capture still-life --rig sphere --inward --count VIEWS --res 512x512 --spp 1 --out DATASET\`,"
   echo "then \`/usr/bin/time -v smoe preprocess DATASET --proxy PROXY.glb --memory BOUND --out SAMPLES\`."
   echo
-  echo "| case | views | training pixels | samples | blocks | buckets (split) | memory | wall time | CPU use | pixels/s | samples/s | >= 10 M samples/s | peak RSS | RSS < bound |"
-  echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+  echo "| case | views | training pixels | samples | blocks | padding | buckets (split) | memory | wall time | CPU use | pixels/s | samples/s | >= 10 M samples/s | peak RSS | RSS < bound |"
+  echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
   preprocess_row "(a) in memory" 169 "$TMP/set169" 16G $((16 << 30))
   preprocess_row "(a) 256 MiB" 169 "$TMP/set169" 256M $((256 << 20))
   rm -rf "$TMP/set169"
@@ -164,14 +168,17 @@ for b in json.load(sys.stdin)['benchmarks']:
 
 CPU=$(grep -m1 "model name" /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')
 THREADS=$(nproc)
-# BENCH_SECTIONS="preprocess partition samples" (any of those) re-measures only those sections
+# BENCH_SECTIONS="preprocess partition samples fit rd proxy" (any of those) re-measures only those sections
 # and replaces them in the existing BENCHMARKS.md (each section from its "## " title to the next).
 if [ -n "${BENCH_SECTIONS:-}" ]; then
   [ -f "$OUT" ] || { echo "bench/run.sh: BENCH_SECTIONS needs an existing $OUT" >&2; exit 1; }
   for s in $BENCH_SECTIONS; do
     case "$s" in
       preprocess | partition | samples) "${s}_section" >"$TMP/section-$s.md" ;;
-      *) echo "bench/run.sh: unknown section '$s' in BENCH_SECTIONS (preprocess, partition, samples)" >&2; exit 1 ;;
+      fit) bash bench/fit_render.sh "$BUILD" "$TMP/fit_render" >"$TMP/section-$s.md" ;;
+      rd) bash bench/rd.sh "$BUILD" "$TMP/rd" >"$TMP/section-$s.md" ;;
+      proxy) bash bench/proxy.sh "$BUILD" "$TMP/proxy" >"$TMP/section-$s.md" ;;
+      *) echo "bench/run.sh: unknown section '$s' in BENCH_SECTIONS (preprocess, partition, samples, fit, rd, proxy)" >&2; exit 1 ;;
     esac
   done
   python3 - "$OUT" "$TMP"/section-*.md <<'PY'
@@ -187,12 +194,14 @@ def split(text):
     return parts
 parts = split(open(out).read())
 for path in sections:
-    new = open(path).read().rstrip("\n") + "\n\n"
-    title = new.splitlines()[0]
-    hits = [i for i, p in enumerate(parts) if p.splitlines()[0] == title]
-    if len(hits) != 1:
-        sys.exit("bench/run.sh: %s has %d sections titled '%s'" % (out, len(hits), title))
-    parts[hits[0]] = new
+    # A script may print several sections (fit_render.sh does): each replaces its namesake.
+    for new in split(open(path).read()):
+        new = new.rstrip("\n") + "\n\n"
+        title = new.splitlines()[0]
+        hits = [i for i, p in enumerate(parts) if p.splitlines()[0] == title]
+        if len(hits) != 1:
+            sys.exit("bench/run.sh: %s has %d sections titled '%s'" % (out, len(hits), title))
+        parts[hits[0]] = new
 text = "".join(parts).rstrip("\n") + "\n"
 open(out + ".tmp", "w").write(text)
 PY
