@@ -9,6 +9,7 @@
 
 #include "commands.h"
 #include "smoe/core/error.h"
+#include "smoe/core/fs.h"
 #include "smoe/preprocess/proxy.h"
 #include "smoe/scene/builtin.h"
 #include "smoe/scene/gltf.h"
@@ -22,12 +23,6 @@ struct ProxyArgs {
   std::string out;
   ProxyParams params;
 };
-
-std::string LowerExtension(const std::string& path) {
-  std::string ext = fs::path(path).extension().string();
-  for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
-  return ext;
-}
 
 void RunProxy(const ProxyArgs& args) {
   // Everything is checked before the scene is read.

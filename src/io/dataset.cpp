@@ -123,13 +123,6 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 using namespace io_detail;
 
-std::string Lower(std::string s) {
-  for (auto& ch : s) ch = char(std::tolower(static_cast<unsigned char>(ch)));
-  return s;
-}
-
-std::string Extension(const std::string& path) { return Lower(fs::path(path).extension().string()); }
-
 // Key of a file_path for matching split lists against frames ("./a/b.png" == "a/b.png").
 std::string PathKey(const std::string& p) { return fs::path(p).lexically_normal().generic_string(); }
 
@@ -660,8 +653,8 @@ FrameImages LoadFrame(const Dataset& d, int index, bool depth, bool ids, bool ma
   // copy (the same colours: an opaque image in [0, 1] is used as read, below).
   ImageF img;
   int w8 = 0, h8 = 0;
-  const bool asBytes = bytes && f.depthPath != f.imagePath && Extension(f.imagePath) != ".exr" &&
-                       Extension(f.imagePath) != ".hdr" &&
+  const bool linear = LowerExtension(f.imagePath) == ".exr" || LowerExtension(f.imagePath) == ".hdr";
+  const bool asBytes = bytes && !linear && f.depthPath != f.imagePath &&
                        InFrame(where, [&] { return ReadPngRgb8(f.imagePath, w8, h8, out.rgb8); });
   if (asBytes) CheckFrameSize(where, "image", f.imagePath, w8, h8, cam);
   if (!asBytes) {
@@ -669,7 +662,6 @@ FrameImages LoadFrame(const Dataset& d, int index, bool depth, bool ids, bool ma
     CheckFrameSize(where, "image", f.imagePath, img.width, img.height, cam);
     const ColourChannels ch = PickColour(img);
     const Vec3f bg = d.background.value_or(Vec3f(1, 1, 1));
-    const bool linear = Extension(f.imagePath) == ".exr" || Extension(f.imagePath) == ".hdr";
     // Opaque display-space RGB (every PNG a capture writes): the composite below would give
     // clamp(c * 1 + bg * 0) = c for c in [0, 1], so the pixels are the colours as read.
     // (The range test is one branch-free pass, which the compiler vectorises; std::all_of's early
@@ -704,7 +696,7 @@ FrameImages LoadFrame(const Dataset& d, int index, bool depth, bool ids, bool ma
   }
 
   if (depth && !f.depthPath.empty()) {
-    const bool png = Extension(f.depthPath) == ".png";
+    const bool png = LowerExtension(f.depthPath) == ".png";
     const double unit = d.depthUnitGiven ? d.depthUnit : (png ? 0.001 : 1.0);
     std::vector<float> stored;
     if (png) {

@@ -4,12 +4,12 @@
 // and written as a SAMPLES folder (samples.cpp).
 //
 // Out of core: views are reprojected in small parallel batches and appended, in view order, to
-// spatial bucket files (cells of a grid over each object's proxy bounds, grouped into buckets of
-// about half a partition's capacity from a sparse first pass: BucketLayout), so peak memory is
-// bounded by --memory whatever the data set's size; each bucket is then read back, split further
-// if it is still too large, and partitioned in memory. When everything fits in memory the
-// buckets (of at most 512k samples, so that every tree is built within the caches) stay in
-// memory; for the same layout both paths give the same blocks (one bucket per object when the
+// spatial buckets in one spill file (cells of a grid over each object's proxy bounds, cut into
+// buckets of at most half a partition's capacity, sized for full blocks, from a sparse first
+// pass: BucketLayout), so peak memory is bounded by --memory whatever the data set's size; each
+// bucket is then read back, split further if it is still too large, and partitioned in memory.
+// When everything fits in memory the buckets (of at most 256k samples, so that every tree is
+// built within the caches) stay in memory; for the same layout both paths give the same blocks (one bucket per object when the
 // set is small): samples are quantised to their stored form (EncodeSamples) as they are
 // produced, so both paths see the same values in the same order.
 #include "smoe/preprocess/preprocess.h"
@@ -809,9 +809,7 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
     const Frame& fr = ds.frames[size_t(f)];
     for (const std::string* path : {&fr.imagePath, &fr.maskPath, &fr.depthPath, &fr.objectIdPath}) {
       const bool read = path == &fr.imagePath || path == &fr.maskPath || readsDepth;
-      std::string ext = fs::path(*path).extension().string();
-      for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
-      if (read && !path->empty() && ext != ".png") pngOnly = false;
+      if (read && !path->empty() && LowerExtension(*path) != ".png") pngOnly = false;
     }
   }
   const int64_t planBase = (int64_t(48) << 20) + (pngOnly ? 0 : int64_t(128) << 20) +

@@ -22,6 +22,9 @@ std::string ReadFile(const std::string& path);
 /// Creates a folder and its parents; throws smoe::Error naming it on failure.
 void MakeDirectories(const std::string& path);
 
+/// The path's extension, lower case, with its dot (".png"); empty when it has none.
+std::string LowerExtension(const std::string& path);
+
 /// Frees the storage (and the page cache) of byte ranges (offset, length) of a file that will
 /// not be read again, keeping its size: reads there give zeros. Only a hint for scratch files
 /// (Linux fallocate with FALLOC_FL_PUNCH_HOLE): false, and nothing changed, where the file
