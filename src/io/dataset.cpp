@@ -656,8 +656,9 @@ FrameImages LoadFrame(const Dataset& d, int index, bool depth, bool ids, bool ma
   const bool linear = LowerExtension(f.imagePath) == ".exr" || LowerExtension(f.imagePath) == ".hdr";
   const bool asBytes = bytes && !linear && f.depthPath != f.imagePath &&
                        InFrame(where, [&] { return ReadPngRgb8(f.imagePath, w8, h8, out.rgb8); });
-  if (asBytes) CheckFrameSize(where, "image", f.imagePath, w8, h8, cam);
-  if (!asBytes) {
+  if (asBytes) {
+    CheckFrameSize(where, "image", f.imagePath, w8, h8, cam);
+  } else {
     img = InFrame(where, [&] { return ReadImage(f.imagePath); });
     CheckFrameSize(where, "image", f.imagePath, img.width, img.height, cam);
     const ColourChannels ch = PickColour(img);

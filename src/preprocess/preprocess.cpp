@@ -9,8 +9,8 @@
 // pass: BucketLayout), so peak memory is bounded by --memory whatever the data set's size; each
 // bucket is then read back, split further if it is still too large, and partitioned in memory.
 // When everything fits in memory the buckets (of at most 256k samples, so that every tree is
-// built within the caches) stay in memory; for the same layout both paths give the same blocks (one bucket per object when the
-// set is small): samples are quantised to their stored form (EncodeSamples) as they are
+// built within the caches) stay in memory; for the same layout both paths give the same blocks
+// (one bucket per object when the set is small): samples are quantised to their stored form (EncodeSamples) as they are
 // produced, so both paths see the same values in the same order.
 #include "smoe/preprocess/preprocess.h"
 
@@ -70,9 +70,8 @@ struct MissHistogram {
   int64_t count = 0;
   // MissCode (r, g, b) triples, as the reprojection workers quantise them.
   void AddCodes(const UninitVector<uint16_t>& codes) {
-    // Per channel, a run of one code (a plain background) is added once: one increment per
-    // pixel of the same bin would wait on the previous one each time.
-    // One pass over the (r, g, b) triples, a run per channel.
+    // One pass over the (r, g, b) triples; per channel, a run of one code (a plain background)
+    // is added once: one increment per pixel of the same bin would wait on the previous one.
     const size_t n = codes.size() / 3 * 3;
     if (n == 0) return;
     uint16_t code[3] = {codes[0], codes[1], codes[2]};
@@ -651,14 +650,10 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
     s.color = color.cwiseMax(0.f).cwiseMin(1.f);
     out.objectIds.push_back(object);
   };
-  const auto addMiss = [&](const Vec3f& color) {
+  const auto addMiss = [&](size_t p) {
     ++out.skippedMiss;
-    for (int k = 0; k < 3; ++k) *missCode++ = MissCode(color[k]);
-  };
-  const auto addMissAt = [&](size_t p) {
-    if (!bytes) return addMiss(colourAt(p));
-    ++out.skippedMiss;
-    for (int k = 0; k < 3; ++k) *missCode++ = missOfByte[img.rgb8[3 * p + size_t(k)]];
+    for (int k = 0; k < 3; ++k)
+      *missCode++ = bytes ? missOfByte[img.rgb8[3 * p + size_t(k)]] : MissCode(img.rgb[3 * p + size_t(k)]);
   };
   dirs.reserve(W);
   rayPixel.reserve(W);
@@ -718,7 +713,7 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
       if (useDepth && !ValidDepth(img.depthMeters[p])) { ++out.skippedInvalidDepth; continue; }
       if (!inside[size_t(x)]) { ++out.skippedOutsideFov; continue; }
       if (!reach[size_t(x)]) {
-        addMissAt(p);
+        addMiss(p);
         continue;
       }
       dirs.push_back(rowDirs[size_t(x)]);
@@ -731,11 +726,10 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
     for (size_t r = 0; r < dirs.size(); ++r) {
       const int x = rayPixel[r];
       const size_t p = size_t(y) * cam.width + x;
-      const Vec3f color = colourAt(p);
       const Vec3f dirToCamera = (-dirs[r]).cast<float>();
       if (!useDepth) {
-        if (hitObject[r] < 0) addMiss(color);
-        else addSample((origin + double(hitDistance[r]) * dirs[r]).cast<float>(), dirToCamera, color, hitObject[r]);
+        if (hitObject[r] < 0) addMiss(p);
+        else addSample((origin + double(hitDistance[r]) * dirs[r]).cast<float>(), dirToCamera, colourAt(p), hitObject[r]);
         continue;
       }
       const double dist = DepthToDistance(cam, Vec2d(x + 0.5, y + 0.5), img.depthMeters[p], planarDepth);
@@ -749,8 +743,8 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
         const auto near = proxy.NearestObject(position, tolerance);
         if (near) object = *near;
       }
-      if (object < 0) addMiss(color);
-      else addSample(position, dirToCamera, color, object);
+      if (object < 0) addMiss(p);
+      else addSample(position, dirToCamera, colourAt(p), object);
     }
     const size_t at = out.encoded.size();
     out.encoded.resize(at + rowSamples.size() * kSampleBytes);

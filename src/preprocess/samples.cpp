@@ -59,12 +59,6 @@ void PutF32(uint8_t* p, float f) {
   std::memcpy(&v, &f, 4);
   for (int i = 0; i < 4; ++i) p[i] = uint8_t(v >> (8 * i));
 }
-float GetF32(const uint8_t* p) {
-  const uint32_t v = uint32_t(p[0]) | (uint32_t(p[1]) << 8) | (uint32_t(p[2]) << 16) | (uint32_t(p[3]) << 24);
-  float f;
-  std::memcpy(&f, &v, 4);
-  return f;
-}
 
 double SignNotZero(double x) { return x >= 0 ? 1.0 : -1.0; }
 
@@ -292,10 +286,10 @@ void EncodeSample(const Sample& s, uint8_t* out) { EncodeSamples(&s, 1, out); }
 
 Sample DecodeSample(const uint8_t* in) {
   Sample s;
-  for (int i = 0; i < 3; ++i) s.position[i] = GetF32(in + 4 * i);
+  s.position = EncodedPosition(in);
   s.direction = OctDecode(SnormToDouble(int16_t(GetU16(in + 12))), SnormToDouble(int16_t(GetU16(in + 14)))).cast<float>();
   for (int i = 0; i < 3; ++i) s.color[i] = float(GetU16(in + 16 + 2 * i) * (1.0 / 65535.0));
-  s.repeat = (GetU16(in + 22) & kSampleFlagRepeat) != 0;
+  s.repeat = (EncodedSampleFlags(in) & kSampleFlagRepeat) != 0;
   return s;
 }
 
