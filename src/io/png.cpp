@@ -264,7 +264,10 @@ bool ReadPngFast(const std::vector<uint8_t>& bytes, int64_t maxPixels, PngPixels
     z = joined.data();
     zBytes = joined.size();
   }
-  thread_local Inflater inflater;
+  // One per call (a few microseconds), not per thread: a thread_local one was freed by TBB's
+  // workers as the process exited, which made LeakSanitizer's exit-time tracer crash in about a
+  // quarter of the sanitizer runs of a command that reads PNGs on worker threads.
+  const Inflater inflater;
   if (!inflater.d) return false;
   UninitVector<uint8_t> raw(rawBytes);  // written in full by the inflate (checked below)
   size_t got = 0;
