@@ -80,6 +80,8 @@ smoe_stage(capture DEPS smoe_scene smoe_io smoe_core)
 # others cannot), and no trapping maths, so that GCC vectorises its selects and float-to-int
 # conversions (values are unchanged; smoe never reads floating-point exception flags).
 set_source_files_properties(${CMAKE_SOURCE_DIR}/src/preprocess/samples.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-trapping-math")
+# GenerateRowDirections (camera.cpp) is cloned the same way: no fused multiply-adds there either.
+set_source_files_properties(${CMAKE_SOURCE_DIR}/src/core/camera.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 smoe_stage(preprocess DEPS smoe_scene smoe_io smoe_core PRIVATE_DEPS OpenMeshCore OpenMeshTools)
 smoe_stage(model DEPS smoe_core nlohmann_json::nlohmann_json)
 # The regression's kernel loops clamp before a float-to-int conversion (FastExp); GCC vectorises

@@ -9,6 +9,7 @@
 
 #include "smoe/core/rng.h"
 #include "smoe/preprocess/partition.h"
+#include "smoe/preprocess/samples.h"
 
 namespace smoe {
 namespace {
@@ -85,6 +86,32 @@ void BM_PartitionObject(benchmark::State& state) {
   }
   Label(state, p, leaves);
 }
+
+// What preprocessing runs per bucket: the median-cut tree over the stored form, then the blocks
+// gathered from it, padded, shuffled and checksummed (PartitionEncoded), on one bucket of the
+// in-memory cap (256k samples) or of an out-of-core bucket at --memory 256M (~1M at most).
+void BM_PartitionEncoded(benchmark::State& state) {
+  const std::vector<Sample>& samples = Data(state.range(0));
+  PartitionParams p;
+  p.blockSamples = 4096;
+  std::vector<uint8_t> records(samples.size() * kSampleBytes);
+  EncodeSamples(samples.data(), samples.size(), records.data());
+  int64_t blocks = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    std::vector<std::vector<uint8_t>> copy(1, records);  // PartitionEncoded consumes its input
+    state.ResumeTiming();
+    blocks = 0;
+    PartitionEncoded(std::move(copy), 0, p, [&](EncodedBlock&& b) {
+      benchmark::DoNotOptimize(b.bytes.data());
+      ++blocks;
+    });
+  }
+  state.SetLabel("median 3d, " + std::to_string(blocks) + " blocks");
+  state.SetItemsProcessed(state.iterations() * state.range(0));
+}
+BENCHMARK(BM_PartitionEncoded)->Arg(int64_t(1) << 18)->Arg(int64_t(1) << 20)->ArgName("samples")
+    ->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // Args: type (0 = median cut, 1 = octree), space (3 or 6), samples.
 void Args(benchmark::internal::Benchmark* b) {

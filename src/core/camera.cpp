@@ -119,6 +119,10 @@ std::optional<Ray> GenerateRay(const Camera& cam, const Vec2d& pixel) {
   return Ray{cam.Center(), TransformVector(cam.worldFromCamera, *d).normalized()};
 }
 
+// Cloned for AVX-512 and AVX2 (4 or 8 doubles per instruction, against SSE2's 2): preprocessing
+// calls it for every pixel that can hit. The clones compute the same bits: camera.cpp is built
+// with -ffp-contract=off (CMakeLists.txt), so no clone fuses a multiply and an add.
+__attribute__((target_clones("avx512f", "avx2", "default")))
 void GenerateRowDirections(const Camera& cam, int y, int x0, int x1, Vec3d* dirs, bool* inside) {
   if (cam.model != CameraModel::Pinhole) {
     for (int x = x0; x < x1; ++x) {

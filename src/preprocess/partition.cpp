@@ -666,11 +666,16 @@ void PartitionEncoded(std::vector<std::vector<uint8_t>>&& records, int objectId,
     // The leaf's records, gathered once (the only accesses spread over the whole bucket); the
     // block's slots then index this small buffer. The flags become what EncodeSample writes:
     // the repeat bit alone.
+    // The reads miss the caches (a bucket is megabytes): each record is prefetched
+    // kGatherAhead samples before it is copied, so that several misses are in flight.
     const int64_t m = node.end - node.begin;
     UninitVector<uint8_t> leaf(size_t(m) * kSampleBytes);
+    const int64_t* order = tree.order.data() + node.begin;
+    constexpr int64_t kGatherAhead = 16;
     for (int64_t k = 0; k < m; ++k) {
+      if (k + kGatherAhead < m) __builtin_prefetch(record + order[k + kGatherAhead] * kSampleBytes);
       uint8_t* out = leaf.data() + k * kSampleBytes;
-      std::memcpy(out, record + tree.order[size_t(node.begin + k)] * kSampleBytes, kSampleBytes);
+      std::memcpy(out, record + order[k] * kSampleBytes, kSampleBytes);
       out[22] = (EncodedSampleFlags(out) & kSampleFlagRepeat) ? uint8_t(kSampleFlagRepeat) : 0;
       out[23] = 0;
     }

@@ -61,6 +61,16 @@ bool ValidDepth(float d) { return std::isfinite(d) && d > 0 && d < kFarDepth; }
 // hold one) counts as 0.
 uint16_t MissCode(float c) { return uint16_t(double((c > 0 ? std::min(c, 1.f) : 0.f) * 65535.f) + 0.5); }
 
+// MissCode of every byte of an 8-bit image (as ReadImage gives it: ByteToFloat).
+const std::array<uint16_t, 256>& MissCodeOfByte() {
+  static const std::array<uint16_t, 256> table = [] {
+    std::array<uint16_t, 256> t;
+    for (int v = 0; v < 256; ++v) t[size_t(v)] = MissCode(ByteToFloat()[size_t(v)]);
+    return t;
+  }();
+  return table;
+}
+
 // Background estimate: exact median of the 16-bit quantised miss colours per channel, kept as
 // histograms so memory does not grow with the number of missed pixels.
 struct MissHistogram {
@@ -87,6 +97,18 @@ struct MissHistogram {
       }
     for (size_t c = 0; c < 3; ++c) bins[c * 65536 + code[c]] += run[c];
     count += int64_t(n / 3);
+  }
+  // Per-channel byte counts of an 8-bit view's misses (ViewSamples::missBytes), each byte v
+  // counting as code codeOfByte[v].
+  void AddByteCounts(const std::vector<uint64_t>& counts, const std::array<uint16_t, 256>& codeOfByte) {
+    if (counts.size() != 3 * 256) return;
+    uint64_t pixels = 0;
+    for (size_t c = 0; c < 3; ++c)
+      for (size_t v = 0; v < 256; ++v) {
+        bins[c * 65536 + codeOfByte[v]] += counts[c * 256 + v];
+        if (c == 0) pixels += counts[v];
+      }
+    count += int64_t(pixels);
   }
   void Add(const MissHistogram& o) {
     for (size_t i = 0; i < bins.size(); ++i) bins[i] += o.bins[i];
@@ -221,10 +243,16 @@ struct Buckets {
   std::string folder;
   std::vector<Grid> grids;               // per object
   std::vector<int> objectOfBucket;       // bucket key -> object
-  // Per bucket key: encoded samples not yet flushed, in chunks of up to kChunkBytes, so that an
-  // object held in memory grows without reallocating and copying what it already has.
-  static constexpr size_t kChunkBytes = size_t(4) << 20;
-  std::vector<std::vector<std::vector<uint8_t>>> pending;
+  // Per bucket key: its samples not yet flushed, as runs in the views' own buffers (a view's
+  // samples are grouped by bucket where it was reprojected, GroupForBuckets), which stay alive
+  // until their last run is flushed or partitioned: appending a view copies nothing. (A copy of
+  // every sample into per-bucket chunks, on the one appending thread, was one pass too many.)
+  struct Run {
+    std::shared_ptr<const UninitVector<uint8_t>> buffer;
+    const uint8_t* bytes = nullptr;
+    int64_t count = 0;
+  };
+  std::vector<std::vector<Run>> pending;
   std::vector<int64_t> counts;           // bucket key -> samples
   std::vector<int64_t> dirty;            // keys with pending samples, in the order they came
   int64_t pendingBytes = 0;
@@ -260,23 +288,28 @@ struct Buckets {
     return g.bucketOfCell[size_t(Cell(g.bounds.min, g.scale, g.cells, p))];
   }
   std::string Path(int64_t key) const { return fmt::format("{}/bucket-{}.bin", folder, key); }
-  // Appends `count` encoded samples of one bucket (a run of a view's samples sorted by key).
-  void AddRun(int64_t key, const uint8_t* bytes, int64_t count) {
-    auto& chunks = pending[size_t(key)];
-    if (chunks.empty()) dirty.push_back(key);
-    const uint8_t* end = bytes + count * kSampleBytes;
-    while (bytes < end) {
-      if (chunks.empty() || chunks.back().size() == chunks.back().capacity()) {
-        chunks.emplace_back();
-        chunks.back().reserve(std::min(kChunkBytes, size_t(end - bytes)) / kSampleBytes * kSampleBytes);
-      }
-      std::vector<uint8_t>& c = chunks.back();
-      const size_t take = std::min(size_t(end - bytes), c.capacity() - c.size());
-      c.insert(c.end(), bytes, bytes + take);
-      bytes += take;
-    }
+  // Appends `count` encoded samples of one bucket (a run of a view's samples sorted by key, in
+  // `buffer`).
+  void AddRun(int64_t key, const std::shared_ptr<const UninitVector<uint8_t>>& buffer, const uint8_t* bytes,
+              int64_t count) {
+    std::vector<Run>& runs = pending[size_t(key)];
+    if (runs.empty()) dirty.push_back(key);
+    runs.push_back({buffer, bytes, count});
     pendingBytes += count * kSampleBytes;
     counts[size_t(key)] += count;
+  }
+  // A bucket's pending runs, as one chunk (and released).
+  static std::vector<uint8_t> Concatenate(std::vector<Run>&& runs) {
+    int64_t n = 0;
+    for (const Run& r : runs) n += r.count;
+    std::vector<uint8_t> all;
+    all.reserve(size_t(n) * kSampleBytes);
+    for (Run& r : runs) {
+      all.insert(all.end(), r.bytes, r.bytes + r.count * kSampleBytes);
+      r.buffer.reset();
+    }
+    std::vector<Run>().swap(runs);
+    return all;
   }
   void Flush() {
     if (!spill.is_open()) {
@@ -284,15 +317,15 @@ struct Buckets {
       if (!spill) throw Error("cannot create the bucket spill file '{}'", SpillPath());
     }
     for (int64_t key : dirty) {
-      std::vector<std::vector<uint8_t>>& chunks = pending[size_t(key)];
+      std::vector<Run>& runs = pending[size_t(key)];
       Segment seg{spillBytes, 0};
-      for (const std::vector<uint8_t>& c : chunks) {
-        spill.write(reinterpret_cast<const char*>(c.data()), std::streamsize(c.size()));
-        seg.bytes += int64_t(c.size());
+      for (const Run& r : runs) {
+        spill.write(reinterpret_cast<const char*>(r.bytes), std::streamsize(r.count * kSampleBytes));
+        seg.bytes += r.count * kSampleBytes;
       }
       spillBytes += seg.bytes;
       segments[size_t(key)].push_back(seg);
-      std::vector<std::vector<uint8_t>>().swap(chunks);
+      std::vector<Run>().swap(runs);
     }
     spill.flush();
     if (!spill) throw Error("cannot write the bucket spill file '{}' (disk full?)", SpillPath());
@@ -585,10 +618,17 @@ std::vector<size_t> CutIntoBuckets(const std::vector<int64_t>& estimates, int64_
   best[0] = 0;
   for (size_t j = 1; j <= n; ++j) {
     int64_t samples = 0;
+    // BucketPaddingCost(samples) without its loop: the run only grows as i goes down, so the
+    // median-cut depth only grows; it is the least L with ceil(n' / 2^L) <= blockSamples, i.e.
+    // n' <= blockSamples 2^L, n' = samples + 6 % (MedianCutDepth). This DP is serial, before
+    // the reprojection starts: it took ~2 % of (a)'s CPU time.
+    int depth = 0;
     for (size_t i = j; i-- > 0;) {
       samples += estimates[i];
       if (samples > target && i + 1 < j) break;  // a cell over the target is a run alone
-      const int64_t cost = best[i] + BucketPaddingCost(samples, blockSamples);
+      const int64_t padded = samples + samples * 6 / 100;
+      while ((blockSamples << depth) < padded) ++depth;
+      const int64_t cost = best[i] + ((int64_t(1) << depth) * blockSamples - samples + blockSamples / 4);
       if (cost < best[j]) {
         best[j] = cost;
         from[j] = i;
@@ -611,8 +651,6 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   // from floats: ByteToFloat is ReadImage's x / 255).
   const bool bytes = !img.rgb8.empty();
   const std::array<float, 256>& toFloat = ByteToFloat();
-  std::array<uint16_t, 256> missOfByte;
-  for (int v = 0; v < 256; ++v) missOfByte[size_t(v)] = MissCode(toFloat[size_t(v)]);
   const auto colourAt = [&](size_t p) {
     if (bytes) return Vec3f(toFloat[img.rgb8[3 * p]], toFloat[img.rgb8[3 * p + 1]], toFloat[img.rgb8[3 * p + 2]]);
     return Vec3f(img.rgb[3 * p], img.rgb[3 * p + 1], img.rgb[3 * p + 2]);
@@ -629,8 +667,18 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   out.objectIds.reserve(size_t(out.pixels));
   // Sized for every pixel and cut to the misses at the end: written through a pointer, without
   // push_back's capacity check per channel (three quarters of a typical view's pixels miss).
-  out.missCodes.resize(3 * size_t(out.pixels));
+  // An 8-bit image counts its misses' bytes per channel instead, by runs of one colour (a
+  // plain background is one long run): no 16-bit codes are written and read back, and the
+  // histogram is the same (MissHistogram::AddByteCounts).
+  if (!bytes) out.missCodes.resize(3 * size_t(out.pixels));
   uint16_t* missCode = out.missCodes.data();
+  uint32_t runColour = 0;
+  uint64_t runLength = 0;
+  if (bytes) out.missBytes.assign(3 * 256, 0);
+  const auto endRun = [&] {
+    for (size_t c = 0; c < 3; ++c) out.missBytes[256 * c + ((runColour >> (8 * c)) & 255)] += runLength;
+    runLength = 0;
+  };
   const Vec3d origin = cam.Center();
   const size_t W = size_t(cam.width);
   std::vector<Vec3d> rowDirs(W), dirs;
@@ -652,8 +700,17 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   };
   const auto addMiss = [&](size_t p) {
     ++out.skippedMiss;
-    for (int k = 0; k < 3; ++k)
-      *missCode++ = bytes ? missOfByte[img.rgb8[3 * p + size_t(k)]] : MissCode(img.rgb[3 * p + size_t(k)]);
+    if (bytes) {
+      const uint8_t* c = img.rgb8.data() + 3 * p;
+      const uint32_t colour = uint32_t(c[0]) | (uint32_t(c[1]) << 8) | (uint32_t(c[2]) << 16);
+      if (colour != runColour) {
+        endRun();
+        runColour = colour;
+      }
+      ++runLength;
+      return;
+    }
+    for (int k = 0; k < 3; ++k) *missCode++ = MissCode(img.rgb[3 * p + size_t(k)]);
   };
   dirs.reserve(W);
   rayPixel.reserve(W);
@@ -752,7 +809,8 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
     if (decode)
       for (size_t i = 0; i < rowSamples.size(); ++i) out.samples.push_back(DecodeSample(out.encoded.data() + at + i * kSampleBytes));
   }
-  out.missCodes.resize(size_t(missCode - out.missCodes.data()));
+  if (bytes) endRun();
+  else out.missCodes.resize(size_t(missCode - out.missCodes.data()));
   return out;
 }
 
@@ -903,6 +961,7 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
         v = ReprojectView(ds, frames[size_t(i)], caster, params, planar, objectMap, /*decode=*/false);
         GroupForBuckets(buckets, v);
         slotMiss[size_t(i % batch)].AddCodes(v.missCodes);
+        slotMiss[size_t(i % batch)].AddByteCounts(v.missBytes, MissCodeOfByte());
         v.missCodes = UninitVector<uint16_t>();
         std::vector<int64_t>& perObject = slotObjects[size_t(i % batch)];
         std::fill(perObject.begin(), perObject.end(), 0);
@@ -917,8 +976,9 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
         stats.skippedInvalidDepth += v.skippedInvalidDepth;
         stats.skippedOutsideFov += v.skippedOutsideFov;
         for (int o = 0; o < nObjects; ++o) stats.samplesPerObject[size_t(o)] += slotObjects[size_t(i % batch)][size_t(o)];
+        const auto buffer = std::make_shared<const UninitVector<uint8_t>>(std::move(v.encoded));
         for (size_t r = 0; r + 1 < v.runStarts.size(); ++r)
-          buckets.AddRun(v.runKeys[r], v.encoded.data() + size_t(v.runStarts[r]) * kSampleBytes,
+          buckets.AddRun(v.runKeys[r], buffer, buffer->data() + size_t(v.runStarts[r]) * kSampleBytes,
                          v.runStarts[r + 1] - v.runStarts[r]);
         v = ViewSamples();
         if (!inMemory && buckets.pendingBytes > budget / 4) buckets.Flush();
@@ -958,7 +1018,7 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
     int64_t count = 0;
     int64_t key = -1;            // out of core: the bucket whose samples are in the spill file,
     std::string path;            // or the leaf's own file (a bucket split on disk)
-    std::vector<std::vector<uint8_t>> chunks;  // in memory: its stored samples
+    std::vector<Buckets::Run> runs;  // in memory: its stored samples
   };
   std::vector<Leaf> leaves;
   if (inMemory) {
@@ -967,7 +1027,7 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
       Leaf leaf;
       leaf.object = buckets.objectOfBucket[size_t(key)];
       leaf.count = buckets.counts[size_t(key)];
-      leaf.chunks = std::move(buckets.pending[size_t(key)]);
+      leaf.runs = std::move(buckets.pending[size_t(key)]);
       leaves.push_back(std::move(leaf));
     }
     buckets.pending.clear();
@@ -1006,9 +1066,10 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
       int64_t(leaves.size()), kBucketsInFlight,
       [&](int64_t i) {
         Leaf& leaf = leaves[size_t(i)];
-        std::vector<std::vector<uint8_t>> records = leaf.key >= 0      ? buckets.Read(leaf.key)
-                                                    : leaf.path.empty() ? std::move(leaf.chunks)
-                                                                        : ReadBucket(leaf.path, leaf.count);
+        std::vector<std::vector<uint8_t>> records;
+        if (leaf.key >= 0) records = buckets.Read(leaf.key);
+        else if (!leaf.path.empty()) records = ReadBucket(leaf.path, leaf.count);
+        else records.push_back(Buckets::Concatenate(std::move(leaf.runs)));
         if (!leaf.path.empty()) fs::remove(leaf.path, ec);
         if (leaf.key >= 0) buckets.Discard(leaf.key);
         std::vector<EncodedBlock>& out = encoded[size_t(i % kBucketsInFlight)];

@@ -102,6 +102,50 @@ std::vector<std::array<float, 10>> Multiset(const std::vector<std::tuple<int, Sa
   return keys;
 }
 
+// 8-bit RGB views are read as bytes (colours by table, the misses' colours counted by runs of one
+// colour); the same values as 16-bit PNGs take the float path (v * 257 / 65535 and v / 255 are
+// the same real number, rounded once). Both must give the same blocks and background. Noise on
+// every pixel makes the misses' colours vary, so their median is not one run's.
+TEST(Preprocess, EightBitViewsGiveWhatTheirSixteenBitCopiesGive) {
+  const Scene scene = PlaneAndSphere();
+  const Dataset& ds = Captured(CameraModel::Pinhole);
+  const std::string from = std::filesystem::path(ds.sourceFile).parent_path().string();
+  const std::string tmp = test::TempDir();
+  const std::string dir8 = tmp + "/noisy8", dir16 = tmp + "/noisy16";
+  for (const std::string& d : {dir8, dir16}) {
+    std::filesystem::remove_all(d);
+    std::filesystem::copy(from, d, std::filesystem::copy_options::recursive);
+  }
+  Rng rng(7);
+  for (const Frame& f : ds.frames) {
+    const ImageF img = ReadImage(f.imagePath);
+    std::vector<uint8_t> bytes(size_t(img.width) * img.height * 3);
+    std::vector<uint16_t> words(bytes.size());
+    for (int y = 0; y < img.height; ++y)
+      for (int x = 0; x < img.width; ++x)
+        for (int c = 0; c < 3; ++c) {
+          const int v = int(ToByte(img.at(x, y, c))) + int(rng.UniformInt(61)) - 30;
+          const size_t i = (size_t(y) * img.width + x) * 3 + size_t(c);
+          bytes[i] = uint8_t(std::clamp(v, 0, 255));
+          words[i] = uint16_t(bytes[i] * 257);
+        }
+    const std::string rel = std::filesystem::relative(f.imagePath, from).string();
+    WritePng8(dir8 + "/" + rel, img.width, img.height, 3, bytes);
+    WritePng16(dir16 + "/" + rel, img.width, img.height, 3, words);
+  }
+  PreprocessParams p;
+  p.partition.blockSamples = 512;
+  const SamplesIndex a = Preprocess(ReadDataset(dir8), scene, p, tmp + "/noisy8-samples");
+  const SamplesIndex b = Preprocess(ReadDataset(dir16), scene, p, tmp + "/noisy16-samples");
+  EXPECT_GT(a.stats.skippedMiss, 1000);
+  EXPECT_EQ(a.stats.skippedMiss, b.stats.skippedMiss);
+  // The noise moved the background off the capture's (0.1, 0.2, 0.3) only by rounding.
+  EXPECT_NEAR(a.background.x(), 0.1f, 2.f / 255);
+  EXPECT_EQ(a.background, b.background) << a.background.transpose() << " / " << b.background.transpose();
+  ASSERT_EQ(a.blocks.size(), b.blocks.size());
+  for (size_t k = 0; k < a.blocks.size(); ++k) ASSERT_EQ(a.blocks[k].checksum, b.blocks[k].checksum) << "block " << k;
+}
+
 TEST(Preprocess, SamplesLieOnTheAnalyticSurfaces) {
   const Scene scene = PlaneAndSphere();
   const Dataset& ds = Captured(CameraModel::Pinhole);

@@ -37,8 +37,11 @@ struct ViewSamples {
   std::vector<int32_t> objectIds;
   int64_t pixels = 0, skippedMiss = 0, skippedMasked = 0, skippedInvalidDepth = 0, skippedOutsideFov = 0;
   /// Colours of the pixels whose rays miss the proxy, for the background estimate: (r, g, b)
-  /// triples quantised to 16 bits (exact median in Preprocess).
+  /// triples quantised to 16 bits (exact median in Preprocess). An 8-bit image counts its
+  /// misses' bytes instead: missBytes[256 c + v] pixels have byte v in channel c (missCodes
+  /// empty). Either gives the same histogram of 16-bit codes.
   UninitVector<uint16_t> missCodes;
+  std::vector<uint64_t> missBytes;
   /// The samples in their stored form (kSampleBytes each, samples.h), in pixel order. Out of
   /// core the driver regroups them into runs of one bucket each, run r = [runStarts[r],
   /// runStarts[r + 1]).
