@@ -394,8 +394,13 @@ void GroupForBuckets(const Buckets& buckets, ViewSamples& v) {
   std::vector<uint32_t> keys(n);
   for (size_t s = 0; s < n; ++s)
     keys[s] = uint32_t(buckets.Key(v.objectIds[s], EncodedPosition(v.encoded.data() + s * kSampleBytes)));
+  // Neighbouring pixels mostly land in one bucket: keys come in runs, counted and moved a run at
+  // a time (one increment per sample of the same counter would wait on the previous one).
   std::vector<int64_t> next(size_t(buckets.KeyCount()) + 1, 0);
-  for (uint32_t k : keys) ++next[size_t(k) + 1];
+  for (size_t s = 0, e; s < n; s = e) {
+    for (e = s + 1; e < n && keys[e] == keys[s];) ++e;
+    next[size_t(keys[s]) + 1] += int64_t(e - s);
+  }
   v.runKeys.clear();
   v.runStarts.assign(1, 0);
   for (size_t k = 0; k + 1 < next.size(); ++k) {
@@ -405,8 +410,12 @@ void GroupForBuckets(const Buckets& buckets, ViewSamples& v) {
   }
   for (size_t k = 1; k < next.size(); ++k) next[k] += next[k - 1];
   UninitVector<uint8_t> grouped(n * kSampleBytes);
-  for (size_t s = 0; s < n; ++s)
-    std::memcpy(grouped.data() + size_t(next[keys[s]]++) * kSampleBytes, v.encoded.data() + s * kSampleBytes, kSampleBytes);
+  for (size_t s = 0, e; s < n; s = e) {
+    for (e = s + 1; e < n && keys[e] == keys[s];) ++e;
+    std::memcpy(grouped.data() + size_t(next[keys[s]]) * kSampleBytes, v.encoded.data() + s * kSampleBytes,
+                (e - s) * kSampleBytes);
+    next[keys[s]] += int64_t(e - s);
+  }
   v.encoded = std::move(grouped);
 }
 
@@ -712,6 +721,24 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
     }
     for (int k = 0; k < 3; ++k) *missCode++ = MissCode(img.rgb[3 * p + size_t(k)]);
   };
+  // addMiss for the 8-bit pixels [p0, p1) (culled spans, most of a view's misses), with the
+  // run in registers: through the lambda's captures it went to memory at every pixel, a chain of
+  // store-to-load waits.
+  const auto addMissSpan = [&](size_t p0, size_t p1) {
+    out.skippedMiss += int64_t(p1 - p0);
+    uint32_t colour = runColour;
+    uint64_t length = runLength;
+    for (const uint8_t *c = img.rgb8.data() + 3 * p0, *end = img.rgb8.data() + 3 * p1; c < end; c += 3) {
+      const uint32_t v = uint32_t(c[0]) | (uint32_t(c[1]) << 8) | (uint32_t(c[2]) << 16);
+      if (v != colour) {
+        runColour = colour, runLength = length;
+        endRun();
+        colour = v, length = 0;
+      }
+      ++length;
+    }
+    runColour = colour, runLength = length;
+  };
   dirs.reserve(W);
   rayPixel.reserve(W);
   // Pinhole views with proxy depth: a pixel whose centre lies outside the projections of all the
@@ -764,8 +791,18 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
     } else {
       GenerateRowDirections(cam, y, 0, cam.width, rowDirs.data(), inside.get());
     }
+    // Without a mask, a culled pixel is a miss before anything else is asked (inside: a pinhole
+    // camera sees every pixel).
+    const bool spans = cull && bytes && img.mask.empty();
     for (int x = 0; x < cam.width; ++x) {
       const size_t p = size_t(y) * cam.width + x;
+      if (spans && !reach[size_t(x)]) {
+        int e = x + 1;
+        while (e < cam.width && !reach[size_t(e)]) ++e;
+        addMissSpan(p, p + size_t(e - x));
+        x = e - 1;
+        continue;
+      }
       if (!img.mask.empty() && img.mask[p] == 0) { ++out.skippedMasked; continue; }
       if (useDepth && !ValidDepth(img.depthMeters[p])) { ++out.skippedInvalidDepth; continue; }
       if (!inside[size_t(x)]) { ++out.skippedOutsideFov; continue; }
