@@ -94,12 +94,12 @@ void BM_PartitionEncoded(benchmark::State& state) {
   const std::vector<Sample>& samples = Data(state.range(0));
   PartitionParams p;
   p.blockSamples = 4096;
-  std::vector<uint8_t> records(samples.size() * kSampleBytes);
+  UninitVector<uint8_t> records(samples.size() * kSampleBytes);
   EncodeSamples(samples.data(), samples.size(), records.data());
   int64_t blocks = 0;
   for (auto _ : state) {
     state.PauseTiming();
-    std::vector<std::vector<uint8_t>> copy(1, records);  // PartitionEncoded consumes its input
+    std::vector<UninitVector<uint8_t>> copy(1, records);  // PartitionEncoded consumes its input
     state.ResumeTiming();
     blocks = 0;
     PartitionEncoded(std::move(copy), 0, p, [&](EncodedBlock&& b) {

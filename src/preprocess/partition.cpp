@@ -641,22 +641,22 @@ void PartitionObject(std::vector<Sample>&& samples, int objectId, const Partitio
   std::vector<Sample>().swap(samples);
 }
 
-void PartitionEncoded(std::vector<std::vector<uint8_t>>&& records, int objectId, const PartitionParams& params,
+void PartitionEncoded(std::vector<UninitVector<uint8_t>>&& records, int objectId, const PartitionParams& params,
                       const std::function<void(EncodedBlock&&)>& emit) {
   // One contiguous array of records (each chunk released once copied).
-  std::vector<uint8_t> all;
+  UninitVector<uint8_t> all;
   if (records.size() == 1) {
     all = std::move(records[0]);
   } else {
     size_t bytes = 0;
-    for (const std::vector<uint8_t>& c : records) bytes += c.size();
+    for (const UninitVector<uint8_t>& c : records) bytes += c.size();
     all.reserve(bytes);
-    for (std::vector<uint8_t>& c : records) {
+    for (UninitVector<uint8_t>& c : records) {
       all.insert(all.end(), c.begin(), c.end());
-      std::vector<uint8_t>().swap(c);
+      UninitVector<uint8_t>().swap(c);
     }
   }
-  std::vector<std::vector<uint8_t>>().swap(records);
+  std::vector<UninitVector<uint8_t>>().swap(records);
   SMOE_CHECK_EQ(all.size() % kSampleBytes, size_t(0));
   const int64_t n = int64_t(all.size() / kSampleBytes);
   const uint8_t* record = all.data();

@@ -299,10 +299,10 @@ struct Buckets {
     counts[size_t(key)] += count;
   }
   // A bucket's pending runs, as one chunk (and released).
-  static std::vector<uint8_t> Concatenate(std::vector<Run>&& runs) {
+  static UninitVector<uint8_t> Concatenate(std::vector<Run>&& runs) {
     int64_t n = 0;
     for (const Run& r : runs) n += r.count;
-    std::vector<uint8_t> all;
+    UninitVector<uint8_t> all;
     all.reserve(size_t(n) * kSampleBytes);
     for (Run& r : runs) {
       all.insert(all.end(), r.bytes, r.bytes + r.count * kSampleBytes);
@@ -356,8 +356,8 @@ struct Buckets {
                   counts[size_t(key)], key);
   }
   // A bucket's flushed samples, as one chunk.
-  std::vector<std::vector<uint8_t>> Read(int64_t key) const {
-    std::vector<std::vector<uint8_t>> bytes(1, std::vector<uint8_t>(size_t(counts[size_t(key)]) * kSampleBytes));
+  std::vector<UninitVector<uint8_t>> Read(int64_t key) const {
+    std::vector<UninitVector<uint8_t>> bytes(1, UninitVector<uint8_t>(size_t(counts[size_t(key)]) * kSampleBytes));
     uint8_t* next = bytes[0].data();
     ReadSegments(key, [&](int64_t n) { return std::exchange(next, next + n); });
     return bytes;
@@ -536,8 +536,8 @@ void BucketLayout(const Dataset& ds, const std::vector<int>& frames, const RayCa
 }
 
 // A bucket file's stored samples, as one chunk.
-std::vector<std::vector<uint8_t>> ReadBucket(const std::string& path, int64_t count) {
-  std::vector<std::vector<uint8_t>> bytes(1, std::vector<uint8_t>(size_t(count) * kSampleBytes));
+std::vector<UninitVector<uint8_t>> ReadBucket(const std::string& path, int64_t count) {
+  std::vector<UninitVector<uint8_t>> bytes(1, UninitVector<uint8_t>(size_t(count) * kSampleBytes));
   std::ifstream in(path, std::ios::binary);
   in.read(reinterpret_cast<char*>(bytes[0].data()), std::streamsize(bytes[0].size()));
   if (!in || in.gcount() != std::streamsize(bytes[0].size()))
@@ -1103,7 +1103,7 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
       int64_t(leaves.size()), kBucketsInFlight,
       [&](int64_t i) {
         Leaf& leaf = leaves[size_t(i)];
-        std::vector<std::vector<uint8_t>> records;
+        std::vector<UninitVector<uint8_t>> records;
         if (leaf.key >= 0) records = buckets.Read(leaf.key);
         else if (!leaf.path.empty()) records = ReadBucket(leaf.path, leaf.count);
         else records.push_back(Buckets::Concatenate(std::move(leaf.runs)));

@@ -447,8 +447,8 @@ TEST(Partition, EncodedRecordsGiveTheSameBlocksAsDecodedSamples) {
       std::vector<EncodedBlock> want;
       for (const Block& b : PartitionObject(std::vector<Sample>(samples), 3, p)) want.push_back(EncodeBlock(b));
       const size_t cut = 1234 * kSampleBytes;
-      std::vector<std::vector<uint8_t>> chunks = {std::vector<uint8_t>(all.begin(), all.begin() + long(cut)),
-                                                  std::vector<uint8_t>(all.begin() + long(cut), all.end())};
+      std::vector<UninitVector<uint8_t>> chunks = {UninitVector<uint8_t>(all.begin(), all.begin() + long(cut)),
+                                                   UninitVector<uint8_t>(all.begin() + long(cut), all.end())};
       std::vector<EncodedBlock> got;
       PartitionEncoded(std::move(chunks), 3, p, [&](EncodedBlock&& b) { got.push_back(std::move(b)); });
       ASSERT_EQ(got.size(), want.size());

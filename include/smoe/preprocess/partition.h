@@ -108,7 +108,7 @@ void PartitionObject(std::vector<Sample>&& samples, int objectId, const Partitio
 /// decoding and re-encoding a stored sample is exact. The tree reads its coordinates straight
 /// from the records (a 3-D partition never decodes a direction); no decoded copy of the samples
 /// is held. Consumes `records`; emit runs on the calling thread, in tree order.
-void PartitionEncoded(std::vector<std::vector<uint8_t>>&& records, int objectId, const PartitionParams& params,
+void PartitionEncoded(std::vector<UninitVector<uint8_t>>&& records, int objectId, const PartitionParams& params,
                       const std::function<void(EncodedBlock&& block)>& emit);
 
 /// Turns one leaf into a block: pads it to blockSamples with repeats of its own samples
