@@ -127,7 +127,8 @@ partition_section() {
   echo "## Partition: median cut versus octree, Google Benchmark"
   echo
   echo "Synthetic surface samples (a unit sphere and a plane, directions in the hemisphere around the normal), 4096 samples per block."
-  echo "\`BM_PartitionTree\` times the tree alone; \`BM_PartitionObject\` also pads, shuffles and gathers the blocks. Medians of 5 repetitions,"
+  echo "\`BM_PartitionTree\` times the tree alone; \`BM_PartitionObject\` also pads, shuffles and gathers the blocks; \`BM_PartitionEncoded\` is what"
+  echo "preprocessing runs per bucket (3-D median cut over the stored 24-byte records, blocks gathered and checksummed). Medians of 5 repetitions,"
   echo "$THREADS threads, $DATE."
   echo
   echo "Command: \`$BUILD/partition_bench $args\`"
@@ -139,7 +140,9 @@ partition_section() {
   # shellcheck disable=SC2086
   "$BUILD/partition_bench" $args --benchmark_format=csv 2>/dev/null | awk -F'"' '/_median"/ {
     split($2, part, "/"); split($3, v, ",")
-    split(part[3], d, ":"); split(part[4], n, ":"); split($4, lab, ", ")
+    if (part[2] ~ /^samples:/) { d[2] = 3; split(part[2], n, ":") }  # BM_PartitionEncoded: 3-D only
+    else { split(part[3], d, ":"); split(part[4], n, ":") }
+    split($4, lab, ", ")
     split(lab[1], kind, " "); blocks = lab[2]; sub(/ blocks/, "", blocks)
     printf "| %s | %s | %sd | %d | %s | %.1f %s | %.1f %s | %.1f |\n", part[1], kind[1] == "median" ? "median cut" : kind[1],
       d[2], n[2], blocks, v[3], v[5], v[4], v[5], v[7] / 1e6 }'
