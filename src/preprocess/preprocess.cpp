@@ -698,13 +698,22 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   // side by side) and appended in pixel order. Samples are quantised exactly as SAMPLES stores
   // them as they are produced, so that in-memory and out-of-core runs (which round-trip through
   // bucket files) agree bit for bit; later stages copy these bytes (buckets, blocks).
-  std::vector<Sample> rowSamples;
-  rowSamples.reserve(W);
-  const auto addSample = [&](const Vec3f& position, const Vec3f& direction, const Vec3f& color, int object) {
-    Sample& s = rowSamples.emplace_back();
-    s.position = position;
-    s.direction = direction;
-    s.color = color.cwiseMax(0.f).cwiseMin(1.f);
+  // (No Sample per hit: positions, directions and quantised colours go to EncodeSampleArrays; an
+  // 8-bit colour is quantised by table, QuantiseColour of its float as ReadImage gives it.)
+  std::vector<Vec3f> rowPositions, rowDirections;
+  std::vector<uint16_t> rowColours;
+  rowPositions.reserve(W), rowDirections.reserve(W), rowColours.reserve(3 * W);
+  std::array<uint16_t, 256> colourOfByte;
+  for (size_t v = 0; v < 256; ++v) colourOfByte[v] = QuantiseColour(toFloat[v]);
+  const auto addSample = [&](const Vec3f& position, const Vec3f& direction, size_t p, int object) {
+    rowPositions.push_back(position);
+    rowDirections.push_back(direction);
+    if (bytes) {
+      for (size_t k = 0; k < 3; ++k) rowColours.push_back(colourOfByte[img.rgb8[3 * p + k]]);
+    } else {
+      const Vec3f c = colourAt(p).cwiseMax(0.f).cwiseMin(1.f);
+      for (int k = 0; k < 3; ++k) rowColours.push_back(QuantiseColour(c[k]));
+    }
     out.objectIds.push_back(object);
   };
   const auto addMiss = [&](size_t p) {
@@ -816,14 +825,14 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
     // One row of a camera is a coherent bundle (Embree's COHERENT flag pays off here). With
     // dataset depth the proxy is only asked for the object of pixels without an ID.
     if (!useDepth) proxy.IntersectFromOrigin(origin, dirs.data(), dirs.size(), hitDistance.data(), hitObject.data());
-    rowSamples.clear();
+    rowPositions.clear(), rowDirections.clear(), rowColours.clear();
     for (size_t r = 0; r < dirs.size(); ++r) {
       const int x = rayPixel[r];
       const size_t p = size_t(y) * cam.width + x;
       const Vec3f dirToCamera = (-dirs[r]).cast<float>();
       if (!useDepth) {
         if (hitObject[r] < 0) addMiss(p);
-        else addSample((origin + double(hitDistance[r]) * dirs[r]).cast<float>(), dirToCamera, colourAt(p), hitObject[r]);
+        else addSample((origin + double(hitDistance[r]) * dirs[r]).cast<float>(), dirToCamera, p, hitObject[r]);
         continue;
       }
       const double dist = DepthToDistance(cam, Vec2d(x + 0.5, y + 0.5), img.depthMeters[p], planarDepth);
@@ -838,13 +847,13 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
         if (near) object = *near;
       }
       if (object < 0) addMiss(p);
-      else addSample(position, dirToCamera, colourAt(p), object);
+      else addSample(position, dirToCamera, p, object);
     }
-    const size_t at = out.encoded.size();
-    out.encoded.resize(at + rowSamples.size() * kSampleBytes);
-    EncodeSamples(rowSamples.data(), rowSamples.size(), out.encoded.data() + at);
+    const size_t at = out.encoded.size(), hits = rowPositions.size();
+    out.encoded.resize(at + hits * kSampleBytes);
+    EncodeSampleArrays(hits, rowPositions.data(), rowDirections.data(), rowColours.data(), out.encoded.data() + at);
     if (decode)
-      for (size_t i = 0; i < rowSamples.size(); ++i) out.samples.push_back(DecodeSample(out.encoded.data() + at + i * kSampleBytes));
+      for (size_t i = 0; i < hits; ++i) out.samples.push_back(DecodeSample(out.encoded.data() + at + i * kSampleBytes));
   }
   if (bytes) endRun();
   else out.missCodes.resize(size_t(missCode - out.missCodes.data()));
@@ -1002,7 +1011,12 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
         v.missCodes = UninitVector<uint16_t>();
         std::vector<int64_t>& perObject = slotObjects[size_t(i % batch)];
         std::fill(perObject.begin(), perObject.end(), 0);
-        for (int32_t o : v.objectIds) ++perObject[size_t(o)];
+        // By runs of one object (a view's hits mostly are): one increment per sample of the
+        // same counter would wait on the previous one.
+        for (size_t s = 0, e, n = v.objectIds.size(); s < n; s = e) {
+          for (e = s + 1; e < n && v.objectIds[e] == v.objectIds[s];) ++e;
+          perObject[size_t(v.objectIds[s])] += int64_t(e - s);
+        }
         progress.Add();
       },
       [&](int64_t i) {

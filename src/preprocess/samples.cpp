@@ -258,28 +258,59 @@ int64_t SamplesIndex::PaddingSamples() const {
   return n;
 }
 
-void EncodeSamples(const Sample* samples, size_t n, uint8_t* out) {
-  // Directions in structure-of-arrays chunks for OctEncodeArrays (small enough for the stack).
+namespace {
+
+// The records of samples [0, n): position(i) and direction(i) give a sample's Vec3f, tail(i, o)
+// writes bytes 16..23 (colour and flags) of its record at o. Directions go through
+// OctEncodeArrays in structure-of-arrays chunks (small enough for the stack).
+template <typename Position, typename Direction, typename Tail>
+void EncodeChunks(size_t n, const Position& position, const Direction& direction, const Tail& tail, uint8_t* out) {
   constexpr size_t kChunk = 256;
   float x[kChunk], y[kChunk], z[kChunk];
   int16_t qu[kChunk], qv[kChunk];
   for (size_t c0 = 0; c0 < n; c0 += kChunk) {
     const size_t m = std::min(kChunk, n - c0);
     for (size_t i = 0; i < m; ++i) {
-      const Vec3f& d = samples[c0 + i].direction;
+      const Vec3f& d = direction(c0 + i);
       x[i] = d.x(), y[i] = d.y(), z[i] = d.z();
     }
     OctEncodeArrays(x, y, z, m, qu, qv);
     for (size_t i = 0; i < m; ++i) {
-      const Sample& s = samples[c0 + i];
       uint8_t* o = out + (c0 + i) * kSampleBytes;
-      for (int k = 0; k < 3; ++k) PutF32(o + 4 * k, s.position[k]);
+      const Vec3f& p = position(c0 + i);
+      for (int k = 0; k < 3; ++k) PutF32(o + 4 * k, p[k]);
       PutU16(o + 12, uint16_t(qu[i]));
       PutU16(o + 14, uint16_t(qv[i]));
-      for (int k = 0; k < 3; ++k) PutU16(o + 16 + 2 * k, ToUnorm16(s.color[k]));
-      PutU16(o + 22, s.repeat ? kSampleFlagRepeat : 0);
+      tail(c0 + i, o);
     }
   }
+}
+
+}  // namespace
+
+uint16_t QuantiseColour(float c) { return ToUnorm16(c); }
+
+void EncodeSamples(const Sample* samples, size_t n, uint8_t* out) {
+  EncodeChunks(
+      n, [&](size_t i) -> const Vec3f& { return samples[i].position; },
+      [&](size_t i) -> const Vec3f& { return samples[i].direction; },
+      [&](size_t i, uint8_t* o) {
+        const Sample& s = samples[i];
+        for (int k = 0; k < 3; ++k) PutU16(o + 16 + 2 * k, ToUnorm16(s.color[k]));
+        PutU16(o + 22, s.repeat ? kSampleFlagRepeat : 0);
+      },
+      out);
+}
+
+void EncodeSampleArrays(size_t n, const Vec3f* positions, const Vec3f* directions, const uint16_t* colours,
+                        uint8_t* out) {
+  EncodeChunks(
+      n, [&](size_t i) -> const Vec3f& { return positions[i]; }, [&](size_t i) -> const Vec3f& { return directions[i]; },
+      [&](size_t i, uint8_t* o) {
+        for (int k = 0; k < 3; ++k) PutU16(o + 16 + 2 * k, colours[3 * i + size_t(k)]);
+        PutU16(o + 22, 0);
+      },
+      out);
 }
 
 void EncodeSample(const Sample& s, uint8_t* out) { EncodeSamples(&s, 1, out); }

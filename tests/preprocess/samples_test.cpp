@@ -277,6 +277,32 @@ TEST(SampleEncoding, BatchEncodingEqualsOneAtATime) {
   }
 }
 
+// The reprojection encodes its hits from arrays (EncodeSampleArrays, colours quantised by
+// QuantiseColour): the bytes of EncodeSamples for the same original samples.
+TEST(SampleEncoding, ArraysGiveTheBytesOfSamples) {
+  Rng rng(59);
+  const size_t n = 700;
+  std::vector<Sample> samples(n);
+  std::vector<Vec3f> positions(n), directions(n);
+  std::vector<uint16_t> colours(3 * n);
+  for (size_t i = 0; i < n; ++i) {
+    Sample& s = samples[i];
+    s.position = positions[i] = Vec3f(float(rng.Normal()), float(rng.Normal()), float(rng.Normal()));
+    s.direction = directions[i] = Vec3f(float(rng.Normal()), float(rng.Normal()), float(rng.Normal()));
+    // Out of range and non-finite channels too: QuantiseColour clamps as EncodeSample does.
+    s.color = Vec3f(1.2f * rng.Uniform() - 0.1f, rng.Uniform(), i % 31 == 0 ? std::nanf("") : rng.Uniform());
+    for (int k = 0; k < 3; ++k) colours[3 * i + size_t(k)] = QuantiseColour(s.color[k]);
+  }
+  std::vector<uint8_t> want(n * kSampleBytes), got(n * kSampleBytes, 0xAB);
+  EncodeSamples(samples.data(), n, want.data());
+  EncodeSampleArrays(n, positions.data(), directions.data(), colours.data(), got.data());
+  for (size_t i = 0; i < n; ++i)
+    ASSERT_EQ(std::memcmp(want.data() + i * kSampleBytes, got.data() + i * kSampleBytes, kSampleBytes), 0) << "sample " << i;
+  EXPECT_EQ(QuantiseColour(0.5f), 32768);
+  EXPECT_EQ(QuantiseColour(-1.f), 0);
+  EXPECT_EQ(QuantiseColour(2.f), 65535);
+}
+
 TEST(SampleEncoding, DegenerateInputsAreStoredSafely) {
   Sample s;
   s.position = Vec3f(0, 0, 0);

@@ -111,6 +111,12 @@ void EncodeSample(const Sample& s, uint8_t* out);
 /// EncodeSample for n samples into n * kSampleBytes bytes (the same bytes, several times faster:
 /// the directions are encoded side by side in SIMD registers).
 void EncodeSamples(const Sample* samples, size_t n, uint8_t* out);
+/// A colour channel as EncodeSample stores it (unorm16: non-finite and <= 0 give 0, >= 1 65535).
+uint16_t QuantiseColour(float c);
+/// The records EncodeSamples writes for n original samples given as arrays (the reprojection's
+/// hits, without a Sample each): colours already quantised (QuantiseColour), 3 per sample.
+void EncodeSampleArrays(size_t n, const Vec3f* positions, const Vec3f* directions, const uint16_t* colours,
+                        uint8_t* out);
 /// Decodes kSampleBytes bytes; the direction is unit length, the colour in [0, 1].
 Sample DecodeSample(const uint8_t* in);
 /// The flag bits of an encoded sample (DecodeSample keeps only bit 0). Inline: the partition
