@@ -684,6 +684,10 @@ void PartitionEncoded(std::vector<UninitVector<uint8_t>>&& records, int objectId
     e.info.count = int64_t(slots.size());
     e.info.bytes = e.info.count * kSampleBytes;
     e.bytes.resize(size_t(e.info.bytes));
+    // Bounds and padding count in locals: through e.info they stayed in memory (the byte stores
+    // may alias them), a chain of store-to-load waits per sample.
+    Bounds3f bounds;
+    int64_t padding = 0;
     for (size_t k = 0; k < slots.size(); ++k) {
       uint8_t* out = e.bytes.data() + k * kSampleBytes;
       std::memcpy(out, leaf.data() + (slots[k] & ~kRepeatSlot) * kSampleBytes, kSampleBytes);
@@ -693,9 +697,11 @@ void PartitionEncoded(std::vector<UninitVector<uint8_t>>&& records, int objectId
         e.error = fmt::format("sample {} has a non-finite position", k);
         return e;
       }
-      e.info.bounds.Extend(p);
-      e.info.paddingCount += out[22] & kSampleFlagRepeat;
+      bounds.Extend(p);
+      padding += out[22] & kSampleFlagRepeat;
     }
+    e.info.bounds = bounds;
+    e.info.paddingCount = padding;
     e.info.checksum = BlockChecksum(kSamplesVersion, e.bytes.data(), e.bytes.size());
     return e;
   }, emit);
