@@ -7,7 +7,7 @@
 #   BENCH_FIT_LARGE=0, BENCH_RD=0, BENCH_PROXY=0 skip the fit convergence / render tables
 #                 (bench/fit_render.sh), the rate-distortion table (bench/rd.sh, ~6 min) and the
 #                 proxy sweep (bench/proxy.sh, ~4 min).
-#   BENCH_SECTIONS="preprocess partition samples fit rd proxy" (any of them) re-measures only
+#   BENCH_SECTIONS="preprocess partition samples image fit rd proxy" (any of them) re-measures only
 #                 those sections (fit: bench/fit_render.sh's three) and replaces them in the
 #                 existing BENCHMARKS.md.
 #   TMPDIR        where the temporary data sets and SAMPLES go (removed at exit).
@@ -20,8 +20,8 @@ BENCH_LARGE=${BENCH_LARGE:-1}
 TMP=$(mktemp -d)
 trap 'rm -rf "$TMP"' EXIT
 SMOE="$BUILD/smoe"
-for exe in "$SMOE" "$BUILD/rig_bench" "$BUILD/partition_bench" "$BUILD/samples_bench"; do
-  [ -x "$exe" ] || { echo "bench/run.sh: $exe is missing: build the smoe, rig_bench, partition_bench and samples_bench targets first" >&2; exit 1; }
+for exe in "$SMOE" "$BUILD/rig_bench" "$BUILD/partition_bench" "$BUILD/samples_bench" "$BUILD/image_bench"; do
+  [ -x "$exe" ] || { echo "bench/run.sh: $exe is missing: build the smoe, rig_bench, partition_bench, samples_bench and image_bench targets first" >&2; exit 1; }
 done
 [ -x /usr/bin/time ] || { echo "bench/run.sh: /usr/bin/time (GNU time) is missing: run scripts/install-deps.sh" >&2; exit 1; }
 DATE=$(date -u +%Y-%m-%d)
@@ -169,6 +169,27 @@ for b in json.load(sys.stdin)['benchmarks']:
     print('| %s | %s | %.1f ns |' % (b['run_name'].split('/')[0], b.get('label', '') or '-', 1e9 / b['items_per_second']))"
 }
 
+# PNG decoding as preprocessing reads its views (bench/image_bench.cpp).
+image_section() {
+  local args="--benchmark_repetitions=5 --benchmark_report_aggregates_only=true"
+  echo "## PNG decoding, Google Benchmark"
+  echo
+  echo "\`ReadPngRgb8\` (libdeflate's inflate, then the PNG row filters reversed in src/io/png.cpp) of a 512x512 8-bit RGB image"
+  echo "(smooth shading with a little noise, written by libpng's adaptive filter choice: mostly Average and Up rows). Medians of 5"
+  echo "repetitions, 1 thread, $DATE."
+  echo
+  echo "Command: \`$BUILD/image_bench $args\`"
+  echo
+  echo "| benchmark | image | median wall time | M pixels/s |"
+  echo "|---|---|---|---|"
+  # shellcheck disable=SC2086
+  "$BUILD/image_bench" $args --benchmark_format=json 2>/dev/null | python3 -c "
+import json, sys
+for b in json.load(sys.stdin)['benchmarks']:
+    if b.get('aggregate_name') != 'median': continue
+    print('| %s | %s | %.2f ms | %.1f |' % (b['run_name'], b.get('label', '-'), b['real_time'], b['items_per_second'] / 1e6))"
+}
+
 CPU=$(grep -m1 "model name" /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')
 THREADS=$(nproc)
 # BENCH_SECTIONS="preprocess partition samples fit rd proxy" (any of those) re-measures only those sections
@@ -177,11 +198,11 @@ if [ -n "${BENCH_SECTIONS:-}" ]; then
   [ -f "$OUT" ] || { echo "bench/run.sh: BENCH_SECTIONS needs an existing $OUT" >&2; exit 1; }
   for s in $BENCH_SECTIONS; do
     case "$s" in
-      preprocess | partition | samples) "${s}_section" >"$TMP/section-$s.md" ;;
+      preprocess | partition | samples | image) "${s}_section" >"$TMP/section-$s.md" ;;
       fit) bash bench/fit_render.sh "$BUILD" "$TMP/fit_render" >"$TMP/section-$s.md" ;;
       rd) bash bench/rd.sh "$BUILD" "$TMP/rd" >"$TMP/section-$s.md" ;;
       proxy) bash bench/proxy.sh "$BUILD" "$TMP/proxy" >"$TMP/section-$s.md" ;;
-      *) echo "bench/run.sh: unknown section '$s' in BENCH_SECTIONS (preprocess, partition, samples, fit, rd, proxy)" >&2; exit 1 ;;
+      *) echo "bench/run.sh: unknown section '$s' in BENCH_SECTIONS (preprocess, partition, samples, image, fit, rd, proxy)" >&2; exit 1 ;;
     esac
   done
   python3 - "$OUT" "$TMP"/section-*.md <<'PY'
@@ -245,6 +266,8 @@ fi
   partition_section
   echo
   samples_section
+  echo
+  image_section
   echo
   echo "## Regression kernels (Google Benchmark)"
   echo

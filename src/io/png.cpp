@@ -166,29 +166,45 @@ inline int Paeth(int a, int b, int c) {
 // template, so that the left and upper-left pixels stay in registers).
 template <size_t B>
 bool UnfilterRow(int type, const uint8_t* in, const uint8_t* prior, size_t n, uint8_t* x) {
-  uint8_t a[B] = {}, c[B] = {};  // left and upper-left bytes of the current pixel
+  // Left and upper-left bytes of the current pixel, as ints in registers (the k loops unrolled):
+  // each byte of Sub, Average and Paeth depends on the one B bytes before it, and a byte array
+  // the stores to x may alias kept that chain in memory. bench/image_bench, a 512x512 RGB image
+  // of mostly Average rows: 2.69 -> 2.44 ms (libdeflate's inflate is most of the rest).
+  unsigned a[B] = {}, c[B] = {};
   switch (type) {
     case 0:
       std::memcpy(x, in, n);
       return true;
     case 1:
-      for (size_t i = 0; i < n; i += B)
-        for (size_t k = 0; k < B; ++k) a[k] = x[i + k] = uint8_t(in[i + k] + a[k]);
+      for (size_t i = 0; i < n; i += B) {
+#pragma GCC unroll 8
+        for (size_t k = 0; k < B; ++k) a[k] = (in[i + k] + a[k]) & 0xFFu;
+#pragma GCC unroll 8
+        for (size_t k = 0; k < B; ++k) x[i + k] = uint8_t(a[k]);
+      }
       return true;
     case 2:
       for (size_t i = 0; i < n; ++i) x[i] = uint8_t(in[i] + prior[i]);
       return true;
     case 3:
-      for (size_t i = 0; i < n; i += B)
-        for (size_t k = 0; k < B; ++k) a[k] = x[i + k] = uint8_t(in[i + k] + (a[k] + prior[i + k]) / 2);
+      for (size_t i = 0; i < n; i += B) {
+#pragma GCC unroll 8
+        for (size_t k = 0; k < B; ++k) a[k] = (in[i + k] + ((a[k] + prior[i + k]) >> 1)) & 0xFFu;
+#pragma GCC unroll 8
+        for (size_t k = 0; k < B; ++k) x[i + k] = uint8_t(a[k]);
+      }
       return true;
     case 4:
-      for (size_t i = 0; i < n; i += B)
+      for (size_t i = 0; i < n; i += B) {
+#pragma GCC unroll 8
         for (size_t k = 0; k < B; ++k) {
-          const uint8_t b = prior[i + k];
-          a[k] = x[i + k] = uint8_t(in[i + k] + Paeth(a[k], b, c[k]));
+          const unsigned b = prior[i + k];
+          a[k] = (in[i + k] + unsigned(Paeth(int(a[k]), int(b), int(c[k])))) & 0xFFu;
           c[k] = b;
         }
+#pragma GCC unroll 8
+        for (size_t k = 0; k < B; ++k) x[i + k] = uint8_t(a[k]);
+      }
       return true;
     default:
       return false;
