@@ -700,20 +700,23 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   // bucket files) agree bit for bit; later stages copy these bytes (buckets, blocks).
   // (No Sample per hit: positions, directions and quantised colours go to EncodeSampleArrays; an
   // 8-bit colour is quantised by table, QuantiseColour of its float as ReadImage gives it.)
-  std::vector<Vec3f> rowPositions, rowDirections;
-  std::vector<uint16_t> rowColours;
-  rowPositions.reserve(W), rowDirections.reserve(W), rowColours.reserve(3 * W);
+  // A row has at most W hits: written by index, without push_back's capacity checks.
+  std::vector<Vec3f> rowPositions(W), rowDirections(W);
+  std::vector<uint16_t> rowColours(3 * W);
+  size_t hits = 0;
   std::array<uint16_t, 256> colourOfByte;
   for (size_t v = 0; v < 256; ++v) colourOfByte[v] = QuantiseColour(toFloat[v]);
   const auto addSample = [&](const Vec3f& position, const Vec3f& direction, size_t p, int object) {
-    rowPositions.push_back(position);
-    rowDirections.push_back(direction);
+    rowPositions[hits] = position;
+    rowDirections[hits] = direction;
+    uint16_t* colour = rowColours.data() + 3 * hits;
     if (bytes) {
-      for (size_t k = 0; k < 3; ++k) rowColours.push_back(colourOfByte[img.rgb8[3 * p + k]]);
+      for (size_t k = 0; k < 3; ++k) colour[k] = colourOfByte[img.rgb8[3 * p + k]];
     } else {
       const Vec3f c = colourAt(p).cwiseMax(0.f).cwiseMin(1.f);
-      for (int k = 0; k < 3; ++k) rowColours.push_back(QuantiseColour(c[k]));
+      for (int k = 0; k < 3; ++k) colour[k] = QuantiseColour(c[k]);
     }
+    ++hits;
     out.objectIds.push_back(object);
   };
   const auto addMiss = [&](size_t p) {
@@ -806,8 +809,9 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
     for (int x = 0; x < cam.width; ++x) {
       const size_t p = size_t(y) * cam.width + x;
       if (spans && !reach[size_t(x)]) {
-        int e = x + 1;
-        while (e < cam.width && !reach[size_t(e)]) ++e;
+        // The span's end: the next pixel that can hit (memchr scans many bytes per step).
+        const void* next = std::memchr(reach.data() + x + 1, 1, size_t(cam.width - x - 1));
+        const int e = next ? int(static_cast<const uint8_t*>(next) - reach.data()) : cam.width;
         addMissSpan(p, p + size_t(e - x));
         x = e - 1;
         continue;
@@ -825,7 +829,7 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
     // One row of a camera is a coherent bundle (Embree's COHERENT flag pays off here). With
     // dataset depth the proxy is only asked for the object of pixels without an ID.
     if (!useDepth) proxy.IntersectFromOrigin(origin, dirs.data(), dirs.size(), hitDistance.data(), hitObject.data());
-    rowPositions.clear(), rowDirections.clear(), rowColours.clear();
+    hits = 0;
     for (size_t r = 0; r < dirs.size(); ++r) {
       const int x = rayPixel[r];
       const size_t p = size_t(y) * cam.width + x;
@@ -849,7 +853,7 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
       if (object < 0) addMiss(p);
       else addSample(position, dirToCamera, p, object);
     }
-    const size_t at = out.encoded.size(), hits = rowPositions.size();
+    const size_t at = out.encoded.size();
     out.encoded.resize(at + hits * kSampleBytes);
     EncodeSampleArrays(hits, rowPositions.data(), rowDirections.data(), rowColours.data(), out.encoded.data() + at);
     if (decode)
