@@ -456,7 +456,7 @@ int SamplesWriter::AddEncoded(std::vector<EncodedBlock>& encoded) {
   return first;
 }
 
-void SamplesWriter::Finish(SamplesIndex index) {
+SamplesIndex SamplesWriter::Finish(SamplesIndex index) {
   if (!state_ || state_->finished) throw Error("SamplesWriter::Finish: writer is not open");
   State& st = *state_;
   const std::string indexPath = IndexPath(st.folder);
@@ -499,7 +499,8 @@ void SamplesWriter::Finish(SamplesIndex index) {
                  {{"miss", s.skippedMiss}, {"masked", s.skippedMasked}, {"invalid_depth", s.skippedInvalidDepth},
                   {"outside_fov", s.skippedOutsideFov}}},
                 {"directions_per_area", s.directionsPerArea}};
-  j["params"] = index.params.is_null() ? json::object() : index.params;
+  if (index.params.is_null()) index.params = json::object();
+  j["params"] = index.params;
   const std::string text = j.dump(1) + "\n";
 
   // An old index must not outlive the block files it describes: drop it before renaming.
@@ -520,6 +521,7 @@ void SamplesWriter::Finish(SamplesIndex index) {
   }
   WriteFileAtomically(indexPath, text);
   st.finished = true;
+  return index;
 }
 
 void WriteSamples(const std::string& folder, const std::vector<Block>& blocks, SamplesIndex index, int64_t maxFileBytes) {

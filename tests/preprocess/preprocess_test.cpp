@@ -146,6 +146,38 @@ TEST(Preprocess, EightBitViewsGiveWhatTheirSixteenBitCopiesGive) {
   for (size_t k = 0; k < a.blocks.size(); ++k) ASSERT_EQ(a.blocks[k].checksum, b.blocks[k].checksum) << "block " << k;
 }
 
+// Preprocess returns the index SamplesWriter::Finish wrote, without reading it back: it must be
+// what ReadSamplesIndex reads, field for field, in memory and out of core.
+TEST(Preprocess, ReturnedIndexIsTheOneOnDisk) {
+  const Scene scene = PlaneAndSphere();
+  const Dataset& ds = Captured(CameraModel::Pinhole);
+  for (bool outOfCore : {false, true}) {
+    SCOPED_TRACE(outOfCore ? "out of core" : "in memory");
+    PreprocessParams p;
+    p.partition.blockSamples = 512;
+    p.forceOutOfCore = outOfCore;
+    const std::string out = test::TempDir() + "/returned";
+    const SamplesIndex got = Preprocess(ds, scene, p, out);
+    const SamplesIndex disk = ReadSamplesIndex(out);
+    EXPECT_EQ(got.version, disk.version);
+    EXPECT_EQ(got.objects, disk.objects);
+    EXPECT_EQ(got.background, disk.background);
+    EXPECT_EQ(got.params.dump(), disk.params.dump());
+    EXPECT_EQ(got.stats.samplesPerObject, disk.stats.samplesPerObject);
+    EXPECT_EQ(got.stats.trainingPixels, disk.stats.trainingPixels);
+    EXPECT_EQ(got.stats.skippedMiss, disk.stats.skippedMiss);
+    EXPECT_EQ(got.stats.directionsPerArea, disk.stats.directionsPerArea);
+    ASSERT_EQ(got.blocks.size(), disk.blocks.size());
+    for (size_t b = 0; b < got.blocks.size(); ++b) {
+      const BlockInfo &x = got.blocks[b], &y = disk.blocks[b];
+      ASSERT_TRUE(x.objectId == y.objectId && x.count == y.count && x.paddingCount == y.paddingCount && x.file == y.file &&
+                  x.offset == y.offset && x.bytes == y.bytes && x.checksum == y.checksum && x.bounds.min == y.bounds.min &&
+                  x.bounds.max == y.bounds.max)
+          << "block " << b;
+    }
+  }
+}
+
 TEST(Preprocess, SamplesLieOnTheAnalyticSurfaces) {
   const Scene scene = PlaneAndSphere();
   const Dataset& ds = Captured(CameraModel::Pinhole);

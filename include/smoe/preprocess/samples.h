@@ -178,8 +178,9 @@ class SamplesWriter {
   /// Renames the block files into place, removes stale blocks-NNN.bin of an earlier run, and
   /// writes index.json (index.blocks and index.version are replaced by what was written;
   /// stats.samplesPerObject is computed when empty). Throws smoe::Error on an object ID
-  /// outside index.objects or an I/O failure.
-  void Finish(SamplesIndex index);
+  /// outside index.objects or an I/O failure. Returns the index as written: what
+  /// ReadSamplesIndex reads back (null params become {}), without parsing the file again.
+  SamplesIndex Finish(SamplesIndex index);
 
  private:
   struct State;
