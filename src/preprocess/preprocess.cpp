@@ -340,39 +340,57 @@ struct Buckets {
   }
   // Reads a bucket's segments from the spill file in view order, each into dest(segment bytes)
   // (at most the bucket's own size in all).
+  // `pendingBytes`: the bucket's bytes still pending, not in the file.
   template <typename Dest>
-  void ReadSegments(int64_t key, const Dest& dest) const {
-    std::ifstream in(SpillPath(), std::ios::binary);
+  void ReadSegments(int64_t key, const Dest& dest, int64_t pendingBytes) const {
+    const int64_t flushed = counts[size_t(key)] * kSampleBytes - pendingBytes;
+    std::ifstream in;
+    if (!segments[size_t(key)].empty()) in.open(SpillPath(), std::ios::binary);
     int64_t at = 0;
     for (const Segment& seg : segments[size_t(key)]) {
-      if (at + seg.bytes > counts[size_t(key)] * kSampleBytes) break;
+      if (at + seg.bytes > flushed) break;
       in.seekg(seg.offset);
       in.read(reinterpret_cast<char*>(dest(seg.bytes)), std::streamsize(seg.bytes));
       if (!in) break;
       at += seg.bytes;
     }
-    if (!in || at != counts[size_t(key)] * kSampleBytes)
+    if ((!segments[size_t(key)].empty() && !in) || at != flushed)
       throw Error("bucket spill file '{}' is shorter than the {} samples written to bucket {}", SpillPath(),
                   counts[size_t(key)], key);
   }
-  // A bucket's flushed samples, as one chunk.
-  std::vector<UninitVector<uint8_t>> Read(int64_t key) const {
+  // A bucket's samples, as one chunk: its flushed segments, then the runs still pending (after
+  // the last view nothing is flushed: what is pending goes to the partition without a round trip
+  // through the spill file), which are released.
+  std::vector<UninitVector<uint8_t>> Read(int64_t key) {
     std::vector<UninitVector<uint8_t>> bytes(1, UninitVector<uint8_t>(size_t(counts[size_t(key)]) * kSampleBytes));
     uint8_t* next = bytes[0].data();
-    ReadSegments(key, [&](int64_t n) { return std::exchange(next, next + n); });
+    ReadSegments(key, [&](int64_t n) { return std::exchange(next, next + n); }, PendingBytes(key));
+    for (Run& r : pending[size_t(key)]) {
+      std::memcpy(next, r.bytes, size_t(r.count) * kSampleBytes);
+      next += r.count * kSampleBytes;
+    }
+    std::vector<Run>().swap(pending[size_t(key)]);
     return bytes;
   }
-  // A bucket's flushed samples copied into a file of its own, one segment at a time (bounded
+  int64_t PendingBytes(int64_t key) const {
+    int64_t n = 0;
+    for (const Run& r : pending[size_t(key)]) n += r.count * kSampleBytes;
+    return n;
+  }
+  // A bucket's samples (flushed, then pending) copied into a file of its own, one segment at a time (bounded
   // memory), for a bucket too large to be read whole.
-  void CopyToFile(int64_t key, const std::string& path) const {
+  void CopyToFile(int64_t key, const std::string& path) {
     std::ofstream out(path, std::ios::binary | std::ios::trunc);
     std::vector<uint8_t> seg;
     ReadSegments(key, [&](int64_t n) {
       if (!seg.empty()) out.write(reinterpret_cast<const char*>(seg.data()), std::streamsize(seg.size()));
       seg.resize(size_t(n));
       return seg.data();
-    });
+    }, PendingBytes(key));
     out.write(reinterpret_cast<const char*>(seg.data()), std::streamsize(seg.size()));
+    for (const Run& r : pending[size_t(key)])
+      out.write(reinterpret_cast<const char*>(r.bytes), std::streamsize(r.count * kSampleBytes));
+    std::vector<Run>().swap(pending[size_t(key)]);
     out.close();
     if (!out) throw Error("cannot write bucket file '{}' (disk full?)", path);
   }
@@ -1039,7 +1057,8 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
         if (!inMemory && buckets.pendingBytes > budget / 4) buckets.Flush();
       });
   progress.Done();
-  if (!inMemory) buckets.Flush();
+  // Out of core, what is still pending stays in memory for the partition (Buckets::Read): at
+  // most a quarter of the budget, beside the half the partition's buckets take.
 
   SamplesIndex index;
   index.objects = proxyScene.ObjectNames();
