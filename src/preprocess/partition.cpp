@@ -148,7 +148,13 @@ struct SplitResult {
 
 // The partition order of keys: NaN after +inf, so that the order is total (a NaN coordinate is
 // rejected later, when the block is made, but must not break the tree first).
-inline float OrderKey(float c) { return c != c ? std::numeric_limits<float>::infinity() : c; }
+// Written as c < inf ? c : inf, which is one MINSS (it returns its second operand when the first
+// is NaN): the NaN test and select took two SSE-to-integer moves and a conditional move, or a
+// branch, per key in the median cut's two passes.
+inline float OrderKey(float c) {
+  constexpr float kInf = std::numeric_limits<float>::infinity();
+  return c < kInf ? c : kInf;
+}
 
 // The k-th smallest key and how many keys are smaller than it and equal to it.
 struct Selected {
@@ -261,7 +267,8 @@ SplitResult SplitMedian(const std::vector<Item<D>>& src, std::vector<Item<D>>& d
   };
   if (ties == 0) {
     // Usual cases (continuous keys: one key equals v): the side follows from the key alone.
-    for (int64_t i = 0; i < m; ++i) place(i, int64_t(OrderKey(in[i].c[dim]) < v));
+    // (OrderKey(c) < v is c < v: a NaN key is below nothing either way.)
+    for (int64_t i = 0; i < m; ++i) place(i, int64_t(in[i].c[dim] < v));
   } else if (ties == equal) {
     for (int64_t i = 0; i < m; ++i) place(i, int64_t(OrderKey(in[i].c[dim]) <= v));
   } else {
