@@ -146,10 +146,6 @@ uint16_t ToUnorm16(float c) {
 std::string IndexPath(const std::string& folder) { return (fs::path(folder) / "index.json").string(); }
 std::string FilePath(const std::string& folder, const std::string& name) { return (fs::path(folder) / name).string(); }
 
-json BoundsJson(const Bounds3f& b) {
-  return json{{"min", {b.min.x(), b.min.y(), b.min.z()}}, {"max", {b.max.x(), b.max.y(), b.max.z()}}};
-}
-
 std::string Hex64(uint64_t v) { return fmt::format("{:016x}", v); }
 
 // ---- index.json reading helpers: every failure names the file and the element ----
@@ -487,11 +483,13 @@ SamplesIndex SamplesWriter::Finish(SamplesIndex index) {
   json files = json::array();
   for (size_t f = 0; f < st.tmpFiles.size(); ++f) files.push_back({{"name", BlockFileName(int(f))}, {"bytes", st.fileBytes[f]}});
   j["files"] = files;
-  json blocks = json::array();
-  for (const BlockInfo& b : index.blocks)
-    blocks.push_back({{"object", b.objectId}, {"bounds", BoundsJson(b.bounds)}, {"count", b.count}, {"padding", b.paddingCount},
-                      {"file", b.file}, {"offset", b.offset}, {"bytes", b.bytes}, {"checksum", Hex64(b.checksum)}});
-  j["blocks"] = blocks;
+  // The blocks array is written as text, one block per line, and put in place of a placeholder:
+  // as nlohmann::json objects, 3019 blocks took 14 ms to build and 10 ms to dump (676 views,
+  // 12027 blocks: 80 ms), serial at the end of preprocessing. Numbers are the same: a bound is
+  // the double of its float in shortest round-trip form (fmt, as nlohmann's dump), read back
+  // exactly; file names are BlockFileName's (nothing to escape).
+  const std::string placeholder = "\\u0001blocks\\u0001";
+  j["blocks"] = "\x01" "blocks" "\x01";  // two literals: \x01b would be one hex escape
   const SampleStats& s = index.stats;
   j["stats"] = {{"samples_per_object", s.samplesPerObject},
                 {"training_pixels", s.trainingPixels},
@@ -501,7 +499,29 @@ SamplesIndex SamplesWriter::Finish(SamplesIndex index) {
                 {"directions_per_area", s.directionsPerArea}};
   if (index.params.is_null()) index.params = json::object();
   j["params"] = index.params;
-  const std::string text = j.dump(1) + "\n";
+  std::string text = j.dump(1) + "\n";
+  {
+    const auto number = [](float v) {
+      std::string t = fmt::format("{}", double(v));
+      if (t.find_first_of(".e") == std::string::npos) t += ".0";
+      return t;
+    };
+    fmt::memory_buffer out;
+    out.push_back('[');
+    for (size_t b = 0; b < index.blocks.size(); ++b) {
+      const BlockInfo& x = index.blocks[b];
+      fmt::format_to(std::back_inserter(out),
+                     "{}\n  {{\"bounds\": {{\"max\": [{}, {}, {}], \"min\": [{}, {}, {}]}}, \"bytes\": {}, \"checksum\": \"{}\", "
+                     "\"count\": {}, \"file\": \"{}\", \"object\": {}, \"offset\": {}, \"padding\": {}}}",
+                     b == 0 ? "" : ",", number(x.bounds.max.x()), number(x.bounds.max.y()), number(x.bounds.max.z()),
+                     number(x.bounds.min.x()), number(x.bounds.min.y()), number(x.bounds.min.z()), x.bytes, Hex64(x.checksum),
+                     x.count, x.file, x.objectId, x.offset, x.paddingCount);
+    }
+    fmt::format_to(std::back_inserter(out), "{}]", index.blocks.empty() ? "" : "\n ");
+    const size_t at = text.find("\"" + placeholder + "\"");
+    SMOE_CHECK(at != std::string::npos);
+    text.replace(at, placeholder.size() + 2, fmt::to_string(out));
+  }
 
   // An old index must not outlive the block files it describes: drop it before renaming.
   std::error_code ec;

@@ -475,6 +475,38 @@ TEST(SamplesFolder, CorruptPrefixIsCaughtWhereItCanBe) {
   Contains(ErrorOf([&] { ReadBlock(dir, index, 0); }), "checksum mismatch");
 }
 
+// index.json's blocks are written as text (SamplesWriter::Finish): bounds must read back bit for
+// bit whatever the float (integral, negative zero, tiny, huge, not short in decimal), and a
+// folder without blocks must still give a valid index.
+TEST(SamplesFolder, BlockBoundsReadBackExactly) {
+  const float values[] = {1.f, -0.f, 0.1f, -3.f, 1e-30f, 3.0e38f, 16777217.f, -7.1234567e-5f, 0.f};
+  std::vector<Block> blocks;
+  for (size_t i = 0; i + 1 < std::size(values); ++i) {
+    Block& b = blocks.emplace_back();
+    b.objectId = 0;
+    for (float v : {values[i], values[i + 1]}) {
+      Sample& s = b.samples.emplace_back();
+      s.position = Vec3f(v, -v, v * 0.5f);
+      s.direction = Vec3f(0, 0, 1);
+    }
+  }
+  const std::string dir = test::TempDir() + "/bounds";
+  WriteSamples(dir, blocks, MakeIndex(1));
+  const SamplesIndex index = ReadSamplesIndex(dir);
+  ASSERT_EQ(index.blocks.size(), blocks.size());
+  for (size_t i = 0; i < blocks.size(); ++i) {
+    Bounds3f want;
+    for (const Sample& s : blocks[i].samples) want.Extend(s.position);
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_EQ(std::memcmp(&index.blocks[i].bounds.min[k], &want.min[k], 4), 0) << "block " << i << " min " << k;
+      EXPECT_EQ(std::memcmp(&index.blocks[i].bounds.max[k], &want.max[k], 4), 0) << "block " << i << " max " << k;
+    }
+  }
+  const std::string empty = test::TempDir() + "/no-blocks";
+  WriteSamples(empty, {}, MakeIndex(1));
+  EXPECT_TRUE(ReadSamplesIndex(empty).blocks.empty());
+}
+
 TEST(SamplesFolder, TruncatedFileIsReportedByIndexAndBlockReads) {
   const std::string dir = test::TempDir() + "/SAMPLES";
   WriteSamples(dir, MakeBlocks(4, 30, 2, 5), MakeIndex(2));
