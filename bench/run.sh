@@ -39,6 +39,10 @@ capture_set() {
   awk -v s="$start" -v e="$end" -v n="$views" 'BEGIN { printf "%.1f s (%.3f s per view)", e - s, (e - s) / n }'
 }
 
+# CPU time the hypervisor gave to other guests, all CPUs, in clock ticks since boot (/proc/stat
+# "cpu" line, 8th value: steal; 0 on bare metal).
+steal_ticks() { awk '/^cpu / { print $9 }' /proc/stat; }
+
 # One preprocessing run under GNU time; prints a table row:
 # preprocess_row CASE VIEWS DATASET MEMORY_FLAG BOUND_BYTES
 preprocess_row() {
@@ -48,12 +52,23 @@ preprocess_row() {
   local r runs=""
   for r in 1 2 3; do
     rm -rf "$out"
+    # Each run starts without dirty pages: the capture's and the previous runs' writes would
+    # otherwise still be going to disk, and Linux throttles a writer past its dirty limits
+    # (a (b) run took 5.7-8.8 s with 129-173 % CPU depending on what was left before it).
+    sync
+    local steal0 steal1
+    steal0=$(steal_ticks)
     /usr/bin/time -v "$SMOE" preprocess "$dataset" --proxy "$TMP/proxy.glb" --memory "$memory" --out "$out" >"$log.$r" 2>"$tv.$r"
+    steal1=$(steal_ticks)
+    echo $((steal1 - steal0)) >"$tv.$r.steal"
     runs="$runs$(elapsed_seconds "$tv.$r") $r"$'\n'
   done
   r=$(printf "%s" "$runs" | sort -n | sed -n 2p | cut -d' ' -f2)
   cp "$log.$r" "$log"
   cp "$tv.$r" "$tv"
+  local steal
+  steal=$(awk -v ticks="$(cat "$tv.$r.steal")" -v t="$(elapsed_seconds "$tv")" -v n="$(nproc)" -v hz="$(getconf CLK_TCK)" \
+      'BEGIN { printf "%.0f %%", 100 * ticks / hz / (t * n) }')
   local secs rss_kb cpu samples pixels blocks ooc
   secs=$(elapsed_seconds "$tv")
   cpu=$(awk -F': ' '/Percent of CPU this job got/ { print $NF }' "$tv")
@@ -67,12 +82,12 @@ preprocess_row() {
   local pad
   pad=$(python3 -c "import json, sys; b = json.load(open(sys.argv[1]))['blocks']; print('%.1f %%' % (100.0 * sum(x['padding'] for x in b) / sum(x['count'] for x in b)))" "$out/index.json")
   awk -v name="$name" -v views="$views" -v mem="$memory" -v ooc="$ooc" -v t="$secs" -v kb="$rss_kb" \
-      -v n="$samples" -v px="$pixels" -v blocks="$blocks" -v bound="$bound" -v cpu="$cpu" -v nb="$nb" -v pad="$pad" 'BEGIN {
+      -v n="$samples" -v px="$pixels" -v blocks="$blocks" -v bound="$bound" -v cpu="$cpu" -v nb="$nb" -v pad="$pad" -v steal="$steal" 'BEGIN {
     rss = kb * 1024; mib = rss / 1048576
-    samples_ok = (n / t >= 10e6) ? "yes" : sprintf("no (%.1fx short)", 10e6 / (n / t))
+    samples_ok = (n / t >= 10e6) ? "yes" : sprintf("no (%.2fx short)", 10e6 / (n / t))
     rss_ok = (rss < bound) ? "yes" : "no"
-    printf "| %s | %d | %.1f M | %.2f M | %d | %s | %s | `--memory %s` (%s) | %.2f s | %s | %.2f M/s | %.2f M/s | %s | %.0f MiB | %s |\n",
-      name, views, px / 1e6, n / 1e6, blocks, pad, nb, mem, ooc, t, cpu, px / t / 1e6, n / t / 1e6, samples_ok, mib, rss_ok }'
+    printf "| %s | %d | %.1f M | %.2f M | %d | %s | %s | `--memory %s` (%s) | %.2f s | %s | %s | %.2f M/s | %.2f M/s | %s | %.0f MiB | %s |\n",
+      name, views, px / 1e6, n / 1e6, blocks, pad, nb, mem, ooc, t, cpu, steal, px / t / 1e6, n / t / 1e6, samples_ok, mib, rss_ok }'
   rm -rf "$out"
 }
 
@@ -87,9 +102,11 @@ preprocess_section() {
   echo "preprocessing reads the images and never looks at how they were anti-aliased, so a low spp only shortens the set-up."
   echo "Proxy: \`smoe proxy still-life --ratio 0.05 --out PROXY.glb\` ($faces faces). Every training pixel's ray is cast against it;"
   echo "pixels that miss it (the rig sees the table and backdrop edge-on or from behind) are counted but give no sample."
-  echo "Each row is the run of median wall time of three (all three write the same bytes)."
+  echo "Each row is the run of median wall time of three (all three write the same bytes); each run starts after \`sync\`, so"
+  echo "that no earlier write (the capture's, a previous run's) is still being flushed while it runs."
   echo "Peak RSS is GNU time's maximum resident set size of the whole process; times are the whole process's wall time;"
-  echo "CPU use is (user + system time) / wall time (200 % = both cores busy). pixels/s counts training pixels reprojected,"
+  echo "CPU use is (user + system time) / wall time (200 % = both cores busy); steal is the share of the run's CPU time (wall"
+  echo "time x cores) the hypervisor gave to other guests (/proc/stat), which makes the same code slower. pixels/s counts training pixels reprojected,"
   echo "samples/s the samples written (pixels whose ray hits the proxy)."
   echo "\"In memory\" gives a bound large enough that no sample goes to disk (\`--memory 16G\`; objects are still partitioned in"
   echo "spatial buckets of at most 256k samples). The buckets column is \`buckets\` (\`buckets_split\` of them split again on disk)"
@@ -101,8 +118,8 @@ preprocess_section() {
   echo "Commands: \`smoe capture still-life --rig sphere --inward --count VIEWS --res 512x512 --spp 1 --out DATASET\`,"
   echo "then \`/usr/bin/time -v smoe preprocess DATASET --proxy PROXY.glb --memory BOUND --out SAMPLES\`."
   echo
-  echo "| case | views | training pixels | samples | blocks | padding | buckets (split) | memory | wall time | CPU use | pixels/s | samples/s | >= 10 M samples/s | peak RSS | RSS < bound |"
-  echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+  echo "| case | views | training pixels | samples | blocks | padding | buckets (split) | memory | wall time | CPU use | steal | pixels/s | samples/s | >= 10 M samples/s | peak RSS | RSS < bound |"
+  echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
   preprocess_row "(a) in memory" 169 "$TMP/set169" 16G $((16 << 30))
   preprocess_row "(a) 256 MiB" 169 "$TMP/set169" 256M $((256 << 20))
   rm -rf "$TMP/set169"
