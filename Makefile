@@ -11,8 +11,12 @@ all: build
 deps:
 	@bash scripts/install-deps.sh
 
+# Configuration output goes to $(BUILD)/configure.log; smoe's own lines (whether the asset tests
+# are registered) are shown, and the whole log when configuration fails.
 build: deps
-	@cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release $(CMAKE_ARGS) >/dev/null
+	@mkdir -p $(BUILD) && cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release $(CMAKE_ARGS) >$(BUILD)/configure.log \
+	  || { cat $(BUILD)/configure.log; exit 1; }
+	@grep '^-- smoe:' $(BUILD)/configure.log || true
 	@cmake --build $(BUILD) -j $(JOBS)
 
 test: build
@@ -20,8 +24,10 @@ test: build
 
 # The whole suite again under AddressSanitizer + UndefinedBehaviorSanitizer (-O1 keeps it quick).
 check-sanitize: deps
-	@cmake -S . -B $(SAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" \
-	  -DSMOE_SANITIZE=ON -DSMOE_BUILD_BENCH=OFF $(CMAKE_ARGS) >/dev/null
+	@mkdir -p $(SAN_BUILD) && cmake -S . -B $(SAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" \
+	  -DSMOE_SANITIZE=ON -DSMOE_BUILD_BENCH=OFF $(CMAKE_ARGS) >$(SAN_BUILD)/configure.log \
+	  || { cat $(SAN_BUILD)/configure.log; exit 1; }
+	@grep '^-- smoe:' $(SAN_BUILD)/configure.log || true
 	@cmake --build $(SAN_BUILD) -j $(JOBS)
 	@# A failed test is run once more: LeakSanitizer's exit-time tracer itself sometimes crashes
 	@# ("Tracer caught signal 11 ... LeakSanitizer has encountered a fatal error", no leak
