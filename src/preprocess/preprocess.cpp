@@ -298,17 +298,21 @@ struct Buckets {
     pendingBytes += count * kSampleBytes;
     counts[size_t(key)] += count;
   }
+  // Copies runs to dest, one after another, and releases them; returns the end.
+  static uint8_t* MoveRuns(std::vector<Run>& runs, uint8_t* dest) {
+    for (const Run& r : runs) {
+      std::memcpy(dest, r.bytes, size_t(r.count) * kSampleBytes);
+      dest += r.count * kSampleBytes;
+    }
+    std::vector<Run>().swap(runs);
+    return dest;
+  }
   // A bucket's pending runs, as one chunk (and released).
   static UninitVector<uint8_t> Concatenate(std::vector<Run>&& runs) {
     int64_t n = 0;
     for (const Run& r : runs) n += r.count;
-    UninitVector<uint8_t> all;
-    all.reserve(size_t(n) * kSampleBytes);
-    for (Run& r : runs) {
-      all.insert(all.end(), r.bytes, r.bytes + r.count * kSampleBytes);
-      r.buffer.reset();
-    }
-    std::vector<Run>().swap(runs);
+    UninitVector<uint8_t> all(size_t(n) * kSampleBytes);
+    MoveRuns(runs, all.data());
     return all;
   }
   void Flush() {
@@ -365,11 +369,7 @@ struct Buckets {
     std::vector<UninitVector<uint8_t>> bytes(1, UninitVector<uint8_t>(size_t(counts[size_t(key)]) * kSampleBytes));
     uint8_t* next = bytes[0].data();
     ReadSegments(key, [&](int64_t n) { return std::exchange(next, next + n); }, PendingBytes(key));
-    for (Run& r : pending[size_t(key)]) {
-      std::memcpy(next, r.bytes, size_t(r.count) * kSampleBytes);
-      next += r.count * kSampleBytes;
-    }
-    std::vector<Run>().swap(pending[size_t(key)]);
+    MoveRuns(pending[size_t(key)], next);
     return bytes;
   }
   int64_t PendingBytes(int64_t key) const {
@@ -737,21 +737,7 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
     ++hits;
     out.objectIds.push_back(object);
   };
-  const auto addMiss = [&](size_t p) {
-    ++out.skippedMiss;
-    if (bytes) {
-      const uint8_t* c = img.rgb8.data() + 3 * p;
-      const uint32_t colour = uint32_t(c[0]) | (uint32_t(c[1]) << 8) | (uint32_t(c[2]) << 16);
-      if (colour != runColour) {
-        endRun();
-        runColour = colour;
-      }
-      ++runLength;
-      return;
-    }
-    for (int k = 0; k < 3; ++k) *missCode++ = MissCode(img.rgb[3 * p + size_t(k)]);
-  };
-  // addMiss for the 8-bit pixels [p0, p1) (culled spans, most of a view's misses), with the
+  // Misses of the 8-bit pixels [p0, p1) (a culled span holds most of a view's misses), with the
   // run in registers: through the lambda's captures it went to memory at every pixel, a chain of
   // store-to-load waits.
   const auto addMissSpan = [&](size_t p0, size_t p1) {
@@ -768,6 +754,11 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
       ++length;
     }
     runColour = colour, runLength = length;
+  };
+  const auto addMiss = [&](size_t p) {
+    if (bytes) return addMissSpan(p, p + 1);
+    ++out.skippedMiss;
+    for (int k = 0; k < 3; ++k) *missCode++ = MissCode(img.rgb[3 * p + size_t(k)]);
   };
   dirs.reserve(W);
   rayPixel.reserve(W);
