@@ -165,6 +165,16 @@ partition_section() {
       d[2], n[2], blocks, v[3], v[5], v[4], v[5], v[7] / 1e6 }'
 }
 
+# Table rows from a Google Benchmark binary: one per median, ROW a Python expression over the
+# benchmark's JSON record b. Usage: gbench_median_rows BINARY "ARGS" ROW
+gbench_median_rows() {
+  # shellcheck disable=SC2086
+  "$1" $2 --benchmark_format=json 2>/dev/null | python3 -c "
+import json, sys
+for b in json.load(sys.stdin)['benchmarks']:
+    if b.get('aggregate_name') == 'median': print($3)"
+}
+
 # Sample encoding (bench/samples_bench.cpp): what preprocessing pays per sample for the stored form.
 samples_section() {
   local args="--benchmark_repetitions=5 --benchmark_report_aggregates_only=true"
@@ -178,12 +188,8 @@ samples_section() {
   echo
   echo "| benchmark | directions | median time per sample |"
   echo "|---|---|---|"
-  # shellcheck disable=SC2086
-  "$BUILD/samples_bench" $args --benchmark_format=json 2>/dev/null | python3 -c "
-import json, sys
-for b in json.load(sys.stdin)['benchmarks']:
-    if b.get('aggregate_name') != 'median': continue
-    print('| %s | %s | %.1f ns |' % (b['run_name'].split('/')[0], b.get('label', '') or '-', 1e9 / b['items_per_second']))"
+  gbench_median_rows "$BUILD/samples_bench" "$args" \
+    "'| %s | %s | %.1f ns |' % (b['run_name'].split('/')[0], b.get('label', '') or '-', 1e9 / b['items_per_second'])"
 }
 
 # PNG decoding as preprocessing reads its views (bench/image_bench.cpp).
@@ -199,12 +205,8 @@ image_section() {
   echo
   echo "| benchmark | image | median wall time | M pixels/s |"
   echo "|---|---|---|---|"
-  # shellcheck disable=SC2086
-  "$BUILD/image_bench" $args --benchmark_format=json 2>/dev/null | python3 -c "
-import json, sys
-for b in json.load(sys.stdin)['benchmarks']:
-    if b.get('aggregate_name') != 'median': continue
-    print('| %s | %s | %.2f ms | %.1f |' % (b['run_name'], b.get('label', '-'), b['real_time'], b['items_per_second'] / 1e6))"
+  gbench_median_rows "$BUILD/image_bench" "$args" \
+    "'| %s | %s | %.2f ms | %.1f |' % (b['run_name'], b.get('label', '-'), b['real_time'], b['items_per_second'] / 1e6)"
 }
 
 CPU=$(grep -m1 "model name" /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')
