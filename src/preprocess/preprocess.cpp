@@ -368,11 +368,11 @@ struct Buckets {
   std::vector<UninitVector<uint8_t>> Read(int64_t key) {
     std::vector<UninitVector<uint8_t>> bytes(1, UninitVector<uint8_t>(size_t(counts[size_t(key)]) * kSampleBytes));
     uint8_t* next = bytes[0].data();
-    ReadSegments(key, [&](int64_t n) { return std::exchange(next, next + n); }, PendingBytes(key));
+    ReadSegments(key, [&](int64_t n) { return std::exchange(next, next + n); }, PendingBytesOf(key));
     MoveRuns(pending[size_t(key)], next);
     return bytes;
   }
-  int64_t PendingBytes(int64_t key) const {
+  int64_t PendingBytesOf(int64_t key) const {
     int64_t n = 0;
     for (const Run& r : pending[size_t(key)]) n += r.count * kSampleBytes;
     return n;
@@ -386,7 +386,7 @@ struct Buckets {
       if (!seg.empty()) out.write(reinterpret_cast<const char*>(seg.data()), std::streamsize(seg.size()));
       seg.resize(size_t(n));
       return seg.data();
-    }, PendingBytes(key));
+    }, PendingBytesOf(key));
     out.write(reinterpret_cast<const char*>(seg.data()), std::streamsize(seg.size()));
     for (const Run& r : pending[size_t(key)])
       out.write(reinterpret_cast<const char*>(r.bytes), std::streamsize(r.count * kSampleBytes));
@@ -674,14 +674,9 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   const Camera& cam = f.camera;
   const bool useDepth = params.depth == DepthSource::Dataset;
   const FrameImages img = LoadFrame(ds, frame, useDepth, useDepth, true, /*strictDepth=*/false, /*bytes=*/true);
-  // Colours of an 8-bit image come as bytes: floats and miss codes by table (the same values as
-  // from floats: ByteToFloat is ReadImage's x / 255).
+  // Colours of an 8-bit image come as bytes: stored colours and miss codes by table (the same
+  // values as from floats: ByteToFloat is ReadImage's x / 255).
   const bool bytes = !img.rgb8.empty();
-  const std::array<float, 256>& toFloat = ByteToFloat();
-  const auto colourAt = [&](size_t p) {
-    if (bytes) return Vec3f(toFloat[img.rgb8[3 * p]], toFloat[img.rgb8[3 * p + 1]], toFloat[img.rgb8[3 * p + 2]]);
-    return Vec3f(img.rgb[3 * p], img.rgb[3 * p + 1], img.rgb[3 * p + 2]);
-  };
   if (useDepth && img.depthMeters.empty())
     throw Error("{}: frame {} '{}' has no depth map, but --depth dataset needs one", ds.sourceFile, frame, f.filePath);
   const float diag = proxy.scene().Bounds().Diagonal();
@@ -723,7 +718,7 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   std::vector<uint16_t> rowColours(3 * W);
   size_t hits = 0;
   std::array<uint16_t, 256> colourOfByte;
-  for (size_t v = 0; v < 256; ++v) colourOfByte[v] = QuantiseColour(toFloat[v]);
+  for (size_t v = 0; v < 256; ++v) colourOfByte[v] = QuantiseColour(ByteToFloat()[v]);
   const auto addSample = [&](const Vec3f& position, const Vec3f& direction, size_t p, int object) {
     rowPositions[hits] = position;
     rowDirections[hits] = direction;
@@ -731,7 +726,7 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
     if (bytes) {
       for (size_t k = 0; k < 3; ++k) colour[k] = colourOfByte[img.rgb8[3 * p + k]];
     } else {
-      const Vec3f c = colourAt(p).cwiseMax(0.f).cwiseMin(1.f);
+      const Vec3f c = Vec3f(img.rgb[3 * p], img.rgb[3 * p + 1], img.rgb[3 * p + 2]).cwiseMax(0.f).cwiseMin(1.f);
       for (int k = 0; k < 3; ++k) colour[k] = QuantiseColour(c[k]);
     }
     ++hits;

@@ -134,14 +134,6 @@ void OctEncodeArrays(const float* xs, const float* ys, const float* zs, size_t n
   }
 }
 
-uint16_t ToUnorm16(float c) {
-  if (!(c > 0)) return 0;  // also NaN
-  if (c >= 1) return 65535;
-  // Round half away from zero, as lround, without the libm call: x = double(c) * 65535 is exact
-  // (24 + 16 bits), so x + 0.5 is exact whenever x has a fractional part near 1/2, and truncation
-  // gives lround's answer.
-  return uint16_t(double(c) * 65535.0 + 0.5);
-}
 
 std::string IndexPath(const std::string& folder) { return (fs::path(folder) / "index.json").string(); }
 std::string FilePath(const std::string& folder, const std::string& name) { return (fs::path(folder) / name).string(); }
@@ -284,7 +276,14 @@ void EncodeChunks(size_t n, const Position& position, const Direction& direction
 
 }  // namespace
 
-uint16_t QuantiseColour(float c) { return ToUnorm16(c); }
+uint16_t QuantiseColour(float c) {
+  if (!(c > 0)) return 0;  // also NaN
+  if (c >= 1) return 65535;
+  // Round half away from zero, as lround, without the libm call: x = double(c) * 65535 is exact
+  // (24 + 16 bits), so x + 0.5 is exact whenever x has a fractional part near 1/2, and truncation
+  // gives lround's answer.
+  return uint16_t(double(c) * 65535.0 + 0.5);
+}
 
 void EncodeSamples(const Sample* samples, size_t n, uint8_t* out) {
   EncodeChunks(
@@ -292,7 +291,7 @@ void EncodeSamples(const Sample* samples, size_t n, uint8_t* out) {
       [&](size_t i) -> const Vec3f& { return samples[i].direction; },
       [&](size_t i, uint8_t* o) {
         const Sample& s = samples[i];
-        for (int k = 0; k < 3; ++k) PutU16(o + 16 + 2 * k, ToUnorm16(s.color[k]));
+        for (int k = 0; k < 3; ++k) PutU16(o + 16 + 2 * k, QuantiseColour(s.color[k]));
         PutU16(o + 22, s.repeat ? kSampleFlagRepeat : 0);
       },
       out);
