@@ -1,5 +1,6 @@
 #pragma once
 /// Shared helpers of the test executables.
+#include <functional>
 #include <string>
 
 namespace smoe::test {
@@ -12,6 +13,8 @@ std::string SourcePath(const std::string& rel);
 std::string TempDir();
 /// Path of the built `smoe` executable.
 std::string SmoeBinary();
+/// Runs f and returns the message of the smoe::Error it throws, or "(no error)" when it throws none.
+std::string ErrorOf(const std::function<void()>& f);
 /// Runs a shell command, returns its exit status; stdout+stderr go to `output` when given.
 int Run(const std::string& command, std::string* output = nullptr);
 

@@ -967,8 +967,19 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   // 24.1 % padding, against 1.24-1.57 s and 25.3 % at 512k and 1.16-1.25 s but 28.7 % at 128k
   // (smaller buckets: fewer levels per tree, but more leaves cut short at bucket borders).
   constexpr int64_t kMemoryBucketSamples = int64_t(1) << 18;
+  // The spill folder goes however this function ends: a run that throws (a corrupt view, a full
+  // disk) must not leave gigabytes of spill behind. Declared before `buckets`, so its files are
+  // closed first.
+  struct RemoveOnExit {
+    std::string path;
+    ~RemoveOnExit() {
+      std::error_code e;
+      if (!path.empty()) fs::remove_all(path, e);
+    }
+  } spillFolder;
   Buckets buckets;
   buckets.folder = (fs::path(outFolder) / ".buckets").string();
+  if (!inMemory) spillFolder.path = buckets.folder;
   if (!inMemory) {
     fs::remove_all(buckets.folder, ec);
     MakeDirectories(buckets.folder);
@@ -1141,7 +1152,6 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
         encoded[size_t(i % kBucketsInFlight)].clear();
         partitionProgress.Add(leaves[size_t(i)].count);
       });
-  if (!inMemory) fs::remove_all(buckets.folder, ec);
   partitionProgress.Done();
   // The index as written (parsing the file back took 25 ms for 169 views, 3019 blocks).
   return writer.Finish(std::move(index));

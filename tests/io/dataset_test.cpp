@@ -15,18 +15,9 @@
 
 namespace smoe {
 namespace {
+using test::ErrorOf;
 namespace fs = std::filesystem;
 using nlohmann::json;
-
-template <typename F>
-std::string ErrorOf(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
 
 #define EXPECT_CONTAINS(text, part) \
   EXPECT_NE(std::string(text).find(part), std::string::npos) << "'" << (text) << "' lacks '" << (part) << "'"

@@ -12,18 +12,8 @@
 
 namespace smoe {
 namespace {
+using test::ErrorOf;
 namespace fs = std::filesystem;
-
-// Runs f and returns the smoe::Error message ("" when nothing was thrown).
-template <typename F>
-std::string ErrorOf(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
 
 int FilesIn(const std::string& dir) {
   int n = 0;

@@ -23,6 +23,7 @@
 
 namespace smoe {
 namespace {
+using test::ErrorOf;
 
 using Bytes = std::vector<uint8_t>;
 
@@ -95,15 +96,6 @@ Bytes MakePng(int w, int h, int depth, int colourType, const std::vector<Bytes>&
 std::string Save(const std::string& path, const Bytes& b) {
   std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(b.data()), std::streamsize(b.size()));
   return path;
-}
-
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
 }
 
 // ReadImage (libpng) against OpenImageIO's reader of the same file, value for value. OIIO's

@@ -10,9 +10,11 @@
 #include "smoe/core/error.h"
 #include "smoe/core/parallel.h"
 #include "smoe/core/rng.h"
+#include "test_util.h"
 
 namespace smoe {
 namespace {
+using test::ErrorOf;
 
 // A unit sphere at the origin and the plane y = -1 (|x|, |z| <= 2) with directions uniform in
 // the hemisphere around the surface normal: what reprojection gives for an inward rig.
@@ -112,15 +114,6 @@ void CheckTreeStructure(const PartitionTree& tree, const std::vector<Sample>& sa
       }
     }
   }
-}
-
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "(no error)";
 }
 
 }  // namespace

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <fstream>
 #include <limits>
 #include <map>
 #include <numeric>
@@ -22,6 +23,7 @@
 namespace smoe {
 namespace {
 namespace fs = std::filesystem;
+using test::ErrorOf;
 
 constexpr float kSphereRadius = 0.3f;
 const Vec3f kSphereCenter(0.f, 0.3f, 0.f);
@@ -347,6 +349,31 @@ TEST(Preprocess, OutOfCoreHoldsTheSameSamplesAsInMemory) {
   const SamplesIndex a = ReadSamplesIndex(mem), b = ReadSamplesIndex(one);
   ASSERT_EQ(a.blocks.size(), b.blocks.size());
   for (size_t i = 0; i < a.blocks.size(); ++i) EXPECT_EQ(a.blocks[i].checksum, b.blocks[i].checksum);
+}
+
+// A run that fails part-way (here a view that is no PNG any more) reports the file, and leaves
+// neither an index (which would make it look complete) nor its spill folder behind: out of
+// core, .buckets could hold gigabytes.
+TEST(Preprocess, FailedRunLeavesNoSpillAndNoIndex) {
+  const Scene scene = PlaneAndSphere();
+  Dataset ds = Captured(CameraModel::Pinhole);
+  ASSERT_GE(ds.frames.size(), size_t(4));
+  const std::string bad = test::TempDir() + "/bad.png";
+  std::ofstream(bad, std::ios::binary) << "not a png";
+  for (size_t f = 2; f < ds.frames.size(); ++f) ds.frames[f].imagePath = bad;
+  const std::string out = test::TempDir() + "/failed";
+  for (bool outOfCore : {true, false}) {
+    SCOPED_TRACE(outOfCore ? "out of core" : "in memory");
+    PreprocessParams p;
+    p.partition.blockSamples = 256;
+    p.forceOutOfCore = outOfCore;
+    p.maxBucketSamples = 1500;
+    const std::string e = ErrorOf([&] { Preprocess(ds, scene, p, out); });
+    EXPECT_NE(e.find(bad), std::string::npos) << e;
+    EXPECT_TRUE(fs::is_directory(out));
+    EXPECT_FALSE(fs::exists(fs::path(out) / ".buckets"));
+    EXPECT_FALSE(fs::exists(fs::path(out) / "index.json"));
+  }
 }
 
 // The bucket layout's cut of cells into runs: the margin of BucketPaddingCost, the exact least

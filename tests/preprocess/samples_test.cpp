@@ -19,6 +19,7 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
+using test::ErrorOf;
 
 Vec3f RandomUnit(Rng& rng) {
   // Uniform on the sphere (Archimedes: z uniform in [-1, 1]).
@@ -64,15 +65,6 @@ double AngleBetween(const Vec3f& a, const Vec3f& b) {
   // atan2 of |cross| and dot is accurate for tiny angles, unlike acos.
   const Vec3d x = a.cast<double>().normalized(), y = b.cast<double>().normalized();
   return std::atan2(x.cross(y).norm(), x.dot(y));
-}
-
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "(no error)";
 }
 
 void Contains(const std::string& text, const std::string& part) {
