@@ -9,9 +9,11 @@
 #include "smoe/core/error.h"
 #include "smoe/core/parallel.h"
 #include "smoe/scene/mesh_gen.h"
+#include "test_util.h"
 
 namespace smoe {
 namespace {
+using test::ErrorOf;
 
 // 2 * 64 * 31 = 3968 triangles, with a uv seam whose duplicates differ by ~1e-16 (sin(2 pi)).
 TriangleMesh TestSphere(float radius = 1.f) { return MakeUvSphere(radius, 64, 32); }
@@ -22,15 +24,6 @@ Scene OneObjectScene(const std::string& path, TriangleMesh mesh) {
   Scene s;
   s.objects.push_back(Object{path, 0, std::move(mesh)});
   return s;
-}
-
-std::string ThrownMessage(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
 }
 
 // Groups vertices whose positions agree within tol (what the proxy welds).
@@ -90,15 +83,15 @@ TEST(ProxyParams, ValidateNamesTheField) {
   ProxyParams p;
   EXPECT_NO_THROW(p.Validate());
   p.ratio = 0;
-  EXPECT_NE(ThrownMessage([&] { p.Validate(); }).find("ratio"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { p.Validate(); }).find("ratio"), std::string::npos);
   p.ratio = 1.5;
-  EXPECT_NE(ThrownMessage([&] { p.Validate(); }).find("1.5"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { p.Validate(); }).find("1.5"), std::string::npos);
   p.ratio = std::nan("");
   EXPECT_THROW(p.Validate(), Error);
   p.ratio = 1;
   EXPECT_NO_THROW(p.Validate());
   p.noise = -0.1;
-  EXPECT_NE(ThrownMessage([&] { p.Validate(); }).find("noise"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { p.Validate(); }).find("noise"), std::string::npos);
   p.noise = INFINITY;
   EXPECT_THROW(p.Validate(), Error);
 }
@@ -289,13 +282,13 @@ TEST(Proxy, MalformedMeshNamesTheObject) {
   m.indices[5] = 999;
   Scene s = OneObjectScene("shelf/bad", m);
   s.sourcePath = "scene.glb";
-  const std::string msg = ThrownMessage([&] { MakeProxy(s, ProxyParams{}); });
+  const std::string msg = ErrorOf([&] { MakeProxy(s, ProxyParams{}); });
   EXPECT_NE(msg.find("shelf/bad"), std::string::npos) << msg;
   EXPECT_NE(msg.find("scene.glb"), std::string::npos) << msg;
   EXPECT_NE(msg.find("999"), std::string::npos) << msg;
   m = MakeBox(Vec3f(1, 1, 1));
   m.positions[2].x() = NAN;
-  EXPECT_NE(ThrownMessage([&] { MakeProxy(OneObjectScene("nan", m), ProxyParams{}); }).find("nan"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { MakeProxy(OneObjectScene("nan", m), ProxyParams{}); }).find("nan"), std::string::npos);
 }
 
 TEST(Proxy, NoiseHasTheRequestedSigmaAlongNormalsWithoutCracks) {
