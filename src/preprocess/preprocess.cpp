@@ -366,7 +366,10 @@ struct Buckets {
   // the last view nothing is flushed: what is pending goes to the partition without a round trip
   // through the spill file), which are released.
   std::vector<UninitVector<uint8_t>> Read(int64_t key) {
-    std::vector<UninitVector<uint8_t>> bytes(1, UninitVector<uint8_t>(size_t(counts[size_t(key)]) * kSampleBytes));
+    // emplace_back, not the (1, chunk) constructor: that copies a temporary chunk, which cost a
+    // memcpy of every sample and twice the bucket's memory for a moment.
+    std::vector<UninitVector<uint8_t>> bytes;
+    bytes.emplace_back(size_t(counts[size_t(key)]) * kSampleBytes);
     uint8_t* next = bytes[0].data();
     ReadSegments(key, [&](int64_t n) { return std::exchange(next, next + n); }, PendingBytesOf(key));
     MoveRuns(pending[size_t(key)], next);
@@ -555,7 +558,8 @@ void BucketLayout(const Dataset& ds, const std::vector<int>& frames, const RayCa
 
 // A bucket file's stored samples, as one chunk.
 std::vector<UninitVector<uint8_t>> ReadBucket(const std::string& path, int64_t count) {
-  std::vector<UninitVector<uint8_t>> bytes(1, UninitVector<uint8_t>(size_t(count) * kSampleBytes));
+  std::vector<UninitVector<uint8_t>> bytes;  // emplace_back: see Buckets::Read
+  bytes.emplace_back(size_t(count) * kSampleBytes);
   std::ifstream in(path, std::ios::binary);
   in.read(reinterpret_cast<char*>(bytes[0].data()), std::streamsize(bytes[0].size()));
   if (!in || in.gcount() != std::streamsize(bytes[0].size()))
