@@ -4,10 +4,12 @@
 
 #include "commands.h"
 #include "smoe/core/error.h"
+#include "smoe/core/interrupt.h"
 #include "smoe/core/memory.h"
 
 int main(int argc, char** argv) {
   smoe::ReuseFreedMemory();
+  smoe::InstallInterruptHandlers();
   CLI::App app{"smoe: surface light fields modelled with a Steered Mixture-of-Experts"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "smoe 0.1.0");
@@ -25,6 +27,9 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  } catch (const smoe::Interrupted& e) {
+    std::fprintf(stderr, "smoe: %s\n", e.what());
+    return 128 + e.signal();  // the shell's status for a process ended by that signal
   } catch (const smoe::Error& e) {
     std::fprintf(stderr, "smoe: error: %s\n", e.what());
     return 1;

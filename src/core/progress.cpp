@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "smoe/core/error.h"
+#include "smoe/core/interrupt.h"
 
 namespace smoe {
 
@@ -16,6 +17,7 @@ Progress::Progress(std::string label, int64_t total)
 Progress::~Progress() { Done(); }
 
 void Progress::Add(int64_t n) {
+  ThrowIfInterrupted();  // every unit of work reports here: the place to honour Ctrl-C
   done_ += n;
   if (!enabled_) return;
   auto now = std::chrono::steady_clock::now();

@@ -13,6 +13,7 @@
 #include <numeric>
 
 #include "smoe/core/error.h"
+#include "smoe/core/interrupt.h"
 #include "smoe/core/parallel.h"
 #include "smoe/core/rng.h"
 #include "smoe/model/kernel_bvh.h"
@@ -757,6 +758,7 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
   result.initialPsnr = psnr();
   result.stop = "max-iters";
   for (int it = 0; it < p.maxIters; ++it) {
+    ThrowIfInterrupted();
     if (p.timeLimit > 0 && elapsed() >= p.timeLimit) {
       result.stop = "time-limit";
       break;

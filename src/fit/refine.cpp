@@ -25,6 +25,7 @@
 #include <cmath>
 
 #include "smoe/core/error.h"
+#include "smoe/core/interrupt.h"
 #include "smoe/core/parallel.h"
 #include "smoe/model/kernel_bvh.h"
 
@@ -203,6 +204,7 @@ RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>
   res.initialMse = pass(0, n, nullptr) / (3.0 * static_cast<double>(n));
   std::vector<double> grad(static_cast<size_t>(K) * kParams);
   for (int ep = 0; ep < p.epochs; ++ep) {
+    ThrowIfInterrupted();
     for (int64_t s0 = 0; s0 < n; s0 += p.batch) {
       const int64_t s1 = std::min(n, s0 + p.batch);
       pass(s0, s1, &grad);

@@ -1,11 +1,13 @@
 #include "smoe/fit/fit.h"
 
 #include <gtest/gtest.h>
+#include <signal.h>
 
 #include <algorithm>
 #include <cmath>
 
 #include "smoe/core/error.h"
+#include "smoe/core/interrupt.h"
 #include "smoe/core/rng.h"
 #include "smoe/model/model_io.h"
 #include "smoe/model/regression.h"
@@ -103,6 +105,23 @@ TEST(Fit, FullBatchEmNeverDecreasesLikelihood) {
   for (size_t i = 1; i < r.log.size(); ++i)
     EXPECT_GE(r.log[i].logLikelihood, r.log[i - 1].logLikelihood - 1e-9) << "iteration " << i + 1;
   EXPECT_GT(r.log.back().logLikelihood, r.log.front().logLikelihood);
+}
+
+// Ctrl-C during a fit (a request made here after the third iteration) stops it at the next
+// iteration boundary with Interrupted: no model is returned, so the command writes none.
+TEST(Fit, InterruptionStopsAtTheNextIteration) {
+  const std::string dir = MakeSamples(ThreeKernels(), 6000, 3, 2);
+  FitParams p = FullBatch(5);
+  p.maxIters = 25;
+  int iterations = 0;
+  EXPECT_THROW(FitSamples(dir, p,
+                          [&](const FitIteration&) {
+                            if (++iterations == 3) RequestInterrupt(SIGINT);
+                          }),
+               Interrupted);
+  ClearInterrupt();
+  EXPECT_EQ(iterations, 3);
+  EXPECT_EQ(FitSamples(dir, p).log.size(), 25u);
 }
 
 TEST(Fit, OneKernelReproducesLinearColourField) {

@@ -1,6 +1,7 @@
 #include "smoe/preprocess/preprocess.h"
 
 #include <gtest/gtest.h>
+#include <signal.h>
 
 #include <algorithm>
 #include <filesystem>
@@ -13,6 +14,7 @@
 #include "smoe/capture/capture.h"
 #include "smoe/capture/rig.h"
 #include "smoe/core/error.h"
+#include "smoe/core/interrupt.h"
 #include "smoe/core/memory.h"
 #include "smoe/core/parallel.h"
 #include "smoe/core/rng.h"
@@ -374,6 +376,26 @@ TEST(Preprocess, FailedRunLeavesNoSpillAndNoIndex) {
     EXPECT_FALSE(fs::exists(fs::path(out) / ".buckets"));
     EXPECT_FALSE(fs::exists(fs::path(out) / "index.json"));
   }
+}
+
+// Ctrl-C (a pending interruption request) stops preprocessing at its next view, with the same
+// cleanup as a failure: no spill folder, no index.
+TEST(Preprocess, InterruptedRunLeavesNoSpillAndNoIndex) {
+  const Scene scene = PlaneAndSphere();
+  const Dataset& ds = Captured(CameraModel::Pinhole);
+  PreprocessParams p;
+  p.partition.blockSamples = 256;
+  p.forceOutOfCore = true;
+  p.maxBucketSamples = 1500;
+  const std::string out = test::TempDir() + "/interrupted";
+  RequestInterrupt(SIGINT);
+  EXPECT_THROW(Preprocess(ds, scene, p, out), Interrupted);
+  ClearInterrupt();
+  EXPECT_FALSE(fs::exists(fs::path(out) / ".buckets"));
+  EXPECT_FALSE(fs::exists(fs::path(out) / "index.json"));
+  // Without the request the same call completes.
+  EXPECT_GT(Preprocess(ds, scene, p, out).blocks.size(), size_t(0));
+  EXPECT_FALSE(fs::exists(fs::path(out) / ".buckets"));
 }
 
 // The bucket layout's cut of cells into runs: the margin of BucketPaddingCost, the exact least

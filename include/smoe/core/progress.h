@@ -12,6 +12,8 @@ class Progress {
  public:
   Progress(std::string label, int64_t total);
   ~Progress();  ///< Finishes the line.
+  /// Counts n more units done. Throws Interrupted when an interruption is pending
+  /// (core/interrupt.h), so every loop with progress stops at Ctrl-C.
   void Add(int64_t n = 1);
   void Done();
  private:
