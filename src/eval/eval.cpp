@@ -10,6 +10,7 @@
 #include "smoe/core/error.h"
 #include "smoe/core/fs.h"
 #include "smoe/core/parallel.h"
+#include "smoe/core/progress.h"
 #include "smoe/eval/metrics.h"
 #include "smoe/io/dataset.h"
 #include "smoe/io/image.h"
@@ -126,6 +127,7 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
   r.views.resize(frames.size());
   std::vector<std::vector<uint8_t>> gts(frames.size()), rds(frames.size()), heats(frames.size());
   std::vector<std::string> errors(frames.size());
+  Progress progress("eval", static_cast<int64_t>(frames.size()));
   ParallelFor(static_cast<int64_t>(frames.size()), 1, [&](int64_t i0, int64_t i1) {
     for (int64_t i = i0; i < i1; ++i) {
       try {
@@ -167,8 +169,10 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
       } catch (const Error& e) {
         errors[i] = e.what();
       }
+      progress.Add();  // outside the try: an interruption must not become a view's error
     }
   });
+  progress.Done();
   for (const auto& e : errors)
     if (!e.empty()) throw Error(e);
   r.hasFg = true;
