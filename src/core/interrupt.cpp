@@ -2,17 +2,43 @@
 
 #include <signal.h>
 #include <string.h>
+#include <time.h>
 
 #include <atomic>
+#include <cstdint>
 
 namespace smoe {
 namespace {
 
-// Lock-free, so storing it is async-signal-safe (C++17 [support.signal]).
+// Lock-free, so storing them is async-signal-safe (C++17 [support.signal]).
 std::atomic<int> pendingSignal{0};
-static_assert(std::atomic<int>::is_always_lock_free);
+std::atomic<int64_t> firstSignalNs{0};
+static_assert(std::atomic<int>::is_always_lock_free && std::atomic<int64_t>::is_always_lock_free);
 
-extern "C" void OnSignal(int s) { pendingSignal.store(s, std::memory_order_relaxed); }
+// A second signal within this time of the first is the same request delivered twice (GNU timeout,
+// for one, passes a SIGINT on to its command and then to the command's process group).
+constexpr int64_t kRepeatNs = 500'000'000;
+
+int64_t MonotonicNs() {
+  timespec t{};
+  clock_gettime(CLOCK_MONOTONIC, &t);  // async-signal-safe (POSIX.1-2008)
+  return int64_t(t.tv_sec) * 1'000'000'000 + t.tv_nsec;
+}
+
+// The first signal is recorded; a later one (past kRepeatNs) takes the default action at once,
+// so a second Ctrl-C ends a run that reaches no check (one long step). signal() and raise() are
+// async-signal-safe.
+extern "C" void OnSignal(int s) {
+  const int64_t now = MonotonicNs();
+  if (pendingSignal.load(std::memory_order_relaxed) == 0) {
+    firstSignalNs.store(now, std::memory_order_relaxed);
+    pendingSignal.store(s, std::memory_order_relaxed);
+    return;
+  }
+  if (now - firstSignalNs.load(std::memory_order_relaxed) < kRepeatNs) return;
+  signal(s, SIG_DFL);
+  raise(s);
+}
 
 }  // namespace
 
@@ -26,14 +52,16 @@ void InstallInterruptHandlers() {
   sa.sa_handler = OnSignal;
   sigemptyset(&sa.sa_mask);
   // SA_RESTART: an interrupted read or write resumes instead of failing with EINTR, which the
-  // file code would report as a broken file. SA_RESETHAND: the next signal takes the default
-  // action, so a second Ctrl-C ends a run that reaches no check (one long step) at once.
-  sa.sa_flags = SA_RESTART | SA_RESETHAND;
+  // file code would report as a broken file.
+  sa.sa_flags = SA_RESTART;
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
 }
 
-void RequestInterrupt(int s) { pendingSignal.store(s, std::memory_order_relaxed); }
+void RequestInterrupt(int s) {
+  firstSignalNs.store(MonotonicNs(), std::memory_order_relaxed);
+  pendingSignal.store(s, std::memory_order_relaxed);
+}
 void ClearInterrupt() { pendingSignal.store(0, std::memory_order_relaxed); }
 int InterruptSignal() { return pendingSignal.load(std::memory_order_relaxed); }
 

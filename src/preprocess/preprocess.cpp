@@ -983,8 +983,8 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   } spillFolder;
   Buckets buckets;
   buckets.folder = (fs::path(outFolder) / ".buckets").string();
-  if (!inMemory) spillFolder.path = buckets.folder;
   if (!inMemory) {
+    spillFolder.path = buckets.folder;
     fs::remove_all(buckets.folder, ec);
     MakeDirectories(buckets.folder);
   }

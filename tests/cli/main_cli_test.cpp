@@ -15,8 +15,9 @@ namespace fs = std::filesystem;
 // bounds the test if the interruption did not work (status 137).
 TEST(MainCli, SigintStopsARunCleanly) {
   const std::string dir = test::TempDir() + "/set";
-  // GNU timeout passes the SIGINT on to smoe and returns smoe's status.
-  const std::string script = "sh -c 'timeout -s KILL 120 " + test::SmoeBinary() +
+  // GNU timeout passes the SIGINT on to smoe and returns smoe's status (--foreground: to smoe
+  // alone, not to its process group as well).
+  const std::string script = "sh -c 'timeout --foreground -s KILL 120 " + test::SmoeBinary() +
                              " capture still-life --rig sphere --count 4 --res 1024x1024 --spp 64 --out " + dir +
                              " & pid=$!; i=0; while [ ! -d " + dir +
                              "/images ] && [ $i -lt 1200 ]; do sleep 0.05; i=$((i+1)); done; "

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <time.h>
+#include <unistd.h>
 
 #include "smoe/core/progress.h"
 #include "test_util.h"
@@ -41,7 +43,8 @@ TEST(Interrupt, ProgressHonoursAPendingRequest) {
   }
 }
 
-// The handler installed by the `smoe` command records the signal instead of ending the process.
+// The handler installed by the `smoe` command records the signal instead of ending the process,
+// and a repeat within half a second (the same request delivered twice) does not end it either.
 TEST(Interrupt, HandlerRecordsTheSignal) {
   ClearOnExit clear;
   struct sigaction beforeTerm {}, beforeInt {};
@@ -50,12 +53,28 @@ TEST(Interrupt, HandlerRecordsTheSignal) {
   InstallInterruptHandlers();
   ASSERT_EQ(raise(SIGTERM), 0);
   EXPECT_EQ(InterruptSignal(), SIGTERM);
-  // SA_RESETHAND: the next SIGTERM would take the default action again.
-  struct sigaction now {};
-  sigaction(SIGTERM, nullptr, &now);
-  EXPECT_EQ(now.sa_handler, SIG_DFL);
+  ASSERT_EQ(raise(SIGTERM), 0);
+  EXPECT_EQ(InterruptSignal(), SIGTERM);
   sigaction(SIGTERM, &beforeTerm, nullptr);
   sigaction(SIGINT, &beforeInt, nullptr);
+}
+
+// What the death test below runs in its child: the first SIGTERM is recorded, a second one
+// 0.6 s later must end the process.
+[[noreturn]] void SignalTwiceApart() {
+  InstallInterruptHandlers();
+  raise(SIGTERM);
+  if (InterruptSignal() != SIGTERM) _exit(3);
+  const timespec wait{0, 600'000'000};
+  nanosleep(&wait, nullptr);
+  raise(SIGTERM);
+  _exit(4);  // not reached when the second signal ended the process
+}
+
+// A second signal later than that ends the process with the signal's default action.
+TEST(InterruptDeathTest, SecondSignalEndsTheProcess) {
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  EXPECT_EXIT(SignalTwiceApart(), ::testing::KilledBySignal(SIGTERM), "");
 }
 
 }  // namespace

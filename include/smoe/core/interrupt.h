@@ -3,7 +3,8 @@
 /// a request that long loops honour at their next unit of work (every Progress::Add, every fit
 /// iteration) by throwing Interrupted. The stack then unwinds as for any error, so temporary
 /// files (WriteAtomically's, preprocessing's spill folder) are removed and nothing incomplete is
-/// left under a final name. A second signal ends the process at once (the default action).
+/// left under a final name. A second signal, half a second or more after the first, ends the
+/// process at once (the default action); one sooner is taken as the same request delivered twice.
 #include "smoe/core/error.h"
 
 namespace smoe {
