@@ -407,6 +407,17 @@ struct Buckets {
   }
 };
 
+// Calls f(begin, end) for every run [begin, end) of equal values of v[0, n), in order. A view's
+// hits come in long runs of one bucket and one object: counting a run at once avoids one
+// increment per sample of the same counter, each waiting on the previous one.
+template <typename T, typename F>
+void ForEachRun(const T* v, size_t n, const F& f) {
+  for (size_t s = 0, e; s < n; s = e) {
+    for (e = s + 1; e < n && v[e] == v[s];) ++e;
+    f(s, e);
+  }
+}
+
 // Out of core: a view's samples in their stored form, grouped by bucket (stable, so every
 // bucket receives its samples in view and pixel order, as when they were appended one by one),
 // computed in the worker that reprojected the view: a counting sort over the bucket keys.
@@ -415,13 +426,9 @@ void GroupForBuckets(const Buckets& buckets, ViewSamples& v) {
   std::vector<uint32_t> keys(n);
   for (size_t s = 0; s < n; ++s)
     keys[s] = uint32_t(buckets.Key(v.objectIds[s], EncodedPosition(v.encoded.data() + s * kSampleBytes)));
-  // Neighbouring pixels mostly land in one bucket: keys come in runs, counted and moved a run at
-  // a time (one increment per sample of the same counter would wait on the previous one).
+  // Neighbouring pixels mostly land in one bucket: keys are counted and moved a run at a time.
   std::vector<int64_t> next(size_t(buckets.KeyCount()) + 1, 0);
-  for (size_t s = 0, e; s < n; s = e) {
-    for (e = s + 1; e < n && keys[e] == keys[s];) ++e;
-    next[size_t(keys[s]) + 1] += int64_t(e - s);
-  }
+  ForEachRun(keys.data(), n, [&](size_t s, size_t e) { next[size_t(keys[s]) + 1] += int64_t(e - s); });
   v.runKeys.clear();
   v.runStarts.assign(1, 0);
   for (size_t k = 0; k + 1 < next.size(); ++k) {
@@ -431,12 +438,11 @@ void GroupForBuckets(const Buckets& buckets, ViewSamples& v) {
   }
   for (size_t k = 1; k < next.size(); ++k) next[k] += next[k - 1];
   UninitVector<uint8_t> grouped(n * kSampleBytes);
-  for (size_t s = 0, e; s < n; s = e) {
-    for (e = s + 1; e < n && keys[e] == keys[s];) ++e;
+  ForEachRun(keys.data(), n, [&](size_t s, size_t e) {
     std::memcpy(grouped.data() + size_t(next[keys[s]]) * kSampleBytes, v.encoded.data() + s * kSampleBytes,
                 (e - s) * kSampleBytes);
     next[keys[s]] += int64_t(e - s);
-  }
+  });
   v.encoded = std::move(grouped);
 }
 
@@ -1034,12 +1040,8 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
         v.missCodes = UninitVector<uint16_t>();
         std::vector<int64_t>& perObject = slotObjects[size_t(i % batch)];
         std::fill(perObject.begin(), perObject.end(), 0);
-        // By runs of one object (a view's hits mostly are): one increment per sample of the
-        // same counter would wait on the previous one.
-        for (size_t s = 0, e, n = v.objectIds.size(); s < n; s = e) {
-          for (e = s + 1; e < n && v.objectIds[e] == v.objectIds[s];) ++e;
-          perObject[size_t(v.objectIds[s])] += int64_t(e - s);
-        }
+        ForEachRun(v.objectIds.data(), v.objectIds.size(),
+                   [&](size_t s, size_t e) { perObject[size_t(v.objectIds[s])] += int64_t(e - s); });
         progress.Add();
       },
       [&](int64_t i) {
