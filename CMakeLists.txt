@@ -83,7 +83,12 @@ set_source_files_properties(${CMAKE_SOURCE_DIR}/src/preprocess/samples.cpp PROPE
 # GenerateRowDirections (camera.cpp) is cloned the same way: no fused multiply-adds there either.
 set_source_files_properties(${CMAKE_SOURCE_DIR}/src/core/camera.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 smoe_stage(preprocess DEPS smoe_scene smoe_io smoe_core PRIVATE_DEPS OpenMeshCore OpenMeshTools)
-smoe_stage(model DEPS smoe_core nlohmann_json::nlohmann_json)
+# zstd (libzstd-dev) entropy-codes the quantised kernels of MODEL.smoe (src/model/model_io.cpp);
+# found directly, like xxHash.
+find_path(ZSTD_INCLUDE_DIR zstd.h REQUIRED)
+find_library(ZSTD_LIBRARY zstd REQUIRED)
+smoe_stage(model DEPS smoe_core nlohmann_json::nlohmann_json PRIVATE_DEPS ${ZSTD_LIBRARY})
+target_include_directories(smoe_model PRIVATE ${ZSTD_INCLUDE_DIR})
 # The regression's kernel loops clamp before a float-to-int conversion (FastExp); GCC vectorises
 # them only when it may assume floating-point operations do not trap, which smoe never relies on.
 set_source_files_properties(${CMAKE_SOURCE_DIR}/src/model/regression.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)

@@ -5,7 +5,7 @@ set -euo pipefail
 PKGS=(build-essential cmake pkg-config
       libembree-dev libopenmesh-dev libeigen3-dev libopenimageio-dev openimageio-tools
       libtbb-dev libtinygltf-dev nlohmann-json3-dev libcli11-dev libfmt-dev
-      libgtest-dev libgmock-dev libbenchmark-dev libxxhash-dev libpng-dev libdeflate-dev
+      libgtest-dev libgmock-dev libbenchmark-dev libxxhash-dev libpng-dev libdeflate-dev libzstd-dev
       time)  # GNU /usr/bin/time: bench/run.sh measures preprocessing's peak resident memory with `time -v`
 missing=()
 for p in "${PKGS[@]}"; do

@@ -1,4 +1,5 @@
 // smoe fit SAMPLES --kernels K --out MODEL.smoe: minibatch EM of per-object SMoE models.
+#include <algorithm>
 #include <cstdio>
 #include <unistd.h>
 
@@ -18,7 +19,7 @@ void AddFitCommand(CLI::App& app) {
   struct Opts {
     std::string samples, out, memory = "2G", resume;
     FitParams p;
-    bool exact = false, noReseed = false, quiet = false;
+    bool exact = false, noReseed = false, quiet = false, lossless = false;
   };
   static Opts o;
   FitParams& p = o.p;
@@ -51,6 +52,17 @@ void AddFitCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--refine-rate", p.refineRate, "refinement step, relative to each parameter's scale")->capture_default_str();
   cmd->add_option("--refine-samples", p.refineSamples, "training samples the refinement uses")->capture_default_str();
+  cmd->add_option("--residual-share", p.residualShare,
+                  "part of --kernels for the residual layer (reflected directions; 0 = base layer only)")
+      ->capture_default_str();
+  cmd->add_option("--residual-pos-floor", p.residualPosFloor, "residual layer: floor of position standard deviations, x object diagonal")
+      ->capture_default_str();
+  cmd->add_option("--residual-dir-floor", p.residualDirFloor, "residual layer: floor of reflected-direction standard deviations")
+      ->capture_default_str();
+  cmd->add_option("--final-iters", p.finalIters,
+                  "after validation, iterations of each layer with the held-out views trained on (0 = never)")
+      ->capture_default_str();
+  cmd->add_flag("--lossless", o.lossless, "store kernels as float32 (4.5x larger) instead of quantised and zstd-coded");
   cmd->add_flag("--quiet", o.quiet, "print only the summary line");
   cmd->callback([] {
     FitParams& p = o.p;
@@ -58,6 +70,7 @@ void AddFitCommand(CLI::App& app) {
     p.reseed = !o.noReseed;
     p.memory = ParseBytes(o.memory, "--memory");
     p.resume = o.resume;
+    p.storage.encoding = o.lossless ? ModelEncoding::kFloat32 : ModelEncoding::kQuantised;
     p.Validate();
     const bool tty = isatty(fileno(stderr)) != 0;
     FitResult r = FitSamples(o.samples, p, [&](const FitIteration& it) {
@@ -65,23 +78,43 @@ void AddFitCommand(CLI::App& app) {
       const double per = it.seconds / std::max(1, static_cast<int>(it.iteration));
       const double eta = per * std::max(0, p.maxIters - it.iteration);
       const std::string line = fmt::format(
-          "iter {:4d}  log-lik {:9.3f}  val PSNR {:6.2f} dB  alive {:6d}  reseeded {:4d}  {:7.1f} s  ETA <= {:.0f} s",
-          it.iteration, it.logLikelihood, it.validationPsnr, it.alive, it.reseeded, it.seconds, eta);
+          "{}{} iter {:4d}  log-lik {:9.3f}  val PSNR {:6.2f} dB (samples {:6.2f})  alive {:6d}  reseeded {:4d}  {:7.1f} s  "
+          "ETA <= {:.0f} s",
+          it.layer == 0 ? "base    " : "residual", it.final ? " (+held-out)" : "", it.iteration, it.logLikelihood,
+          it.validationPsnr,
+          it.sampleValidationPsnr, it.alive, it.reseeded, it.seconds, eta);
       std::fprintf(stderr, "%s%s", line.c_str(), tty ? "\r" : "\n");
       std::fflush(stderr);
     });
     if (tty && !o.quiet) std::fprintf(stderr, "\n");
-    WriteModel(o.out, r.model);
+    WriteModel(o.out, r.model, p.storage);
     WriteFileAtomically(o.out + ".fit.json", FitLogJson(r, p).dump(2) + "\n");
-    const double final = p.refine > 0 ? r.refinePsnrAfter : (r.log.empty() ? r.initialPsnr : r.log.back().validationPsnr);
+    const double final = r.psnr;
     if (p.refine > 0 && !o.quiet)
       fmt::print("  refine: {} epochs, training MSE {:.3g} -> {:.3g}, validation PSNR {:.2f} -> {:.2f} dB\n", p.refine,
                  r.refineInitialMse, r.refineEpochMse.empty() ? r.refineInitialMse : r.refineEpochMse.back(),
                  r.refinePsnrBefore, r.refinePsnrAfter);
-    if (!o.quiet)
-      fmt::print("  stopped: {} after {} iterations (initial PSNR {:.2f} dB, {} validation samples) -> {}\n", r.stop,
-                 r.log.size(), r.initialPsnr, r.validationSamples, o.out);
-    fmt::print("fit: {} kernels, validation PSNR {:.2f} dB, {:.1f} s\n", r.model.KernelCount(), final, r.seconds);
+    if (!o.quiet) {
+      const auto count = [&](int layer) {
+        return std::count_if(r.log.begin(), r.log.end(), [&](const FitIteration& i) { return i.layer == layer; });
+      };
+      fmt::print("  validation on held-out {} ({} samples; {} held-out samples of the training views)\n",
+                 r.validationBy, r.validationBy == "views" ? r.validationSamples : r.sampleValidationSamples,
+                 r.sampleValidationSamples);
+      fmt::print("  base layer: stopped ({}) after {} iterations, validation PSNR {:.2f} -> {:.2f} dB\n", r.baseStop,
+                 count(0), r.initialPsnr, r.basePsnr);
+      if (r.model.ResidualKernelCount() > 0)
+        fmt::print("  residual layer: {} kernels, stopped ({}) after {} iterations, validation PSNR {:.2f} -> {:.2f} dB\n",
+                   r.model.ResidualKernelCount(), r.residualStop, count(1), r.residualInitialPsnr, r.psnr);
+      if (r.finalIters > 0)
+        fmt::print("  then {} iterations of each layer with the held-out views trained on (PSNR on them now {:.2f} dB)\n",
+                   r.finalIters, r.finalPsnr);
+      fmt::print("  stored {}: {:+.3f} dB of validation PSNR\n",
+                 p.storage.encoding == ModelEncoding::kQuantised ? "quantised" : "as float32", r.storedPsnr - r.finalPsnr);
+      fmt::print("  -> {}\n", o.out);
+    }
+    fmt::print("fit: {} kernels, validation PSNR {:.2f} dB ({}), {:.1f} s\n", r.model.KernelCount(), final,
+               r.validationBy == "views" ? "held-out views" : "held-out samples", r.seconds);
   });
 }
 

@@ -147,7 +147,8 @@ void PrintSamples(const std::string& folder) {
   const int64_t indexBytes = int64_t(fs::file_size(fs::path(folder) / "index.json"));
   const SampleStats& st = idx.stats;
 
-  fmt::print("samples {} (format version {}, {} bytes per sample)\n", folder, idx.version, kSampleBytes);
+  fmt::print("samples {} (format version {}, {} bytes per sample{})\n", folder, idx.version, idx.sampleBytes,
+             idx.sampleBytes < kSampleBytes ? ", no normals: a fit gets no residual layer" : "");
   fmt::print("  blocks: {} (samples per block {}..{})\n", idx.blocks.size(), minBlock, maxBlock);
   fmt::print("  samples: {} stored = {} original + {} padding ({:.1f} % padding)\n", stored, stored - padding,
              padding, stored > 0 ? 100.0 * double(padding) / double(stored) : 0.0);
@@ -155,6 +156,13 @@ void PrintSamples(const std::string& folder) {
              idx.background.z());
   fmt::print("  training pixels: {} (skipped: {} missed the proxy, {} masked, {} invalid depth, {} outside the fov)\n",
              st.trainingPixels, st.skippedMiss, st.skippedMasked, st.skippedInvalidDepth, st.skippedOutsideFov);
+  if (!idx.validationViews.empty()) {
+    int64_t valBlocks = 0, valSamples = 0;
+    for (const BlockInfo& b : idx.blocks)
+      if (b.validation) ++valBlocks, valSamples += b.count - b.paddingCount;
+    fmt::print("  held-out views: {} ({} pixels; {} validation samples in {} blocks), e.g. {}\n", idx.validationViews.size(),
+               st.heldOutPixels, valSamples, valBlocks, idx.validationViews.front());
+  }
   fmt::print("  size on disk: {} ({} bytes: {} block file{} {} bytes, index {} bytes)\n",
              HumanBytes(double(blockBytes + indexBytes)), blockBytes + indexBytes, files.size(),
              files.size() == 1 ? "" : "s", blockBytes, indexBytes);

@@ -22,6 +22,7 @@ void AddPreprocessCommand(CLI::App& app) {
     double directionScale = 0.25;
     uint64_t seed = 0;
     int threads = 0;
+    int holdoutViews = PreprocessParams().holdoutViews;
   };
   static Opts o;
   cmd->add_option("DATASET", o.dataset, "data-set folder or file (transforms.json, lightfield.json, ...)")->required();
@@ -40,6 +41,9 @@ void AddPreprocessCommand(CLI::App& app) {
   cmd->add_option("--split", o.split, "frames to use")->check(CLI::IsMember({"train", "val", "test", "all"}))->capture_default_str();
   cmd->add_option("--seed", o.seed, "seed of padding and shuffles")->capture_default_str();
   cmd->add_option("--threads", o.threads, "worker threads (0 = all cores)")->capture_default_str();
+  cmd->add_option("--holdout-views", o.holdoutViews,
+                  "hold out every N-th view of the split (positions N/2, N/2 + N, ...) for the fit's validation; 0 = none")
+      ->capture_default_str();
   cmd->callback([] {
     ReuseFreedMemory(/*oneArena=*/true);  // peak memory is bounded by --memory (core/memory.h)
     PreprocessParams p;
@@ -55,6 +59,7 @@ void AddPreprocessCommand(CLI::App& app) {
     p.partition.seed = o.seed;
     p.memoryBytes = ParseBytes(o.memory, "--memory");
     p.split = o.split;
+    p.holdoutViews = o.holdoutViews;
     if (o.threads < 0) throw Error("--threads {} must be >= 0", o.threads);
     p.Validate();
     ThreadLimit limit(o.threads);
@@ -73,6 +78,13 @@ void AddPreprocessCommand(CLI::App& app) {
                samples, index.blocks.size(), index.stats.trainingPixels, index.stats.skippedMiss,
                index.stats.skippedMasked, index.stats.skippedInvalidDepth, index.stats.skippedOutsideFov,
                index.background.x(), index.background.y(), index.background.z(), secs, samples / secs / 1e6, o.out);
+    if (!index.validationViews.empty()) {
+      int64_t val = 0;
+      for (const BlockInfo& b : index.blocks)
+        if (b.validation) val += b.count - b.paddingCount;
+      fmt::print("preprocess: {} held-out views (every {}th) give {} validation samples\n", index.validationViews.size(),
+                 p.holdoutViews, val);
+    }
   });
 }
 

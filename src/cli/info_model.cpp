@@ -10,10 +10,13 @@ namespace smoe::cli {
 
 void PrintModelInfo(const std::string& path) {
   const Model m = ReadModel(path);
-  const auto bytes = static_cast<int64_t>(std::filesystem::file_size(path));
-  fmt::print("model {}\n", path);
-  fmt::print("  kernels: {} in {} objects, {} bytes ({:.1f} KiB), {} training pixels, {:.4f} bits per training pixel\n",
-             m.KernelCount(), m.objects.size(), bytes, bytes / 1024.0, m.trainingPixels,
+  const ModelFileInfo info = ReadModelFileInfo(path);
+  const int64_t bytes = info.bytes;
+  fmt::print("model {} (format version {}, {} kernels)\n", path, info.version, info.encoding);
+  fmt::print("  kernels: {} in {} objects ({} base, {} residual), {} bytes ({:.1f} KiB, {:.1f} bytes per kernel), {} "
+             "training pixels, {:.4f} bits per training pixel\n",
+             m.KernelCount(), m.objects.size(), m.KernelCount() - m.ResidualKernelCount(), m.ResidualKernelCount(), bytes,
+             bytes / 1024.0, m.KernelCount() > 0 ? double(bytes) / double(m.KernelCount()) : 0.0, m.trainingPixels,
              m.trainingPixels > 0 ? 8.0 * double(bytes) / double(m.trainingPixels) : 0.0);
   fmt::print("  background: ({:.3f}, {:.3f}, {:.3f})\n", m.background[0], m.background[1], m.background[2]);
   if (!m.bounds.Empty())
@@ -21,11 +24,12 @@ void PrintModelInfo(const std::string& path) {
                m.bounds.min[2], m.bounds.max[0], m.bounds.max[1], m.bounds.max[2]);
   const auto& f = m.fitParams;
   if (f.contains("iterations"))
-    fmt::print("  fit: {} iterations, stop {}, validation PSNR {:.2f} dB, seed {}\n", f.value("iterations", 0),
-               f.value("stop", std::string("?")), f.value("validation_psnr", 0.0), f.value("seed", uint64_t(0)));
+    fmt::print("  fit: {} + {} iterations, stop {}, validation PSNR {:.2f} dB on held-out {}, seed {}\n",
+               f.value("iterations", 0), f.value("residual_iterations", 0), f.value("stop", std::string("?")),
+               f.value("validation_psnr", 0.0), f.value("validation_by", std::string("samples")), f.value("seed", uint64_t(0)));
   for (size_t o = 0; o < m.objects.size(); ++o)
-    fmt::print("  object {:3d} {:8d} kernels {:10d} samples  {}\n", o, m.objects[o].kernels.size(), m.objects[o].samples,
-               m.objects[o].name);
+    fmt::print("  object {:3d} {:8d} kernels + {:6d} residual {:10d} samples  {}\n", o, m.objects[o].kernels.size(),
+               m.objects[o].residual.size(), m.objects[o].samples, m.objects[o].name);
 }
 
 }  // namespace smoe::cli

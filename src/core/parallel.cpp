@@ -8,6 +8,8 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <exception>
+#include <vector>
 
 namespace smoe {
 
@@ -20,6 +22,22 @@ void ParallelFor(int64_t n, int64_t chunk, const std::function<void(int64_t, int
   tbb::parallel_for(tbb::blocked_range<int64_t>(0, nChunks, 1), [&](const tbb::blocked_range<int64_t>& r) {
     for (int64_t c = r.begin(); c != r.end(); ++c) body(c * chunk, std::min(n, (c + 1) * chunk));
   });
+}
+
+void ParallelForEach(int64_t n, const std::function<void(int64_t)>& body) {
+  if (n <= 0) return;
+  std::vector<std::exception_ptr> errors(static_cast<size_t>(n));
+  ParallelFor(n, 1, [&](int64_t b, int64_t e) {
+    for (int64_t i = b; i < e; ++i) {
+      try {
+        body(i);
+      } catch (...) {
+        errors[static_cast<size_t>(i)] = std::current_exception();
+      }
+    }
+  });
+  for (const std::exception_ptr& e : errors)
+    if (e) std::rethrow_exception(e);
 }
 
 void ParallelOrdered(int64_t n, int inFlight, const std::function<void(int64_t)>& work,

@@ -30,6 +30,12 @@ void FitParams::Validate() const {
   if (refine < 0) throw Error("--refine {} must be >= 0 epochs", refine);
   if (!(refineRate > 0 && refineRate < 1)) throw Error("--refine-rate {} must be in (0, 1)", refineRate);
   if (refineSamples < 1) throw Error("--refine-samples {} must be >= 1", refineSamples);
+  if (!(residualShare >= 0 && residualShare < 1)) throw Error("--residual-share {} must be in [0, 1)", residualShare);
+  if (!(residualPosFloor > 0 && residualDirFloor > 0) || !std::isfinite(residualPosFloor + residualDirFloor))
+    throw Error("residual floors ({}, {}) must be > 0", residualPosFloor, residualDirFloor);
+  if (viewValidationMax < 1) throw Error("view validation maximum {} must be >= 1", viewValidationMax);
+  storage.Validate();
+  if (finalIters < 0) throw Error("--final-iters {} must be >= 0", finalIters);
 }
 
 nlohmann::json FitParams::ToJson() const {
@@ -57,10 +63,16 @@ nlohmann::json FitParams::ToJson() const {
           {"resumed", !resume.empty()},
           {"refine", refine},
           {"refine_rate", refineRate},
-          {"refine_samples", refineSamples}};
+          {"refine_samples", refineSamples},
+          {"residual_share", residualShare},
+          {"residual_pos_floor", residualPosFloor},
+          {"residual_dir_floor", residualDirFloor},
+          {"view_validation_max", viewValidationMax},
+          {"final_iters", finalIters},
+          {"encoding", storage.encoding == ModelEncoding::kQuantised ? "quantised" : "float32"}};
 }
 
-std::vector<int64_t> ShareKernels(const std::vector<int64_t>& samples, int64_t budget, int perObject) {
+std::vector<int64_t> ShareKernels(const std::vector<int64_t>& samples, int64_t budget, int perObject, int64_t minimum) {
   const size_t n = samples.size();
   std::vector<int64_t> k(n, 0);
   auto cap = [](int64_t s) { return std::max<int64_t>(1, s / 8); };
@@ -77,22 +89,25 @@ std::vector<int64_t> ShareKernels(const std::vector<int64_t>& samples, int64_t b
   for (size_t o = 0; o < n; ++o) {
     if (samples[o] <= 0) continue;
     const double q = static_cast<double>(budget) * static_cast<double>(samples[o]) / total;
-    k[o] = std::max<int64_t>(1, static_cast<int64_t>(std::floor(q)));
+    k[o] = std::max<int64_t>(minimum, static_cast<int64_t>(std::floor(q)));
     used += k[o];
     rem.push_back({q - std::floor(q), o});
   }
   std::stable_sort(rem.begin(), rem.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
   for (size_t i = 0; used < budget && i < rem.size(); ++i, ++used) ++k[rem[i].second];
-  for (size_t o = 0; o < n; ++o) k[o] = std::min(k[o], samples[o] > 0 ? cap(samples[o]) : 0);
+  for (size_t o = 0; o < n; ++o) k[o] = std::min(k[o], samples[o] > 0 ? (k[o] > 0 ? cap(samples[o]) : 0) : 0);
   return k;
 }
 
 nlohmann::json FitLogJson(const FitResult& r, const FitParams& p) {
   nlohmann::json it = nlohmann::json::array();
   for (const auto& i : r.log)
-    it.push_back({{"iteration", i.iteration},
+    it.push_back({{"layer", i.layer == 0 ? "base" : "residual"},
+                  {"iteration", i.iteration},
                   {"log_likelihood", i.logLikelihood},
                   {"validation_psnr", i.validationPsnr},
+                  {"sample_validation_psnr", i.sampleValidationPsnr},
+                  {"trained_on_held_out_views", i.final},
                   {"alive", i.alive},
                   {"reseeded", i.reseeded},
                   {"seconds", i.seconds}});
@@ -101,10 +116,20 @@ nlohmann::json FitLogJson(const FitResult& r, const FitParams& p) {
   return {{"params", params},
           {"iterations", it},
           {"stop", r.stop},
+          {"base_stop", r.baseStop},
+          {"residual_stop", r.residualStop},
+          {"validation_by", r.validationBy},
           {"seconds", r.seconds},
           {"initial_validation_psnr", r.initialPsnr},
+          {"base_validation_psnr", r.basePsnr},
+          {"validation_psnr", r.psnr},
+          {"final_validation_psnr", r.finalPsnr},
+          {"stored_validation_psnr", r.storedPsnr},
+          {"final_iters", r.finalIters},
           {"validation_samples", r.validationSamples},
+          {"sample_validation_samples", r.sampleValidationSamples},
           {"kernels", r.model.KernelCount()},
+          {"residual_kernels", r.model.ResidualKernelCount()},
           {"refine", {{"validation_psnr_before", r.refinePsnrBefore},
                       {"validation_psnr_after", r.refinePsnrAfter},
                       {"initial_training_mse", r.refineInitialMse},

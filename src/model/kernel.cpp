@@ -9,7 +9,13 @@ namespace smoe {
 
 int64_t Model::KernelCount() const {
   int64_t n = 0;
-  for (const auto& o : objects) n += static_cast<int64_t>(o.kernels.size());
+  for (const auto& o : objects) n += static_cast<int64_t>(o.kernels.size() + o.residual.size());
+  return n;
+}
+
+int64_t Model::ResidualKernelCount() const {
+  int64_t n = 0;
+  for (const auto& o : objects) n += static_cast<int64_t>(o.residual.size());
   return n;
 }
 

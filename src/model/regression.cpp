@@ -545,6 +545,8 @@ std::string CullModeName(CullMode m) {
 void RegressionParams::Validate() const {
   if (!(extentRadius > 0 && std::isfinite(extentRadius))) throw Error("extent radius {} must be > 0", extentRadius);
   if (!(colorTolerance > 0 && colorTolerance < 1)) throw Error("colour tolerance {} must be in (0, 1)", colorTolerance);
+  if (!(residualTolerance > 0 && residualTolerance < 1))
+    throw Error("residual colour tolerance {} must be in (0, 1)", residualTolerance);
   if (!(firstPassRadius > 0 && std::isfinite(firstPassRadius)))
     throw Error("first-pass radius {} must be > 0", firstPassRadius);
   if (!(lambertianStart > 0 && lambertianFull > lambertianStart && std::isfinite(lambertianFull)))
@@ -643,18 +645,26 @@ PreparedModel PrepareModel(const Model& model, const RegressionParams& params) {
   params.Validate();
   PreparedModel pm;
   pm.params = params;
-  pm.objects.resize(model.objects.size());
+  const size_t nObj = model.objects.size();
+  pm.objects.resize(nObj);
+  pm.residual.resize(nObj);
   const double total = static_cast<double>(std::max<int64_t>(model.SampleCount(), 1));
-  std::vector<std::string> errors(model.objects.size());
-  ParallelFor(static_cast<int64_t>(model.objects.size()), 1, [&](int64_t b, int64_t e) {
-    for (int64_t o = b; o < e; ++o) {
+  std::vector<std::string> errors(2 * nObj);
+  // Items 0 .. nObj - 1 are the base layers, nObj .. 2 nObj - 1 the residual ones.
+  ParallelFor(static_cast<int64_t>(2 * nObj), 1, [&](int64_t b, int64_t e) {
+    for (int64_t i = b; i < e; ++i) {
+      const size_t o = size_t(i) % nObj;
+      const bool res = size_t(i) >= nObj;
+      const ModelObject& mo = model.objects[o];
+      PreparedObject& po = res ? pm.residual[o] : pm.objects[o];
       try {
-        pm.objects[o] = PrepareObject(model.objects[o].kernels, params, "object '" + model.objects[o].name + "'");
+        po = PrepareObject(res ? mo.residual : mo.kernels, params,
+                           "object '" + mo.name + "'" + (res ? " (residual layer)" : ""));
       } catch (const Error& err) {
-        errors[o] = err.what();
+        errors[size_t(i)] = err.what();
       }
-      const double share = static_cast<double>(model.objects[o].samples) / total;
-      pm.objects[o].logShare = share > 0 ? std::log(share) : -std::numeric_limits<double>::infinity();
+      const double share = static_cast<double>(mo.samples) / total;
+      po.logShare = share > 0 ? std::log(share) : -std::numeric_limits<double>::infinity();
     }
   });
   for (const auto& e : errors)
@@ -1019,7 +1029,7 @@ Vec3f EvaluateObjectAt(const PreparedObject& obj, const Vec6f& u, const Regressi
   return Vec3f(rgb[0], rgb[1], rgb[2]);
 }
 
-void EvaluateGlobal(const PreparedModel& model, const PointsSoA& pts, const RegressionParams& params,
+void EvaluateGlobal(const std::vector<PreparedObject>& objects, const PointsSoA& pts, const RegressionParams& params,
                     const Vec3f& fallback, float* rgb, RegressionStats* stats) {
   const int n = pts.n;
   if (n <= 0) return;
@@ -1029,7 +1039,7 @@ void EvaluateGlobal(const PreparedModel& model, const PointsSoA& pts, const Regr
   RegressionStats local;
   local.points = n;
   auto streamAll = [&](const float* u, int m, int stride, int mode, Acc& acc) {
-    for (const PreparedObject& o : model.objects) {
+    for (const PreparedObject& o : objects) {
       if (o.kernels.empty() || !std::isfinite(o.logShare)) continue;
       const std::vector<std::pair<int, int>> all{{0, static_cast<int>(o.kernels.size())}};
       local.kernelEvals += Stream(s, o.kernels.data(), all, u, m, stride, static_cast<float>(o.logShare), mode, acc);
@@ -1048,6 +1058,49 @@ void EvaluateGlobal(const PreparedModel& model, const PointsSoA& pts, const Regr
     for (int t = 0; t < m; ++t) Finish(s.accLamb, t, params, 2, fallback, rgb + 3 * need[t], &local);
   }
   if (stats) stats->Add(local);
+}
+
+bool PreparedModel::HasResidual() const {
+  for (const PreparedObject& o : residual)
+    if (!o.kernels.empty()) return true;
+  return false;
+}
+
+void ReflectDirections(const PointsSoA& pts, const float* normals, int normalStride, float* out) {
+  const int n = pts.n;
+  for (int j = 0; j < 3; ++j) std::copy_n(pts.u + size_t(j) * pts.stride, n, out + size_t(j) * n);
+  const float *dx = pts.u + 3 * size_t(pts.stride), *dy = dx + pts.stride, *dz = dy + pts.stride;
+  const float *nx = normals, *ny = normals + normalStride, *nz = normals + 2 * size_t(normalStride);
+  float *rx = out + 3 * size_t(n), *ry = rx + n, *rz = ry + n;
+  for (int i = 0; i < n; ++i) {
+    const float t = 2.f * (nx[i] * dx[i] + ny[i] * dy[i] + nz[i] * dz[i]);
+    // A reflection of unit vectors about a unit normal is unit; renormalised against rounding.
+    float x = t * nx[i] - dx[i], y = t * ny[i] - dy[i], z = t * nz[i] - dz[i];
+    const float l = std::sqrt(x * x + y * y + z * z);
+    const float inv = l > 0 ? 1.f / l : 0.f;
+    rx[i] = x * inv, ry[i] = y * inv, rz[i] = z * inv;
+  }
+}
+
+void EvaluateLayers(const PreparedModel& model, int object, const PointsSoA& pts, const float* normals, int normalStride,
+                    const RegressionParams& params, const Vec3f& fallback, float* rgb, RegressionStats* stats) {
+  const int n = pts.n;
+  if (n <= 0) return;
+  const bool global = params.cull == CullMode::kNone;
+  if (global) EvaluateGlobal(model.objects, pts, params, fallback, rgb, stats);
+  else EvaluateObject(model.objects[size_t(object)], pts, params, fallback, rgb, stats);
+  const bool residual = global ? model.HasResidual()
+                               : size_t(object) < model.residual.size() && !model.residual[size_t(object)].kernels.empty();
+  if (!residual || !normals) return;
+  std::vector<float> r(6 * size_t(n)), res(3 * size_t(n));
+  ReflectDirections(pts, normals, normalStride, r.data());
+  RegressionParams rp = params;
+  rp.colorTolerance = params.residualTolerance;
+  const PointsSoA rpts{r.data(), n, n};
+  const Vec3f zero(0.5f, 0.5f, 0.5f);  // no residual
+  if (global) EvaluateGlobal(model.residual, rpts, rp, zero, res.data(), stats);
+  else EvaluateObject(model.residual[size_t(object)], rpts, rp, zero, res.data(), stats);
+  for (size_t i = 0; i < 3 * size_t(n); ++i) rgb[i] = std::clamp(rgb[i] + 2.f * res[i] - 1.f, 0.f, 1.f);
 }
 
 }  // namespace smoe

@@ -26,6 +26,7 @@
 #include <functional>
 #include <mutex>
 #include <numeric>
+#include <optional>
 #include <utility>
 
 #include "smoe/core/error.h"
@@ -46,6 +47,9 @@ void PreprocessParams::Validate() const {
     throw Error("object tolerance {} must be in (0, 1) (fraction of the scene diagonal)", objectTolerance);
   if (split != "train" && split != "val" && split != "test" && split != "all")
     throw Error("--split '{}' must be train, val, test or all", split);
+  if (holdoutViews < 0 || holdoutViews == 1)
+    throw Error("--holdout-views {} must be 0 (none) or at least 2 (one view in N held out)", holdoutViews);
+  if (validationMaxSamples < 1) throw Error("validation sample cap {} must be positive", validationMaxSamples);
 }
 
 namespace {
@@ -137,6 +141,35 @@ float MeshArea(const TriangleMesh& m) {
     a += 0.5 * double((p1 - p0).cross(p2 - p0).norm());
   }
   return float(a);
+}
+
+// The surface normal at pixel (x, y) of a depth map (--depth dataset, where no proxy hit gives
+// one): the cross product of central differences of the unprojected neighbours (one-sided where a
+// neighbour has no depth), turned towards the camera; toCamera when the neighbours give none.
+Vec3f DepthNormal(const Camera& cam, const std::vector<float>& depth, int x, int y, bool planar, const Vec3f& toCamera) {
+  const auto at = [&](int u, int v) -> std::optional<Vec3d> {
+    if (u < 0 || v < 0 || u >= cam.width || v >= cam.height) return std::nullopt;
+    const float d = depth[size_t(v) * size_t(cam.width) + size_t(u)];
+    if (!ValidDepth(d)) return std::nullopt;
+    const Vec2d px(u + 0.5, v + 0.5);
+    const auto ray = GenerateRay(cam, px);
+    if (!ray) return std::nullopt;
+    return ray->origin + DepthToDistance(cam, px, d, planar) * ray->direction;
+  };
+  const auto centre = at(x, y);
+  const auto diff = [&](int dx, int dy) -> std::optional<Vec3d> {
+    const auto a = at(x + dx, y + dy), b = at(x - dx, y - dy);
+    if (a && b) return *a - *b;
+    if (a && centre) return *a - *centre;
+    if (b && centre) return *centre - *b;
+    return std::nullopt;
+  };
+  const auto du = diff(1, 0), dv = diff(0, 1);
+  if (!du || !dv) return toCamera;
+  Vec3f n = du->cross(*dv).cast<float>();
+  if (!(n.squaredNorm() > 0.f) || !n.allFinite()) return toCamera;
+  n.normalize();
+  return n.dot(toCamera) < 0.f ? Vec3f(-n) : n;
 }
 
 // Reprojection agreement of one depth convention between two overlapping views: median relative
@@ -724,14 +757,15 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   // (No Sample per hit: positions, directions and quantised colours go to EncodeSampleArrays; an
   // 8-bit colour is quantised by table, QuantiseColour of its float as ReadImage gives it.)
   // A row has at most W hits: written by index, without push_back's capacity checks.
-  std::vector<Vec3f> rowPositions(W), rowDirections(W);
+  std::vector<Vec3f> rowPositions(W), rowDirections(W), rowNormals(W), hitNormal(W);
   std::vector<uint16_t> rowColours(3 * W);
   size_t hits = 0;
   std::array<uint16_t, 256> colourOfByte;
   for (size_t v = 0; v < 256; ++v) colourOfByte[v] = QuantiseColour(ByteToFloat()[v]);
-  const auto addSample = [&](const Vec3f& position, const Vec3f& direction, size_t p, int object) {
+  const auto addSample = [&](const Vec3f& position, const Vec3f& direction, const Vec3f& normal, size_t p, int object) {
     rowPositions[hits] = position;
     rowDirections[hits] = direction;
+    rowNormals[hits] = normal;
     uint16_t* colour = rowColours.data() + 3 * hits;
     if (bytes) {
       for (size_t k = 0; k < 3; ++k) colour[k] = colourOfByte[img.rgb8[3 * p + k]];
@@ -842,7 +876,8 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
     }
     // One row of a camera is a coherent bundle (Embree's COHERENT flag pays off here). With
     // dataset depth the proxy is only asked for the object of pixels without an ID.
-    if (!useDepth) proxy.IntersectFromOrigin(origin, dirs.data(), dirs.size(), hitDistance.data(), hitObject.data());
+    if (!useDepth)
+      proxy.IntersectFromOrigin(origin, dirs.data(), dirs.size(), hitDistance.data(), hitObject.data(), hitNormal.data());
     hits = 0;
     for (size_t r = 0; r < dirs.size(); ++r) {
       const int x = rayPixel[r];
@@ -850,7 +885,7 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
       const Vec3f dirToCamera = (-dirs[r]).cast<float>();
       if (!useDepth) {
         if (hitObject[r] < 0) addMiss(p);
-        else addSample((origin + double(hitDistance[r]) * dirs[r]).cast<float>(), dirToCamera, p, hitObject[r]);
+        else addSample((origin + double(hitDistance[r]) * dirs[r]).cast<float>(), dirToCamera, hitNormal[r], p, hitObject[r]);
         continue;
       }
       const double dist = DepthToDistance(cam, Vec2d(x + 0.5, y + 0.5), img.depthMeters[p], planarDepth);
@@ -865,11 +900,12 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
         if (near) object = *near;
       }
       if (object < 0) addMiss(p);
-      else addSample(position, dirToCamera, p, object);
+      else addSample(position, dirToCamera, DepthNormal(cam, img.depthMeters, x, y, planarDepth, dirToCamera), p, object);
     }
     const size_t at = out.encoded.size();
     out.encoded.resize(at + hits * kSampleBytes);
-    EncodeSampleArrays(hits, rowPositions.data(), rowDirections.data(), rowColours.data(), out.encoded.data() + at);
+    EncodeSampleArrays(hits, rowPositions.data(), rowDirections.data(), rowNormals.data(), rowColours.data(),
+                       out.encoded.data() + at);
     if (decode)
       for (size_t i = 0; i < hits; ++i) out.samples.push_back(DecodeSample(out.encoded.data() + at + i * kSampleBytes));
   }
@@ -878,11 +914,65 @@ ViewSamples ReprojectView(const Dataset& ds, int frame, const RayCaster& proxy, 
   return out;
 }
 
+namespace {
+
+// The held-out views' samples (PreprocessParams::holdoutViews): reprojected one view at a time,
+// kept in memory per object in view order (every k-th hit when they would pass
+// validationMaxSamples), partitioned like training samples and appended as validation blocks.
+// Their pixels count as training pixels (the model is judged against every training view's bits).
+void AppendValidationBlocks(const Dataset& ds, const std::vector<int>& frames, const RayCaster& caster,
+                            const PreprocessParams& params, bool planar, const std::vector<int>& objectMap, int nObjects,
+                            SamplesWriter& writer, SampleStats& stats) {
+  int64_t pixels = 0;
+  for (int f : frames) pixels += int64_t(ds.frames[size_t(f)].camera.width) * ds.frames[size_t(f)].camera.height;
+  const int64_t stride = std::max<int64_t>(1, (pixels + params.validationMaxSamples - 1) / params.validationMaxSamples);
+  std::vector<UninitVector<uint8_t>> records(static_cast<size_t>(nObjects));
+  std::vector<int64_t> counts(static_cast<size_t>(nObjects), 0);
+  Progress progress("preprocess: held-out views", int64_t(frames.size()));
+  for (int f : frames) {
+    ViewSamples v = ReprojectView(ds, f, caster, params, planar, objectMap, /*decode=*/false);
+    stats.trainingPixels += v.pixels;
+    stats.heldOutPixels += v.pixels;
+    for (size_t i = 0; i < v.objectIds.size(); i += size_t(stride)) {
+      const uint8_t* record = v.encoded.data() + i * kSampleBytes;
+      records[size_t(v.objectIds[i])].insert(records[size_t(v.objectIds[i])].end(), record, record + kSampleBytes);
+      ++counts[size_t(v.objectIds[i])];
+    }
+    progress.Add();
+  }
+  progress.Done();
+  for (int o = 0; o < nObjects; ++o) {
+    if (counts[size_t(o)] == 0) continue;
+    std::vector<UninitVector<uint8_t>> in;
+    in.push_back(std::move(records[size_t(o)]));
+    std::vector<EncodedBlock> blocks;
+    // Partitioned as object nObjects + o, so that padding and shuffles draw other random streams
+    // than the training blocks of o.
+    PartitionEncoded(std::move(in), nObjects + o, params.partition, [&](EncodedBlock&& b) {
+      b.info.objectId = o;
+      b.info.validation = true;
+      blocks.push_back(std::move(b));
+    });
+    writer.AddEncoded(blocks);
+  }
+}
+
+}  // namespace
+
 SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const PreprocessParams& params,
                         const std::string& outFolder) {
   params.Validate();
-  const std::vector<int> frames = ds.Split(params.split);
-  if (frames.empty()) throw Error("{}: the {} split has no frames", ds.sourceFile, params.split);
+  const std::vector<int> splitFrames = ds.Split(params.split);
+  if (splitFrames.empty()) throw Error("{}: the {} split has no frames", ds.sourceFile, params.split);
+  // Held-out training views (PreprocessParams::holdoutViews).
+  std::vector<int> frames, heldOut;
+  const int N = params.holdoutViews;
+  for (size_t p = 0; p < splitFrames.size(); ++p)
+    (N > 0 && int(p % size_t(N)) == N / 2 ? heldOut : frames).push_back(splitFrames[p]);
+  if (frames.size() < 2) {
+    frames = splitFrames;
+    heldOut.clear();
+  }
   if (proxyScene.objects.empty()) throw Error("{}: the proxy has no objects", proxyScene.sourcePath);
   const RayCaster caster(proxyScene);
   const std::vector<int> objectMap = MapObjects(ds, proxyScene);
@@ -1159,6 +1249,11 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
         partitionProgress.Add(leaves[size_t(i)].count);
       });
   partitionProgress.Done();
+  if (!heldOut.empty()) {
+    for (int f : heldOut) index.validationViews.push_back(ds.frames[size_t(f)].filePath);
+    AppendValidationBlocks(ds, heldOut, caster, params, planar, objectMap, nObjects, writer, index.stats);
+  }
+  index.params["holdout_views"] = heldOut.empty() ? 0 : N;
   // The index as written (parsing the file back took 25 ms for 169 views, 3019 blocks).
   return writer.Finish(std::move(index));
 }

@@ -1,7 +1,7 @@
 // The SAMPLES folder: sample encoding, block files and index.json (format in samples.h).
 //
 // In: blocks of samples (one object each) and the index fields; out: blocks-NNN.bin + index.json.
-// Encoding of one sample, 24 bytes little-endian:
+// Encoding of one sample, 28 bytes little-endian (24 before version 3, without the normal):
 //   position  3 x float32, exact;
 //   direction octahedral map of Cigolle, Donow, Evangelakos, Mara, McGuire, Meyer 2014 ("A Survey
 //             of Efficient Representations for Independent Unit Vectors", JCGT 3(2), listings 1-2
@@ -9,7 +9,8 @@
 //             octahedron |x|+|y|+|z| = 1, the lower half is folded onto the corners of the square,
 //             and the square's coordinates are stored as int16 snorm (q / 32767);
 //   colour    3 x uint16 unorm (q / 65535), round to nearest, error <= 0.5 / 65535;
-//   flags     uint16, bit 0 = repeat.
+//   flags     uint16, bit 0 = repeat;
+//   normal    as the direction (since version 3).
 // Direction error bound: each stored coordinate is off by at most h = 0.5 / 32767. The decode
 // map from the square onto the octahedron is piecewise linear with Jacobian columns
 // (1, 0, +-1), (0, 1, +-1) (or their folded versions), so a coordinate error (ex, ey) with
@@ -217,15 +218,15 @@ bool PlainFileName(const std::string& name) {
 
 // Decodes n encoded samples and checks what a checksum cannot (prefix reads) or must not let
 // through (a consistent but hand-edited file): finite positions, known flags.
-void DecodeChecked(const uint8_t* bytes, int64_t n, int64_t firstIndex, const std::string& what,
+void DecodeChecked(const uint8_t* bytes, int64_t n, int recordBytes, int64_t firstIndex, const std::string& what,
                    std::vector<Sample>& out) {
   out.resize(size_t(n));
   for (int64_t i = 0; i < n; ++i) {
-    const uint8_t* p = bytes + i * kSampleBytes;
+    const uint8_t* p = bytes + i * recordBytes;
     const uint16_t flags = EncodedSampleFlags(p);
     if (flags & ~kSampleFlagRepeat)
       throw Error("{}: sample {} has unknown flags 0x{:04x} (corrupted file?)", what, firstIndex + i, flags);
-    out[size_t(i)] = DecodeSample(p);
+    out[size_t(i)] = DecodeSample(p, recordBytes);
     if (!out[size_t(i)].position.allFinite())
       throw Error("{}: sample {} has a non-finite position (corrupted file?)", what, firstIndex + i);
   }
@@ -248,14 +249,15 @@ int64_t SamplesIndex::PaddingSamples() const {
 
 namespace {
 
-// The records of samples [0, n): position(i) and direction(i) give a sample's Vec3f, tail(i, o)
-// writes bytes 16..23 (colour and flags) of its record at o. Directions go through
-// OctEncodeArrays in structure-of-arrays chunks (small enough for the stack).
-template <typename Position, typename Direction, typename Tail>
-void EncodeChunks(size_t n, const Position& position, const Direction& direction, const Tail& tail, uint8_t* out) {
+// The records of samples [0, n): position(i), direction(i) and normal(i) give a sample's Vec3f,
+// tail(i, o) writes bytes 16..23 (colour and flags) of its record at o. Directions and normals
+// go through OctEncodeArrays in structure-of-arrays chunks (small enough for the stack).
+template <typename Position, typename Direction, typename Normal, typename Tail>
+void EncodeChunks(size_t n, const Position& position, const Direction& direction, const Normal& normal,
+                  const Tail& tail, uint8_t* out) {
   constexpr size_t kChunk = 256;
   float x[kChunk], y[kChunk], z[kChunk];
-  int16_t qu[kChunk], qv[kChunk];
+  int16_t qu[kChunk], qv[kChunk], nu[kChunk], nv[kChunk];
   for (size_t c0 = 0; c0 < n; c0 += kChunk) {
     const size_t m = std::min(kChunk, n - c0);
     for (size_t i = 0; i < m; ++i) {
@@ -264,12 +266,19 @@ void EncodeChunks(size_t n, const Position& position, const Direction& direction
     }
     OctEncodeArrays(x, y, z, m, qu, qv);
     for (size_t i = 0; i < m; ++i) {
+      const Vec3f& d = normal(c0 + i);
+      x[i] = d.x(), y[i] = d.y(), z[i] = d.z();
+    }
+    OctEncodeArrays(x, y, z, m, nu, nv);
+    for (size_t i = 0; i < m; ++i) {
       uint8_t* o = out + (c0 + i) * kSampleBytes;
       const Vec3f& p = position(c0 + i);
       for (int k = 0; k < 3; ++k) PutF32(o + 4 * k, p[k]);
       PutU16(o + 12, uint16_t(qu[i]));
       PutU16(o + 14, uint16_t(qv[i]));
       tail(c0 + i, o);
+      PutU16(o + 24, uint16_t(nu[i]));
+      PutU16(o + 26, uint16_t(nv[i]));
     }
   }
 }
@@ -289,6 +298,7 @@ void EncodeSamples(const Sample* samples, size_t n, uint8_t* out) {
   EncodeChunks(
       n, [&](size_t i) -> const Vec3f& { return samples[i].position; },
       [&](size_t i) -> const Vec3f& { return samples[i].direction; },
+      [&](size_t i) -> const Vec3f& { return samples[i].normal; },
       [&](size_t i, uint8_t* o) {
         const Sample& s = samples[i];
         for (int k = 0; k < 3; ++k) PutU16(o + 16 + 2 * k, QuantiseColour(s.color[k]));
@@ -297,10 +307,11 @@ void EncodeSamples(const Sample* samples, size_t n, uint8_t* out) {
       out);
 }
 
-void EncodeSampleArrays(size_t n, const Vec3f* positions, const Vec3f* directions, const uint16_t* colours,
-                        uint8_t* out) {
+void EncodeSampleArrays(size_t n, const Vec3f* positions, const Vec3f* directions, const Vec3f* normals,
+                        const uint16_t* colours, uint8_t* out) {
   EncodeChunks(
       n, [&](size_t i) -> const Vec3f& { return positions[i]; }, [&](size_t i) -> const Vec3f& { return directions[i]; },
+      [&](size_t i) -> const Vec3f& { return normals[i]; },
       [&](size_t i, uint8_t* o) {
         for (int k = 0; k < 3; ++k) PutU16(o + 16 + 2 * k, colours[3 * i + size_t(k)]);
         PutU16(o + 22, 0);
@@ -310,12 +321,14 @@ void EncodeSampleArrays(size_t n, const Vec3f* positions, const Vec3f* direction
 
 void EncodeSample(const Sample& s, uint8_t* out) { EncodeSamples(&s, 1, out); }
 
-Sample DecodeSample(const uint8_t* in) {
+Sample DecodeSample(const uint8_t* in, int recordBytes) {
   Sample s;
   s.position = EncodedPosition(in);
   s.direction = OctDecode(SnormToDouble(int16_t(GetU16(in + 12))), SnormToDouble(int16_t(GetU16(in + 14)))).cast<float>();
   for (int i = 0; i < 3; ++i) s.color[i] = float(GetU16(in + 16 + 2 * i) * (1.0 / 65535.0));
   s.repeat = (EncodedSampleFlags(in) & kSampleFlagRepeat) != 0;
+  if (recordBytes >= kSampleBytes)
+    s.normal = OctDecode(SnormToDouble(int16_t(GetU16(in + 24))), SnormToDouble(int16_t(GetU16(in + 26)))).cast<float>();
   return s;
 }
 
@@ -393,6 +406,7 @@ EncodedBlock EncodeBlock(const Block& block) {
   if (block.objectId < 0) { e.error = fmt::format("has object ID {}", block.objectId); return e; }
   const int64_t n = int64_t(block.samples.size());
   e.info.objectId = block.objectId;
+  e.info.validation = block.validation;
   e.info.count = n;
   e.info.bytes = n * kSampleBytes;
   e.bytes.resize(size_t(e.info.bytes));
@@ -476,6 +490,7 @@ SamplesIndex SamplesWriter::Finish(SamplesIndex index) {
   j["version"] = kSamplesVersion;
   j["sample_bytes"] = kSampleBytes;
   j["objects"] = index.objects;
+  if (!index.validationViews.empty()) j["validation_views"] = index.validationViews;
   j["background"] = {index.background.x(), index.background.y(), index.background.z()};
   const int64_t stored = index.StoredSamples(), padding = index.PaddingSamples();
   j["counts"] = {{"blocks", index.blocks.size()}, {"samples", stored}, {"padding", padding}, {"original", stored - padding}};
@@ -492,6 +507,7 @@ SamplesIndex SamplesWriter::Finish(SamplesIndex index) {
   const SampleStats& s = index.stats;
   j["stats"] = {{"samples_per_object", s.samplesPerObject},
                 {"training_pixels", s.trainingPixels},
+                {"held_out_pixels", s.heldOutPixels},
                 {"skipped",
                  {{"miss", s.skippedMiss}, {"masked", s.skippedMasked}, {"invalid_depth", s.skippedInvalidDepth},
                   {"outside_fov", s.skippedOutsideFov}}},
@@ -511,10 +527,10 @@ SamplesIndex SamplesWriter::Finish(SamplesIndex index) {
       const BlockInfo& x = index.blocks[b];
       fmt::format_to(std::back_inserter(out),
                      "{}\n  {{\"bounds\": {{\"max\": [{}, {}, {}], \"min\": [{}, {}, {}]}}, \"bytes\": {}, \"checksum\": \"{}\", "
-                     "\"count\": {}, \"file\": \"{}\", \"object\": {}, \"offset\": {}, \"padding\": {}}}",
+                     "\"count\": {}, \"file\": \"{}\", \"object\": {}, \"offset\": {}, \"padding\": {}{}}}",
                      b == 0 ? "" : ",", number(x.bounds.max.x()), number(x.bounds.max.y()), number(x.bounds.max.z()),
                      number(x.bounds.min.x()), number(x.bounds.min.y()), number(x.bounds.min.z()), x.bytes, Hex64(x.checksum),
-                     x.count, x.file, x.objectId, x.offset, x.paddingCount);
+                     x.count, x.file, x.objectId, x.offset, x.paddingCount, x.validation ? ", \"validation\": true" : "");
     }
     fmt::format_to(std::back_inserter(out), "{}]", index.blocks.empty() ? "" : "\n ");
     const size_t at = text.find("\"" + placeholder + "\"");
@@ -568,12 +584,22 @@ SamplesIndex ReadSamplesIndex(const std::string& folder) {
   const int64_t version = GetInt(j, "version", path, 1, std::numeric_limits<int>::max());
   if (version > kSamplesVersion)
     throw Error("{}: format version {} is newer than this smoe ({})", path, version, kSamplesVersion);
-  if (j.contains("sample_bytes") && GetInt(j, "sample_bytes", path) != kSampleBytes)
+  const int recordBytes = version >= 3 ? kSampleBytes : kSampleBytesV2;
+  if (j.contains("sample_bytes") && GetInt(j, "sample_bytes", path) != recordBytes)
     throw Error("{}: field 'sample_bytes' = {} but version {} stores {} bytes per sample", path, j["sample_bytes"].dump(),
-                version, kSampleBytes);
+                version, recordBytes);
 
   SamplesIndex index;
   index.version = int(version);
+  index.sampleBytes = recordBytes;
+  if (j.contains("validation_views")) {
+    const json& v = j["validation_views"];
+    if (!v.is_array()) throw Error("{}: field 'validation_views' must be an array of file paths", path);
+    for (size_t i = 0; i < v.size(); ++i) {
+      if (!v[i].is_string()) throw Error("{}: validation_views[{}] must be a string", path, i);
+      index.validationViews.push_back(v[i].get<std::string>());
+    }
+  }
   const json& objects = Field(j, "objects", path);
   if (!objects.is_array()) throw Error("{}: field 'objects' must be an array of names", path);
   for (size_t i = 0; i < objects.size(); ++i) {
@@ -598,7 +624,7 @@ SamplesIndex ReadSamplesIndex(const std::string& folder) {
     info.bounds.min = GetVec3(jbounds, "min", where + ": bounds");
     info.bounds.max = GetVec3(jbounds, "max", where + ": bounds");
     if (info.bounds.Empty()) throw Error("{}: bounds min > max", where);
-    const int64_t kMaxCount = std::numeric_limits<int64_t>::max() / kSampleBytes;
+    const int64_t kMaxCount = std::numeric_limits<int64_t>::max() / recordBytes;
     info.count = GetInt(jb, "count", where, 1, kMaxCount);
     info.paddingCount = GetInt(jb, "padding", where, 0, info.count);
     const json& jfile = Field(jb, "file", where);
@@ -607,9 +633,13 @@ SamplesIndex ReadSamplesIndex(const std::string& folder) {
     info.file = jfile.get<std::string>();
     info.offset = GetInt(jb, "offset", where);
     info.bytes = GetInt(jb, "bytes", where);
-    if (info.bytes != info.count * kSampleBytes)
+    if (info.bytes != info.count * recordBytes)
       throw Error("{}: {} bytes for {} samples (expected {} x {} = {})", where, info.bytes, info.count, info.count,
-                  kSampleBytes, info.count * kSampleBytes);
+                  recordBytes, info.count * recordBytes);
+    if (jb.contains("validation")) {
+      if (!jb["validation"].is_boolean()) throw Error("{}: field 'validation' must be true or false", where);
+      info.validation = jb["validation"].get<bool>();
+    }
     const json& jsum = Field(jb, "checksum", where);
     const std::string sum = jsum.is_string() ? jsum.get<std::string>() : std::string();
     if (sum.size() != 16 || !AllOf(sum, ::isxdigit))
@@ -652,6 +682,7 @@ SamplesIndex ReadSamplesIndex(const std::string& folder) {
                     index.objects.size());
     }
     if (s.contains("training_pixels")) st.trainingPixels = GetInt(s, "training_pixels", where);
+    if (s.contains("held_out_pixels")) st.heldOutPixels = GetInt(s, "held_out_pixels", where);
     if (s.contains("skipped")) {
       const json& k = s["skipped"];
       const std::string w = where + ": skipped";
@@ -697,18 +728,19 @@ const BlockInfo& CheckedBlock(const std::string& folder, const SamplesIndex& ind
 
 Block ReadBlock(const std::string& folder, const SamplesIndex& index, int block, int64_t maxSamples) {
   const BlockInfo& info = CheckedBlock(folder, index, block);
-  if (info.count <= 0 || info.bytes != info.count * kSampleBytes || info.offset < 0)
+  const int rb = index.sampleBytes;
+  if (info.count <= 0 || info.bytes != info.count * rb || info.offset < 0)
     throw Error("{}: block {} has inconsistent counts ({} samples, {} bytes)", IndexPath(folder), block, info.count, info.bytes);
   const std::string fp = FilePath(folder, info.file);
   const bool full = maxSamples <= 0 || maxSamples >= info.count;
   const int64_t n = full ? info.count : maxSamples;
-  const std::vector<uint8_t> buf = ReadRange(folder, info, block, info.offset, n * kSampleBytes);
+  const std::vector<uint8_t> buf = ReadRange(folder, info, block, info.offset, n * rb);
   if (full && BlockChecksum(index.version, buf.data(), buf.size()) != info.checksum)
     throw Error("{}: block {} checksum mismatch (corrupted file)", fp, block);
   Block out;
   out.objectId = info.objectId;
   out.bounds = info.bounds;
-  DecodeChecked(buf.data(), n, 0, fmt::format("{}: block {}", fp, block), out.samples);
+  DecodeChecked(buf.data(), n, rb, 0, fmt::format("{}: block {}", fp, block), out.samples);
   for (const Sample& s : out.samples) out.paddingCount += s.repeat ? 1 : 0;
   if (full && out.paddingCount != info.paddingCount)
     throw Error("{}: block {} holds {} repeats but the index says {}", fp, block, out.paddingCount, info.paddingCount);
@@ -718,15 +750,16 @@ Block ReadBlock(const std::string& folder, const SamplesIndex& index, int block,
 std::vector<Sample> ReadBlockSamples(const std::string& folder, const SamplesIndex& index, int block, int64_t first,
                                      int64_t count) {
   const BlockInfo& info = CheckedBlock(folder, index, block);
-  if (info.count <= 0 || info.bytes != info.count * kSampleBytes || info.offset < 0)
+  const int rb = index.sampleBytes;
+  if (info.count <= 0 || info.bytes != info.count * rb || info.offset < 0)
     throw Error("{}: block {} has inconsistent counts ({} samples, {} bytes)", IndexPath(folder), block, info.count, info.bytes);
   first = std::clamp<int64_t>(first, 0, info.count);
   count = std::clamp<int64_t>(count, 0, info.count - first);
   std::vector<Sample> out;
   if (count == 0) return out;
   const std::vector<uint8_t> buf =
-      ReadRange(folder, info, block, info.offset + first * kSampleBytes, count * kSampleBytes);
-  DecodeChecked(buf.data(), count, first, fmt::format("{}: block {}", FilePath(folder, info.file), block), out);
+      ReadRange(folder, info, block, info.offset + first * rb, count * rb);
+  DecodeChecked(buf.data(), count, rb, first, fmt::format("{}: block {}", FilePath(folder, info.file), block), out);
   return out;
 }
 

@@ -49,6 +49,8 @@ RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, con
   std::vector<int> obj(static_cast<size_t>(W) * H, -1);
   std::vector<float> u(static_cast<size_t>(W) * H * 6, 0.f);
   std::vector<char> hit(static_cast<size_t>(W) * H, 0);
+  const bool residual = model.HasResidual();
+  std::vector<float> normal(residual ? static_cast<size_t>(W) * H * 3 : 0, 0.f);
   const auto t0 = Clock::now();
   CastCamera(proxy, cam, T, [&](const PixelHit& h, int px) {
     hit[px] = 1;
@@ -59,7 +61,9 @@ RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, con
       up[j] = h.position[j];
       up[3 + j] = static_cast<float>(-h.direction[j]);
     }
-  });
+    if (residual)
+      for (int j = 0; j < 3; ++j) normal[static_cast<size_t>(px) * 3 + j] = h.normal[j];
+  }, residual);
   const auto t1 = Clock::now();
   // Pass 2: shading, per tile and per object.
   const int tilesX = (W + T - 1) / T, tilesY = (H + T - 1) / T;
@@ -70,7 +74,7 @@ RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, con
     const size_t tile = static_cast<size_t>(y0 / T) * tilesX + x0 / T;
     // Per-thread buffers: no allocation per tile once they have grown.
     thread_local std::vector<int> pix, objects;
-    thread_local std::vector<float> soa, rgb;
+    thread_local std::vector<float> soa, rgb, nsoa;
     objects.clear();
     for (int y = y0; y < y1; ++y)
       for (int x = x0; x < x1; ++x) {
@@ -100,11 +104,14 @@ RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, con
       rgb.resize(static_cast<size_t>(3) * n);
       for (int i = 0; i < n; ++i)
         for (int j = 0; j < 6; ++j) soa[static_cast<size_t>(j) * n + i] = u[static_cast<size_t>(pix[i]) * 6 + j];
+      if (residual) {
+        nsoa.resize(static_cast<size_t>(3) * n);
+        for (int i = 0; i < n; ++i)
+          for (int j = 0; j < 3; ++j) nsoa[static_cast<size_t>(j) * n + i] = normal[static_cast<size_t>(pix[i]) * 3 + j];
+      }
       const PointsSoA pts{soa.data(), n, n};
-      if (global)
-        EvaluateGlobal(model, pts, p.regression, p.background, rgb.data(), &tileStats[tile]);
-      else
-        EvaluateObject(model.objects[o], pts, p.regression, p.background, rgb.data(), &tileStats[tile]);
+      EvaluateLayers(model, global ? -1 : o, pts, residual ? nsoa.data() : nullptr, n, p.regression, p.background,
+                     rgb.data(), &tileStats[tile]);
       for (int i = 0; i < n; ++i)
         for (int c = 0; c < 3; ++c) img.rgb[static_cast<size_t>(pix[i]) * 3 + c] = ToByte(rgb[3 * i + c]);
     }

@@ -175,6 +175,29 @@ RayCaster::~RayCaster() = default;
 
 namespace {
 
+// The geometric normal (Embree's Ng, else the triangle's cross product, else -dir) and the
+// interpolated vertex normal of a hit, both unit; the geometric one faces against the ray and
+// the shading one is flipped to its side.
+void HitNormals(const TriangleMesh& mesh, const uint32_t* tri, const RTCRayHit& rh, const Vec3f& dir, Vec3f& geometric,
+                Vec3f& shading) {
+  Vec3f ng(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z);
+  if (!(ng.squaredNorm() > 0.f) || !ng.allFinite()) {
+    const Vec3f& p0 = mesh.positions[tri[0]];
+    ng = (mesh.positions[tri[1]] - p0).cross(mesh.positions[tri[2]] - p0);
+  }
+  if (!(ng.squaredNorm() > 0.f) || !ng.allFinite()) ng = -dir;
+  ng.normalize();
+  if (ng.dot(dir) > 0.f) ng = -ng;
+  geometric = ng;
+  Vec3f ns = ng;
+  if (!mesh.normals.empty()) {
+    const Vec3f n = Interpolate(mesh.normals, tri, rh.hit.u, rh.hit.v);
+    if (n.allFinite() && n.squaredNorm() > 1e-20f) ns = n.normalized();
+  }
+  if (ns.dot(ng) < 0.f) ns = -ns;
+  shading = ns;
+}
+
 // Fills a Hit from Embree's closest-hit record. Returns nullopt for records that cannot be
 // turned into a valid hit (e.g. a numerically degenerate triangle).
 std::optional<Hit> MakeHit(const Scene& scene, const std::vector<int>& objectOfGeometry, const Ray& ray,
@@ -193,24 +216,7 @@ std::optional<Hit> MakeHit(const Scene& scene, const std::vector<int>& objectOfG
   h.triangle = int(rh.hit.primID);
   h.material = mesh.triangleMaterial.empty() ? -1 : mesh.triangleMaterial[size_t(h.triangle)];
 
-  const Vec3f dir = ray.direction.cast<float>();
-  Vec3f ng(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z);
-  if (!(ng.squaredNorm() > 0.f) || !ng.allFinite()) {
-    const Vec3f& p0 = mesh.positions[tri[0]];
-    ng = (mesh.positions[tri[1]] - p0).cross(mesh.positions[tri[2]] - p0);
-  }
-  if (!(ng.squaredNorm() > 0.f) || !ng.allFinite()) ng = -dir;
-  ng.normalize();
-  if (ng.dot(dir) > 0.f) ng = -ng;
-  h.geometricNormal = ng;
-
-  Vec3f ns = ng;
-  if (!mesh.normals.empty()) {
-    const Vec3f n = Interpolate(mesh.normals, tri, u, v);
-    if (n.allFinite() && n.squaredNorm() > 1e-20f) ns = n.normalized();
-  }
-  if (ns.dot(ng) < 0.f) ns = -ns;
-  h.shadingNormal = ns;
+  HitNormals(mesh, tri, rh, ray.direction.cast<float>(), h.geometricNormal, h.shadingNormal);
   if (!mesh.uv0.empty()) h.uv = Interpolate(mesh.uv0, tri, u, v);
   if (!mesh.uv1.empty()) h.uv1 = Interpolate(mesh.uv1, tri, u, v);
   return h;
@@ -258,7 +264,7 @@ void RayCaster::IntersectCoherent(const std::vector<Ray>& rays, std::vector<std:
 }
 
 void RayCaster::IntersectFromOrigin(const Vec3d& origin, const Vec3d* directions, size_t n, float* distance,
-                                    int* objectId) const {
+                                    int* objectId, Vec3f* shadingNormal) const {
   constexpr size_t kStream = 256;
   RTCRayHit batch[kStream];
   RTCIntersectContext ctx;
@@ -281,6 +287,14 @@ void RayCaster::IntersectFromOrigin(const Vec3d& origin, const Vec3d* directions
                        rh.ray.tfar >= 0.f && rh.ray.tfar < 1e30f;
       objectId[begin + i] = hit ? objectOfGeometry[rh.hit.geomID] : -1;
       distance[begin + i] = hit ? rh.ray.tfar : 0.f;
+      if (!shadingNormal) continue;
+      Vec3f& ns = shadingNormal[begin + i];
+      ns = Vec3f::Zero();
+      if (!hit) continue;
+      const TriangleMesh& mesh = scene_.objects[size_t(objectId[begin + i])].mesh;
+      if (size_t(rh.hit.primID) >= mesh.TriangleCount()) continue;
+      Vec3f ng;
+      HitNormals(mesh, &mesh.indices[size_t(rh.hit.primID) * 3], rh, directions[begin + i].cast<float>(), ng, ns);
     }
   }
 }

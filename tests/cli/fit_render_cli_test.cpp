@@ -44,24 +44,37 @@ TEST(FitRenderCli, FitWritesModelLogAndSummaryLast) {
   ASSERT_FALSE(log["iterations"].empty());
   EXPECT_TRUE(log["iterations"][0].contains("validation_psnr"));
   EXPECT_EQ(log["params"]["kernels"], 96);
-  // The last line is the summary: fit: <K> kernels, validation PSNR <X> dB, <T> s
+  // The last line is the summary: fit: <K> kernels, validation PSNR <X> dB (held-out views), <T> s
   std::string last = p.log.substr(0, p.log.find_last_not_of('\n') + 1);
   last = last.substr(last.find_last_of('\n') + 1);
   std::smatch m;
-  ASSERT_TRUE(std::regex_match(last, m, std::regex(R"(fit: (\d+) kernels, validation PSNR ([0-9.]+) dB, [0-9.]+ s)")))
+  ASSERT_TRUE(std::regex_match(
+      last, m, std::regex(R"(fit: (\d+) kernels, validation PSNR ([0-9.]+) dB \(held-out views\), [0-9.]+ s)")))
       << last;
   EXPECT_LE(std::stoi(m[1]), 96);
-  // The summary reports the log's last validation PSNR.
-  const auto& lastIteration = log["iterations"].back();
-  ASSERT_TRUE(lastIteration.contains("validation_psnr")) << lastIteration.dump();
-  EXPECT_NEAR(std::stod(m[2]), lastIteration["validation_psnr"].get<double>(), 0.005) << last;
+  // Both layers ran, then the final iterations with the held-out views trained on.
+  EXPECT_EQ(log["validation_by"], "views");
+  EXPECT_GT(log["residual_kernels"].get<int>(), 0);
+  const auto& its = log["iterations"];
+  ASSERT_TRUE(its.back()["trained_on_held_out_views"].get<bool>());
+  // The summary reports the last validation PSNR of held-out views not yet trained on: the
+  // residual layer's last iteration before the final ones.
+  const nlohmann::json* lastHeldOut = nullptr;
+  for (const auto& it : its)
+    if (!it["trained_on_held_out_views"].get<bool>()) lastHeldOut = &it;
+  ASSERT_NE(lastHeldOut, nullptr);
+  EXPECT_EQ((*lastHeldOut)["layer"], "residual");
+  EXPECT_NEAR(std::stod(m[2]), (*lastHeldOut)["validation_psnr"].get<double>(), 0.005) << last;
+  EXPECT_NEAR(log["validation_psnr"].get<double>(), (*lastHeldOut)["validation_psnr"].get<double>(), 1e-9);
   // Golden value of this fixed pipeline (seed 3); the tolerance absorbs float differences
   // between CPUs (AVX2 or not), not a change of algorithm. The fit's minibatches follow the
   // blocks and the order inside them, so a new median selection moves it: 16.37 dB from
   // 2026-12-15 (std::nth_element on the items), 17.06 dB with a histogram selection (tried,
   // reverted), 17.45 dB since 2026-12-19 (sampling selection and a stable split, which keeps
-  // the same samples in each block, up to ties, in another order before the shuffle).
-  EXPECT_NEAR(std::stod(m[2]), 17.45, 0.5) << last;
+  // the same samples in each block, up to ties, in another order before the shuffle); 16.43 dB
+  // since 2026-12-24, when validation moved from held-out samples to a held-out view (a harder
+  // test: a view the model never saw) and the model got its residual layer.
+  EXPECT_NEAR(std::stod(m[2]), 16.43, 0.5) << last;
 }
 
 TEST(FitRenderCli, SameSeedSameBytesForAnyThreadCount) {

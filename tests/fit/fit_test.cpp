@@ -40,6 +40,7 @@ std::string MakeSamples(const std::vector<Truth>& truth, int64_t n, int blocks, 
     s.direction = (t.d + t.sd * Vec3d(rng.Normal(), rng.Normal(), rng.Normal())).normalized().cast<float>();
     s.color = (t.c + t.sc * Vec3d(rng.Normal(), rng.Normal(), rng.Normal())).cwiseMax(0.0).cwiseMin(1.0).cast<float>();
     if (colour) s.color = colour(s.position, s.direction);
+    s.normal = (s.direction + Vec3f(0, 0, 1)).normalized();
     Block& b = bl[i % blocks];
     b.objectId = 0;
     b.samples.push_back(s);
@@ -61,6 +62,7 @@ std::vector<Truth> ThreeKernels() {
 FitParams FullBatch(int K) {
   FitParams p;
   p.kernels = K;
+  p.residualShare = 0;  // the base layer's EM alone
   p.fullBatch = true;
   p.maxIters = 30;
   p.patience = 100;
@@ -201,6 +203,106 @@ TEST(Fit, ResumeContinuesIterations) {
   ASSERT_FALSE(b.log.empty());
   EXPECT_EQ(b.log.front().iteration, 4);
   EXPECT_EQ(b.model.fitParams["iterations"], 6);
+}
+
+// A glossy sphere under a distant light, seen from cameras far away: colour = a texture of the
+// position plus a highlight that is a function of the reflected direction alone. Each camera's
+// samples are the visible points of a point set; every 8th camera goes to validation blocks.
+struct GlossySet {
+  std::string dir;
+  int64_t training = 0, heldOut = 0;
+};
+GlossySet MakeGlossySamples(const std::string& name, uint64_t seed, float heldOutColourShift = 0.f) {
+  Rng rng(seed);
+  const Vec3f light = Vec3f(0.3f, 0.8f, 0.5f).normalized();
+  std::vector<Vec3f> points;
+  for (int i = 0; i < 6000; ++i)
+    points.push_back(Vec3f(float(rng.Normal()), float(rng.Normal()), float(rng.Normal())).normalized());
+  std::vector<Block> train(8), held(2);
+  GlossySet out;
+  for (int c = 0; c < 48; ++c) {
+    const Vec3f cam = Vec3f(float(rng.Normal()), float(rng.Normal()), float(rng.Normal())).normalized();
+    const bool isHeld = c % 8 == 4;
+    for (size_t i = 0; i < points.size(); ++i) {
+      const Vec3f& n = points[i];
+      if (n.dot(cam) < 0.2f) continue;
+      Sample s;
+      s.position = 0.5f * n;
+      s.direction = cam;
+      s.normal = n;
+      const Vec3f r = 2.f * n.dot(cam) * n - cam;
+      const float texture = 0.35f + 0.15f * std::sin(9 * n.x()) * std::cos(7 * n.y());
+      const float highlight = 0.6f * std::exp(-(1.f - r.dot(light)) / 0.02f);
+      s.color = Vec3f::Constant(std::min(1.f, texture + highlight + (isHeld ? heldOutColourShift : 0.f)));
+      std::vector<Block>& into = isHeld ? held : train;
+      into[i % into.size()].samples.push_back(s);
+      ++(isHeld ? out.heldOut : out.training);
+    }
+  }
+  for (Block& b : held) b.validation = true;
+  std::vector<Block> all = train;
+  all.insert(all.end(), held.begin(), held.end());
+  for (Block& b : all) {
+    b.objectId = 0;
+    Rng shuffle(seed, b.samples.size());
+    for (size_t i = b.samples.size(); i > 1; --i) std::swap(b.samples[i - 1], b.samples[shuffle.UniformInt(uint32_t(i))]);
+  }
+  SamplesIndex index;
+  index.objects = {"sphere"};
+  index.stats.trainingPixels = out.training + out.heldOut;
+  out.dir = test::TempDir() + "/" + name;
+  WriteSamples(out.dir, all, index);
+  return out;
+}
+
+// The residual layer (reflected directions, wide in position) carries the highlight to views
+// between the training cameras, where the base layer alone, local in position and direction,
+// cannot: on held-out views it must gain at least 2 dB at the same kernel budget.
+TEST(Fit, ResidualLayerCarriesAHighlightToHeldOutViews) {
+  const GlossySet set = MakeGlossySamples("glossy", 11);
+  FitParams p;
+  p.kernels = 600;
+  p.maxIters = 40;
+  p.finalIters = 0;
+  const FitResult layered = FitSamples(set.dir, p);
+  p.residualShare = 0;
+  const FitResult baseOnly = FitSamples(set.dir, p);
+  EXPECT_EQ(layered.validationBy, "views");
+  EXPECT_GT(layered.validationSamples, 0);
+  EXPECT_EQ(layered.model.ResidualKernelCount(), 150);
+  EXPECT_EQ(baseOnly.model.ResidualKernelCount(), 0);
+  EXPECT_GT(layered.psnr, baseOnly.psnr + 2.0) << "layered " << layered.psnr << " dB, base only " << baseOnly.psnr;
+  // Quantisation costs at most 0.1 dB of it.
+  EXPECT_GT(layered.storedPsnr, layered.finalPsnr - 0.1);
+}
+
+// Held-out views never reach the training statistics before step 8: the same training blocks
+// with other held-out colours give the same model bytes; with final iterations they train.
+TEST(Fit, HeldOutViewsTrainOnlyInTheFinalIterations) {
+  const GlossySet a = MakeGlossySamples("a", 12), b = MakeGlossySamples("b", 12, 0.3f);
+  FitParams p;
+  p.kernels = 200;
+  p.maxIters = 8;
+  p.finalIters = 0;
+  const FitResult ra = FitSamples(a.dir, p), rb = FitSamples(b.dir, p);
+  // The validation PSNR is stored in the model: compare the kernels.
+  ASSERT_EQ(ra.model.KernelCount(), rb.model.KernelCount());
+  for (size_t k = 0; k < ra.model.objects[0].kernels.size(); ++k)
+    ASSERT_EQ(ra.model.objects[0].kernels[k].mean, rb.model.objects[0].kernels[k].mean) << k;
+  for (size_t k = 0; k < ra.model.objects[0].residual.size(); ++k)
+    ASSERT_EQ(ra.model.objects[0].residual[k].cov, rb.model.objects[0].residual[k].cov) << k;
+  EXPECT_GT(ra.psnr, rb.psnr + 3.0);  // b's held-out colours are off by 0.3: its validation says so
+  p.finalIters = 3;
+  const FitResult fa = FitSamples(a.dir, p), fb = FitSamples(b.dir, p);
+  EXPECT_NE(fa.model.objects[0].kernels[0].mean, fb.model.objects[0].kernels[0].mean);
+  EXPECT_EQ(fa.finalIters, 3);
+  int finals[2] = {0, 0};
+  for (const FitIteration& it : fa.log)
+    if (it.final) ++finals[it.layer];
+  EXPECT_EQ(finals[0], 3);
+  EXPECT_EQ(finals[1], 3);
+  // The reported validation PSNR is the one before the held-out views trained.
+  EXPECT_DOUBLE_EQ(fa.psnr, ra.psnr);
 }
 
 TEST(Fit, ShareKernels) {

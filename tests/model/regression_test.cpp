@@ -305,7 +305,7 @@ TEST(Regression, GlobalModeMixesObjects) {
   const PreparedModel pm = PrepareModel(m, RegressionParams());
   Vec6f u = m.objects[0].kernels[0].mean.head<6>().cast<float>();
   float rgb[3];
-  EvaluateGlobal(pm, PointsSoA{u.data(), 1, 1}, RegressionParams(), Vec3f::Zero(), rgb);
+  EvaluateGlobal(pm.objects, PointsSoA{u.data(), 1, 1}, RegressionParams(), Vec3f::Zero(), rgb);
   for (float c : rgb) EXPECT_TRUE(c >= 0 && c <= 1);
 }
 

@@ -195,21 +195,31 @@ TEST(Preprocess, SamplesLieOnTheAnalyticSurfaces) {
   int64_t plane = 0, sphere = 0;
   for (const auto& [o, s] : AllSamples(out)) {
     EXPECT_NEAR(s.direction.norm(), 1.f, 1e-4f);
+    // The proxy's shading normal, on the side of the camera that saw the sample.
+    EXPECT_NEAR(s.normal.norm(), 1.f, 1e-4f);
+    EXPECT_GT(s.normal.dot(s.direction), 0.f);
     if (index.objects[size_t(o)] == "plane") {
       ASSERT_NEAR(s.position.y(), 0.f, 1e-4f * diag);
+      ASSERT_NEAR(std::abs(s.normal.y()), 1.f, 1e-4f);
       ++plane;
     } else {
       ASSERT_EQ(index.objects[size_t(o)], "group/sphere");
       const float r = (s.position - kSphereCenter).norm();
       ASSERT_LE(r, kSphereRadius + 1e-4f * diag);
       ASSERT_GE(r, kSphereRadius - sagitta - 1e-4f * diag);
+      // Interpolated vertex normals of the icosphere: within a facet's turn of the radius.
+      ASSERT_GT(s.normal.dot((s.position - kSphereCenter).normalized()), std::cos(0.05f));
       ++sphere;
     }
   }
   EXPECT_GT(plane, 1000);
   EXPECT_GT(sphere, 100);
   EXPECT_EQ(index.stats.trainingPixels, int64_t(ds.Split("train").size()) * 48 * 48);
-  EXPECT_EQ(index.stats.samplesPerObject[0] + index.stats.samplesPerObject[1] + index.stats.skippedMiss,
+  // Every pixel is a sample, a miss or a pixel of a held-out view (every 8th by default).
+  const int64_t heldOut = int64_t(index.validationViews.size()) * 48 * 48;
+  EXPECT_GT(heldOut, 0);
+  EXPECT_EQ(index.stats.heldOutPixels, heldOut);
+  EXPECT_EQ(index.stats.samplesPerObject[0] + index.stats.samplesPerObject[1] + index.stats.skippedMiss + heldOut,
             index.stats.trainingPixels);
   // The background estimate is the median of the pixels that miss the proxy: the capture's.
   EXPECT_GT(index.stats.skippedMiss, 0);
@@ -232,7 +242,7 @@ TEST(Preprocess, EveryPixelWhoseRayHitsGivesASample) {
   for (int f : ds.Split("train")) {
     const Camera& cam = ds.frames[size_t(f)].camera;
     const ViewSamples v = ReprojectView(ds, f, caster, p, true, {});
-    std::vector<Vec3f> expected;
+    std::vector<Vec3f> expected, expectedNormal;
     Bounds3f box;
     for (const Vec3f& q : sphereOnly.objects[0].mesh.positions) box.Extend(q);
     double u0 = 1e300, u1 = -1e300, v0 = 1e300, v1 = -1e300;
@@ -250,12 +260,64 @@ TEST(Preprocess, EveryPixelWhoseRayHitsGivesASample) {
         ASSERT_TRUE(ray.has_value());
         const auto hit = caster.Intersect(*ray);
         if (hit) expected.push_back((ray->origin + double(hit->distance) * ray->direction).cast<float>());
+        if (hit) expectedNormal.push_back(hit->shadingNormal);
       }
     ASSERT_EQ(v.samples.size(), expected.size()) << "frame " << f;
-    for (size_t i = 0; i < expected.size(); ++i)
+    for (size_t i = 0; i < expected.size(); ++i) {
       ASSERT_LT((v.samples[i].position - expected[i]).norm(), 1e-5f) << "frame " << f << " sample " << i;
+      // The lean stream query gives the normal of the full intersection.
+      ASSERT_LT((v.samples[i].normal - expectedNormal[i]).norm(), 2e-4f) << "frame " << f << " sample " << i;
+    }
   }
   EXPECT_GT(outsideRect, pixels / 5);  // the cull has pixels to skip
+}
+
+// --holdout-views: the held-out views' samples are exactly the validation blocks' samples, and
+// none of their pixels reaches the training blocks or the training statistics.
+TEST(Preprocess, HeldOutViewsGoToValidationBlocksOnly) {
+  const Scene scene = PlaneAndSphere();
+  const Dataset& ds = Captured(CameraModel::Pinhole);
+  const RayCaster caster(scene);
+  PreprocessParams p;
+  p.partition.blockSamples = 512;
+  p.holdoutViews = 4;  // of the 8 training views, positions 2 and 6
+  const std::string out = test::TempDir() + "/samples";
+  const SamplesIndex index = Preprocess(ds, scene, p, out);
+  const std::vector<int> train = ds.Split("train");
+  ASSERT_EQ(train.size(), 8u);
+  std::vector<std::tuple<int, Sample>> heldOut, kept;
+  int64_t keptMisses = 0;
+  for (size_t i = 0; i < train.size(); ++i) {
+    const ViewSamples v = ReprojectView(ds, train[i], caster, p, true, {});
+    auto& into = i == 2 || i == 6 ? heldOut : kept;
+    for (size_t k = 0; k < v.samples.size(); ++k) into.push_back({v.objectIds[k], v.samples[k]});
+    if (i != 2 && i != 6) keptMisses += v.skippedMiss;
+  }
+  ASSERT_FALSE(heldOut.empty());
+  std::vector<std::tuple<int, Sample>> validation, training;
+  for (size_t b = 0; b < index.blocks.size(); ++b)
+    for (const Sample& s : ReadBlock(out, index, int(b)).samples)
+      if (!s.repeat) (index.blocks[b].validation ? validation : training).push_back({index.blocks[b].objectId, s});
+  EXPECT_EQ(Multiset(validation), Multiset(heldOut));
+  EXPECT_EQ(Multiset(training), Multiset(kept));
+  ASSERT_EQ(index.validationViews.size(), 2u);
+  EXPECT_EQ(index.validationViews[0], ds.frames[size_t(train[2])].filePath);
+  EXPECT_EQ(index.validationViews[1], ds.frames[size_t(train[6])].filePath);
+  EXPECT_EQ(index.stats.samplesPerObject[0] + index.stats.samplesPerObject[1], int64_t(kept.size()));
+  EXPECT_EQ(index.stats.skippedMiss, keptMisses);
+  EXPECT_EQ(index.stats.heldOutPixels, 2 * 48 * 48);
+  EXPECT_EQ(index.stats.trainingPixels, 8 * 48 * 48);
+  EXPECT_EQ(index.params["holdout_views"], 4);
+  // Read back from disk, the marks and the list are the same.
+  const SamplesIndex back = ReadSamplesIndex(out);
+  EXPECT_EQ(back.validationViews, index.validationViews);
+  for (size_t b = 0; b < back.blocks.size(); ++b) EXPECT_EQ(back.blocks[b].validation, index.blocks[b].validation);
+  // --holdout-views 0 keeps every view for training.
+  p.holdoutViews = 0;
+  const SamplesIndex none = Preprocess(ds, scene, p, test::TempDir() + "/none");
+  EXPECT_TRUE(none.validationViews.empty());
+  for (const BlockInfo& b : none.blocks) EXPECT_FALSE(b.validation);
+  EXPECT_EQ(none.stats.heldOutPixels, 0);
 }
 
 TEST(Preprocess, ReprojectedSampleLandsOnPixelOfSameColour) {

@@ -34,6 +34,7 @@ Sample RandomSample(Rng& rng) {
   s.direction = RandomUnit(rng);
   s.color = Vec3f(rng.Uniform(), rng.Uniform(), rng.Uniform());
   s.repeat = rng.UniformInt(4) == 0;
+  s.normal = RandomUnit(rng);
   return s;
 }
 
@@ -122,6 +123,7 @@ TEST(SampleEncoding, RoundTripWithinTheDerivedBounds) {
     Sample s;
     s.position = Vec3f(float(i) * 0.37f - 5.f, -float(i) * 1e-3f, 3.14159f);
     s.direction = dirs[i];
+    s.normal = dirs[(i * 7 + 3) % dirs.size()];
     s.color = Vec3f(rng.Uniform(), rng.Uniform(), float(i % 3) * 0.5f);
     s.repeat = (i % 2) == 1;
     uint8_t b[kSampleBytes];
@@ -132,6 +134,8 @@ TEST(SampleEncoding, RoundTripWithinTheDerivedBounds) {
     const double err = AngleBetween(d.direction, s.direction);
     maxErr = std::max(maxErr, err);
     ASSERT_LE(err, bound + 1e-6) << "direction " << s.direction.transpose();
+    // The normal is stored as the direction is, with the same bound.
+    ASSERT_LE(AngleBetween(d.normal, s.normal), bound + 1e-6) << "normal " << s.normal.transpose();
     for (int c = 0; c < 3; ++c) ASSERT_LE(std::abs(d.color[c] - s.color[c]), 0.5 / 65535 + 1e-7) << "colour " << c;
     EXPECT_EQ(d.repeat, s.repeat);
     EXPECT_EQ(EncodedSampleFlags(b), s.repeat ? kSampleFlagRepeat : 0);
@@ -275,19 +279,20 @@ TEST(SampleEncoding, ArraysGiveTheBytesOfSamples) {
   Rng rng(59);
   const size_t n = 700;
   std::vector<Sample> samples(n);
-  std::vector<Vec3f> positions(n), directions(n);
+  std::vector<Vec3f> positions(n), directions(n), normals(n);
   std::vector<uint16_t> colours(3 * n);
   for (size_t i = 0; i < n; ++i) {
     Sample& s = samples[i];
     s.position = positions[i] = Vec3f(float(rng.Normal()), float(rng.Normal()), float(rng.Normal()));
     s.direction = directions[i] = Vec3f(float(rng.Normal()), float(rng.Normal()), float(rng.Normal()));
+    s.normal = normals[i] = Vec3f(float(rng.Normal()), float(rng.Normal()), float(rng.Normal()));
     // Out of range and non-finite channels too: QuantiseColour clamps as EncodeSample does.
     s.color = Vec3f(1.2f * rng.Uniform() - 0.1f, rng.Uniform(), i % 31 == 0 ? std::nanf("") : rng.Uniform());
     for (int k = 0; k < 3; ++k) colours[3 * i + size_t(k)] = QuantiseColour(s.color[k]);
   }
   std::vector<uint8_t> want(n * kSampleBytes), got(n * kSampleBytes, 0xAB);
   EncodeSamples(samples.data(), n, want.data());
-  EncodeSampleArrays(n, positions.data(), directions.data(), colours.data(), got.data());
+  EncodeSampleArrays(n, positions.data(), directions.data(), normals.data(), colours.data(), got.data());
   for (size_t i = 0; i < n; ++i)
     ASSERT_EQ(std::memcmp(want.data() + i * kSampleBytes, got.data() + i * kSampleBytes, kSampleBytes), 0) << "sample " << i;
   EXPECT_EQ(QuantiseColour(0.5f), 32768);
@@ -330,25 +335,50 @@ TEST(Checksum, Xxh3TestVectors) {
   EXPECT_EQ(BlockChecksum(1, "a", 1), Checksum64("a", 1));
 }
 
-// Version 1 folders (FNV-1a block checksums) are still read and verified.
-TEST(SamplesFolder, Version1ChecksumsAreStillVerified) {
-  const std::string dir = test::TempDir() + "/SAMPLES";
-  WriteSamples(dir, MakeBlocks(3, 40, 1, 3), MakeIndex(1));
-  const std::string path = dir + "/index.json";
-  json j = ReadJson(path);
-  const std::string file = ReadFile(dir + "/blocks-000.bin");
-  j["version"] = 1;
-  WriteJson(path, j);
-  // Same bytes, but version 1 checks them against FNV-1a: the XXH3 sums no longer match.
-  Contains(ErrorOf([&] { ReadBlock(dir, ReadSamplesIndex(dir), 0); }), "block 0 checksum mismatch");
-  for (json& b : j["blocks"]) {
-    const uint64_t sum = Checksum64(file.data() + b["offset"].get<int64_t>(), b["bytes"].get<size_t>());
-    b["checksum"] = fmt::format("{:016x}", sum);
+// Folders of format versions 1 and 2 (24-byte records without a normal; version 1 with FNV-1a
+// block checksums) are still read and verified; their normals read as zero.
+TEST(SamplesFolder, OlderVersionsAreStillReadAndVerified) {
+  for (const int version : {1, 2}) {
+    const std::string dir = test::TempDir() + fmt::format("/SAMPLES{}", version);
+    const std::vector<Block> blocks = MakeBlocks(3, 40, 1, 3);
+    WriteSamples(dir, blocks, MakeIndex(1));
+    const std::string path = dir + "/index.json";
+    json j = ReadJson(path);
+    // The same records without their last 4 bytes (the normal), at the offsets of 24-byte records.
+    const std::string file = ReadFile(dir + "/blocks-000.bin");
+    std::string old;
+    for (size_t at = 0; at + kSampleBytes <= file.size(); at += kSampleBytes) old += file.substr(at, kSampleBytesV2);
+    WriteFileAtomically(dir + "/blocks-000.bin", old);
+    j["version"] = version;
+    j["sample_bytes"] = kSampleBytesV2;
+    int64_t offset = 0;
+    for (json& b : j["blocks"]) {
+      const int64_t bytes = b["count"].get<int64_t>() * kSampleBytesV2;
+      b["offset"] = offset;
+      b["bytes"] = bytes;
+      b["checksum"] = fmt::format("{:016x}", FastChecksum64(old.data() + offset, size_t(bytes)));
+      offset += bytes;
+    }
+    WriteJson(path, j);
+    if (version == 1)  // version 1 checks the blocks against FNV-1a: the XXH3 sums do not match
+      Contains(ErrorOf([&] { ReadBlock(dir, ReadSamplesIndex(dir), 0); }), "block 0 checksum mismatch");
+    for (json& b : j["blocks"])
+      b["checksum"] = fmt::format("{:016x}", BlockChecksum(version, old.data() + b["offset"].get<int64_t>(),
+                                                           b["bytes"].get<size_t>()));
+    WriteJson(path, j);
+    const SamplesIndex index = ReadSamplesIndex(dir);
+    EXPECT_EQ(index.version, version);
+    EXPECT_EQ(index.sampleBytes, kSampleBytesV2);
+    for (int b = 0; b < 3; ++b) {
+      const Block got = ReadBlock(dir, index, b);
+      ASSERT_EQ(got.samples.size(), blocks[size_t(b)].samples.size());
+      for (size_t i = 0; i < got.samples.size(); ++i) {
+        EXPECT_EQ(got.samples[i].position, blocks[size_t(b)].samples[i].position);
+        EXPECT_EQ(got.samples[i].normal, Vec3f::Zero());
+      }
+      EXPECT_EQ(ReadBlockSamples(dir, index, b, 5, 10).size(), 10u);
+    }
   }
-  WriteJson(path, j);
-  const SamplesIndex index = ReadSamplesIndex(dir);
-  EXPECT_EQ(index.version, 1);
-  for (int b = 0; b < 3; ++b) EXPECT_EQ(int64_t(ReadBlock(dir, index, b).samples.size()), index.blocks[size_t(b)].count);
 }
 
 TEST(SamplesFolder, WriteReadRoundTripOverSeveralFiles) {
@@ -526,13 +556,13 @@ TEST(SamplesFolder, IndexErrorsAreClear) {
     WriteJson(path, j);
     Contains(ErrorOf([&] { ReadSamplesIndex(dir); }), part);
   };
-  expectError([](json& j) { j["version"] = 3; }, "SAMPLES/index.json: format version 3 is newer than this smoe (2)");
+  expectError([](json& j) { j["version"] = 4; }, "SAMPLES/index.json: format version 4 is newer than this smoe (3)");
   expectError([](json& j) { j["version"] = "one"; }, "SAMPLES/index.json: field 'version' must be an integer");
   expectError([](json& j) { j["format"] = "smoe-model"; }, "not a smoe SAMPLES index");
   expectError([](json& j) { j.erase("blocks"); }, "SAMPLES/index.json: missing field 'blocks'");
   expectError([](json& j) { j["blocks"][1]["object"] = 2; },
               "SAMPLES/index.json: block 1: object ID 2 is out of range (the index names 2 objects)");
-  expectError([](json& j) { j["blocks"][2]["bytes"] = 11 * kSampleBytes + 1; }, "block 2: 265 bytes for 12 samples");
+  expectError([](json& j) { j["blocks"][2]["bytes"] = 11 * kSampleBytes + 1; }, "block 2: 309 bytes for 12 samples");
   expectError([](json& j) { j["blocks"][0]["count"] = 0; }, "block 0: field 'count' = 0 is out of range");
   expectError([](json& j) { j["blocks"][0]["padding"] = 1000; }, "block 0: field 'padding' = 1000 is out of range");
   expectError([](json& j) { j["blocks"][0]["offset"] = -5; }, "block 0: field 'offset' = -5 is out of range");

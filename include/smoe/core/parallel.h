@@ -10,6 +10,12 @@ namespace smoe {
 /// partial results reduced in chunk order are identical for any thread count.
 void ParallelFor(int64_t n, int64_t chunk, const std::function<void(int64_t begin, int64_t end)>& body);
 
+/// Calls body(i) for every i in [0, n) in parallel (one item per task). An exception thrown by
+/// an item does not stop the others; once all have run, the one of the lowest index is rethrown
+/// with its own type (one std::exception_ptr per item), so which error a caller sees does not
+/// depend on the thread count, and an Interrupted stays an Interrupted.
+void ParallelForEach(int64_t n, const std::function<void(int64_t i)>& body);
+
 /// An ordered pipeline over items [0, n): work(i) runs in parallel, for at most `inFlight` items
 /// at a time; consume(i) runs on one thread at a time, in index order, after work(i) finished,
 /// overlapping the work of later items. Items whose work is done but not yet consumed count as in

@@ -1,12 +1,15 @@
 #pragma once
-/// Fitting per-object SMoE models to SAMPLES by minibatch (stepwise) EM (issue 4).
+/// Fitting per-object SMoE models to SAMPLES by minibatch (stepwise) EM (issue 4), in two
+/// layers (kernel.h, regression.h "Layers"): a base layer over (x, d, c), then a residual layer
+/// over (x, r, (c - base + 1) / 2) with r the view direction reflected about the proxy normal.
 ///
-/// Per object (objects in parallel; lock-step iterations so that validation is global):
-///  1. Initialisation (init.cpp): the kernel budget is shared across objects in proportion to
-///     their training samples (largest remainders; at least one kernel per object with samples);
-///     seeds by k-means++ per block over a prefix subsample (pooled over the object's blocks
-///     when it has fewer kernels than blocks), in the scaled 9-D space
-///       x / s_x,  d / 0.5,  c / 0.1,  s_x = (object bounding-box diagonal) / sqrt(K_o),
+/// Per object (objects in parallel; lock-step iterations so that validation is global), for
+/// each layer in turn:
+///  1. Initialisation (init.cpp): the layer's kernel budget is shared across objects in
+///     proportion to their training samples (largest remainders; at least one kernel per object
+///     with samples); seeds by k-means++ per block over a prefix subsample (pooled over the
+///     object's blocks when it has fewer kernels than blocks), in the scaled 9-D space
+///       x / s_x,  u / 0.5,  c / 0.1,  s_x = (object bounding-box diagonal) / sqrt(K_o),
 ///     i.e. one typical kernel spacing on the surface, a 29-degree turn of direction and a
 ///     colour difference of 0.1 count the same; covariances from the scatter of each seed's
 ///     cluster, shrunk towards diag((s_x/2)^2, 0.1^2, 0.05^2) with 10 pseudo-samples, plus the
@@ -17,29 +20,44 @@
 ///     2000; Cappe & Moulines 2009; schedule of Liang & Klein 2009, "Online EM for unsupervised
 ///     models"): s <- (1 - eta_t) s + eta_t s_hat(minibatch), eta_t = (t + stepOffset)^-stepPower,
 ///     0.5 < stepPower <= 1 (sum eta = inf, sum eta^2 < inf); fullBatch uses all training samples
-///     with eta = 1, i.e. classic EM. The M-step sets pi = s0 / sum s0, mu = s1 / s0,
+///     with eta = 1, i.e. classic EM. The M-step (mstep.cpp) sets pi = s0 / sum s0, mu = s1 / s0,
 ///     Sigma = s2 / s0 - mu mu^T + R with the regulariser R = diag(f_x^2 I, f_d^2 I, f_c^2 I):
 ///     every eigenvalue of Sigma is at least min(f)^2 and each group's conditional variance at
-///     least its own f^2 (f_x = posFloor x object diagonal, f_d = dirFloor, f_c = colorFloor).
+///     least its own f^2 (f_x = posFloor x object diagonal, f_d = dirFloor, f_c = colorFloor; the
+///     residual layer has its own residualPosFloor and residualDirFloor).
 ///     The direction floor matters most: a surface point is seen from a few discrete camera
 ///     directions, and without a wide floor EM spends kernels on spikes around each camera's
-///     direction (likelihood up, colour error up). On the still-life scene (40 views, 8192
-///     kernels) validation PSNR after 20 iterations was 22.4 dB at f_d = 0.01, 25.7 dB at 0.1,
-///     27.9 dB at 0.2 and 28.2 dB at 0.3.
-///  3. Truncated E-step: a sample is evaluated against the kernels whose position extent
-///     (truncation standard deviations per axis) contains it, found through the kernel BVH
-///     (rebuilt every iteration); a sample that no extent contains is evaluated against all.
+///     direction (likelihood up, colour error up).
+///  3. Truncated E-step (estep.cpp): a sample is evaluated against the kernels whose position
+///     extent (truncation standard deviations per axis) contains it, found through the kernel
+///     BVH (rebuilt every iteration); a sample that no extent contains is evaluated against all.
 ///     Sufficient statistics are summed per kernel in sample order (a counting sort of the
 ///     responsibilities), so results do not depend on the thread count.
 ///  4. Kernels whose expected sample count s0 N_o falls below minSupport are re-seeded at the
 ///     minibatch samples with the largest colour error of the current regression (distinct, in
 ///     order of error), taking half the statistical mass of the kernel most responsible there.
-///  5. Optional gradient refinement (refine > 0 epochs, refine.h): Adam on the colour error of
-///     the regression over up to refineSamples training samples, after EM.
-///  6. Validation: the last validationFraction of every block (at most validationMax samples in
-///     all) is never trained on; its colour PSNR (10 log10(1 / MSE), RGB in [0, 1]) is measured
-///     after every iteration. The fit stops when it improved by less than tol dB over the last
-///     patience iterations, at maxIters, or at timeLimit seconds (the only non-deterministic stop).
+///  5. Optional gradient refinement of the base layer (refine > 0 epochs, refine.h): Adam on the
+///     colour error of the regression over up to refineSamples training samples, after its EM.
+///  6. Validation and stopping: SAMPLES made with held-out views (preprocess --holdout-views,
+///     blocks marked validation) give the validation PSNR on those views' samples, which are
+///     exactly the pixels `smoe render` casts onto the proxy from those cameras (at most
+///     viewValidationMax samples, a uniform subsample); without them, the held-out samples
+///     below give it. Independently the last validationFraction of every training block (at
+///     most validationMax samples) is never trained on, and its PSNR is logged as the
+///     sample validation PSNR: how well the layer fits the training views. PSNR is 10 log10(1 /
+///     MSE) of RGB in [0, 1]; in the residual stage it is that of the final colour. A layer
+///     stops when its validation PSNR improved by less than tol dB over the last patience
+///     iterations, at maxIters, or at its share of timeLimit seconds (the only non-deterministic
+///     stop; the base layer may use 1 - residualShare of it).
+///  7. The residual layer (residualShare > 0 and SAMPLES with normals, version 3): every
+///     sample's target becomes (x, r, (c - base(x, d) + 1) / 2) with the fitted base layer, and
+///     steps 1-4 and 6 run again with residualShare of the kernel budget and the residual floors.
+///     Its position floor is wide (a highlight's kernel spans the surface that reflects it) and
+///     its direction floor narrow.
+///  8. With held-out views, once both layers have stopped, the held-out views join the training
+///     blocks for finalIters more iterations of the base layer, then (its colour errors
+///     recomputed) of the residual layer, so that the model is made from every view; the
+///     validation PSNR reported is the one before (after, those views are no longer held out).
 #include <cstdint>
 #include <functional>
 #include <nlohmann/json.hpp>
@@ -47,6 +65,7 @@
 #include <vector>
 
 #include "smoe/model/kernel.h"
+#include "smoe/model/model_io.h"
 
 namespace smoe {
 
@@ -78,27 +97,46 @@ struct FitParams {
   int refine = 0;                 ///< --refine: epochs of gradient refinement after EM (refine.h).
   double refineRate = 2e-3;       ///< Adam step relative to each parameter's scale.
   int64_t refineSamples = 200000; ///< Training samples refined on (a prefix of every block's training part).
+  double residualShare = 0.25;    ///< --residual-share: part of the budget for the residual layer (0 = none).
+  double residualPosFloor = 0.01; ///< Residual layer: position floor, x object diagonal.
+  double residualDirFloor = 0.05; ///< Residual layer: direction floor (reflected directions).
+  int64_t viewValidationMax = 50000;  ///< Samples of held-out views validated on (a uniform subsample).
+  ModelWriteParams storage;       ///< How the model is stored (quantised by default; --lossless: float32).
+  int finalIters = 10;            ///< --final-iters: step 8's iterations per layer (0: held-out views never train).
 
   void Validate() const;          ///< Throws smoe::Error naming the parameter.
   nlohmann::json ToJson() const;  ///< Stored in the model: everything but threads and paths.
 };
 
 struct FitIteration {
-  int iteration = 0;              ///< 1-based, counting from a resumed model's iterations.
+  int layer = 0;                  ///< 0 base, 1 residual.
+  int iteration = 0;              ///< 1-based within the layer, counting from a resumed model's iterations.
+  bool final = false;             ///< Step 8: the held-out views are trained on (validation no longer held out).
   double logLikelihood = 0;       ///< Mean log density of the minibatch samples (9-D).
-  double validationPsnr = 0;
+  double validationPsnr = 0;      ///< Held-out views (or held-out samples without them): the stopping rule's.
+  double sampleValidationPsnr = 0;  ///< Held-out samples of the training views.
   int64_t alive = 0;              ///< Kernels with support.
   int64_t reseeded = 0;
   double seconds = 0;             ///< Since the start of the fit.
 };
 
 struct FitResult {
-  Model model;
-  std::vector<FitIteration> log;
-  std::string stop;               ///< "converged", "max-iters" or "time-limit".
+  Model model;                    ///< As fitted: WriteModel(path, model, FitParams::storage) stores it.
+  std::vector<FitIteration> log;  ///< Both layers' iterations, base first.
+  std::string stop;               ///< The last layer's: "converged", "max-iters" or "time-limit".
+  std::string baseStop, residualStop;
+  std::string validationBy;       ///< "views" (held-out views) or "samples".
   double seconds = 0;
   double initialPsnr = 0;         ///< Validation PSNR of the initial model.
-  int64_t validationSamples = 0;
+  double residualInitialPsnr = 0; ///< ... of the base layer with the initial residual layer.
+  double basePsnr = 0;            ///< Validation PSNR of the base layer alone (after refinement).
+  double psnr = 0;                ///< Validation PSNR of the model as fitted.
+  double finalPsnr = 0;           ///< ... of the final model (after step 8: on samples no longer held out).
+  double storedPsnr = 0;          ///< ... of the final model as stored (FitParams::storage): the encoding's
+                                  ///< cost is storedPsnr - finalPsnr.
+  int finalIters = 0;             ///< Step 8's iterations per layer that ran.
+  int64_t validationSamples = 0;  ///< Of held-out views (0: validation on held-out samples).
+  int64_t sampleValidationSamples = 0;
   double refinePsnrBefore = 0, refinePsnrAfter = 0;  ///< Validation PSNR around the refinement.
   std::vector<double> refineEpochMse;                ///< Training MSE (per channel) per epoch, summed over objects.
   double refineInitialMse = 0;
@@ -108,12 +146,16 @@ struct FitResult {
 FitResult FitSamples(const std::string& samplesFolder, const FitParams& params,
                      const std::function<void(const FitIteration&)>& onIteration = {});
 
-/// Kernels per object (by object ID) for a budget (largest remainders, >= 1 per object with
-/// samples, 0 for objects without samples, at most max(1, samples / 8) each).
-std::vector<int64_t> ShareKernels(const std::vector<int64_t>& samplesPerObject, int64_t budget, int perObject);
+/// Kernels per object (by object ID) for a budget (largest remainders, >= minimum per object with
+/// samples, 0 for objects without samples, at most max(1, samples / 8) each). The residual layer
+/// takes minimum 0: an object whose share rounds to nothing has no residual layer.
+std::vector<int64_t> ShareKernels(const std::vector<int64_t>& samplesPerObject, int64_t budget, int perObject,
+                                  int64_t minimum = 1);
 
 /// The fit log written next to a model: {"params", "iterations": [{...FitIteration}], "stop",
-/// "seconds", "initial_validation_psnr", "validation_samples"}.
+/// "base_stop", "residual_stop", "validation_by", "seconds", "initial_validation_psnr",
+/// "base_validation_psnr", "validation_psnr", "validation_samples", "sample_validation_samples",
+/// "kernels", "residual_kernels", "refine"}.
 nlohmann::json FitLogJson(const FitResult& r, const FitParams& p);
 
 }  // namespace smoe

@@ -26,10 +26,16 @@ struct Kernel {
   Mat9d cov = Mat9d::Identity();   ///< Symmetric positive definite.
 };
 
-/// The kernels of one object (a glTF node path shared by data set, SAMPLES, proxy and model).
+/// The kernels of one object (a glTF node path shared by data set, SAMPLES, proxy and model),
+/// in two layers whose colours add (regression.h, "Layers"):
+///   base      u = (x, d): position and outgoing direction; y = (x, d, c);
+///   residual  u = (x, r): position and the outgoing direction reflected about the proxy's
+///             shading normal n at x, r = 2 (n.d) n - d; y = (x, r, (c - base(x, d) + 1) / 2),
+///             the base layer's colour error mapped from [-1, 1] to [0, 1]. Empty: no residual.
 struct ModelObject {
   std::string name;
-  std::vector<Kernel> kernels;
+  std::vector<Kernel> kernels;   ///< Base layer.
+  std::vector<Kernel> residual;  ///< Residual layer (reflected directions); may be empty.
   int64_t samples = 0;   ///< Training samples (padding excluded) the object's kernels were fitted to.
   Bounds3f bounds;       ///< Of those samples' positions; empty for an object without samples.
 };
@@ -42,7 +48,8 @@ struct Model {
   int64_t trainingPixels = 0;          ///< Pixels of all training views (bits per pixel).
   nlohmann::json fitParams = nlohmann::json::object();  ///< The parameters that made it.
 
-  int64_t KernelCount() const;
+  int64_t KernelCount() const;          ///< Both layers.
+  int64_t ResidualKernelCount() const;  ///< The residual layer's.
   int64_t SampleCount() const;
 };
 

@@ -65,6 +65,19 @@
 /// with weight a = clamp((lambertianStart^2 + 2 log D) / (lambertianStart^2 - lambertianFull^2),
 /// 0, 1), i.e. a = 0 while some kernel is within lambertianStart conditional standard
 /// deviations in direction and a = 1 once all are beyond lambertianFull.
+///
+/// Layers (kernel.h): the colour of a point u = (x, d) of object o with proxy normal n is
+///   c = clamp(base_o(x, d) + 2 residual_o(x, r) - 1, 0, 1),   r = 2 (n.d) n - d,
+/// each layer being the regression above over its own kernels (its own cull, Lambertian
+/// fallback and culling tolerance), so a residual kernel that is wide in position and narrow in
+/// r carries a reflection or highlight across a curved surface, where the base layer, local in
+/// position, would need a view close to the novel one (the reflected-direction
+/// parameterisation of Wood et al. 2000, "Surface light fields for 3D photography", sec. 5.2,
+/// and Verbin et al. 2022, Ref-NeRF, sec. 3; the base and residual split follows Wood et al.'s
+/// median removal, sec. 5.3). An object without residual kernels has c = base_o(x, d). The
+/// residual layer is culled within residualTolerance; its value counts twice, so with the
+/// defaults the two culls together move a colour by at most 0.5/255 + 2 x 0.2/255 < 1/255 and
+/// the 8-bit result still differs from kObject's by at most 1.
 #include <cstdint>
 #include <limits>
 #include <string>
@@ -85,6 +98,7 @@ struct RegressionParams {
   double extentRadius = 2.0;          ///< First-pass truncated extent, in standard deviations.
   double firstPassRadius = 3.5;       ///< First pass defers kernels r^2 / 2 nats below the best bound.
   double colorTolerance = 0.5 / 255;  ///< Largest colour change culling may cause (kBvh).
+  double residualTolerance = 0.2 / 255;  ///< The same for the residual layer (its value counts twice).
   bool lambertianFallback = true;     ///< Direction-marginalised colour for unseen directions.
   double lambertianStart = 3.0;       ///< Direction Mahalanobis radius where blending starts...
   double lambertianFull = 4.0;        ///< ...and where the colour is fully direction-marginalised.
@@ -125,8 +139,10 @@ struct PreparedObject {
 };
 
 struct PreparedModel {
-  std::vector<PreparedObject> objects;  ///< By object ID.
+  std::vector<PreparedObject> objects;   ///< Base layer, by object ID.
+  std::vector<PreparedObject> residual;  ///< Residual layer, by object ID (an object without kernels: none).
   RegressionParams params;
+  bool HasResidual() const;              ///< Some object has residual kernels (rendering needs normals).
 };
 
 /// Precomputes one object's kernels; throws smoe::Error("<context>: kernel <i>: ...") when a
@@ -177,8 +193,18 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
 /// One point (convenience for tests and the fitter).
 Vec3f EvaluateObjectAt(const PreparedObject& obj, const Vec6f& u, const RegressionParams& params,
                        const Vec3f& fallback = Vec3f::Zero(), RegressionStats* stats = nullptr);
-/// The global SMoE (kNone): all kernels of all objects, priors scaled by logShare.
-void EvaluateGlobal(const PreparedModel& model, const PointsSoA& pts, const RegressionParams& params,
+/// The global SMoE (kNone): all kernels of all objects (of one layer), priors scaled by logShare.
+void EvaluateGlobal(const std::vector<PreparedObject>& objects, const PointsSoA& pts, const RegressionParams& params,
                     const Vec3f& fallback, float* rgb, RegressionStats* stats = nullptr);
+
+/// The residual layer's input: u[0, 3) copied, u[3, 6) = 2 (n.d) n - d (unit), into out (6 x n,
+/// SoA, stride n); normals as SoA, normal j of point i at normals[j * normalStride + i].
+void ReflectDirections(const PointsSoA& pts, const float* normals, int normalStride, float* out);
+
+/// Both layers (header comment "Layers") at a group of points of object `object` (-1 with
+/// cull kNone: every object, as EvaluateGlobal); normals as ReflectDirections takes them (may be
+/// null when the model has no residual layer). Writes rgb[3 i + c] in [0, 1].
+void EvaluateLayers(const PreparedModel& model, int object, const PointsSoA& pts, const float* normals, int normalStride,
+                    const RegressionParams& params, const Vec3f& fallback, float* rgb, RegressionStats* stats = nullptr);
 
 }  // namespace smoe

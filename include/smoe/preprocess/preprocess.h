@@ -28,6 +28,14 @@ struct PreprocessParams {
   bool forceOutOfCore = false;   ///< Use bucket files even when everything fits in memory (tests).
   bool estimateBuckets = true;   ///< Out of core, lay buckets out from a sparse first pass; false: one
                                  ///< bucket per object, split on disk (tests).
+  /// --holdout-views N: of the split's frames (in data-set order) those at positions p with
+  /// p % N == N / 2 (N = 8: 4, 12, 20, ...; the LLFF test rule takes 0, 8, 16, ...) are held out
+  /// for validation: reprojected like the others into blocks marked `validation`, which the fit
+  /// never trains on. 0 = none. Only when at least two views remain for training.
+  int holdoutViews = 8;
+  /// Held-out views keep at most this many samples in all (every k-th hit of each view beyond
+  /// it, k fixed from the pixel count), so that they stay in memory.
+  int64_t validationMaxSamples = int64_t(2) << 20;
   void Validate() const;
 };
 

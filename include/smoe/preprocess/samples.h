@@ -1,7 +1,9 @@
 #pragma once
 /// Surface light-field samples and the SAMPLES folder (PIPELINE.md "Samples and models").
 ///
-/// SAMPLES folder format, version 2 (kSamplesVersion; version 1 differs only in the checksum):
+/// SAMPLES folder format, version 3 (kSamplesVersion). Version 2 records are 24 bytes (no
+/// normal) and version 1 differs from 2 only in the checksum; both are still read (normals then
+/// read as zero: unknown).
 ///   index.json      written LAST and atomically, so a folder with an index is complete.
 ///   blocks-NNN.bin  block files (NNN = 000, 001, ...): blocks appended back to back; a new file
 ///                   starts when the next block would take the current one past maxFileBytes
@@ -9,7 +11,7 @@
 /// A block holds samples of ONE object (its object ID is in the index, not in the samples),
 /// shuffled, so any prefix of a block is a uniform random microbatch of that block.
 ///
-/// Sample encoding (kSampleBytes = 24 bytes, all fields little-endian, no padding):
+/// Sample encoding (kSampleBytes = 28 bytes, all fields little-endian, no padding):
 ///   bytes  0..11  position   3 x float32 (x, y, z), world space, metres, exact.
 ///   bytes 12..15  direction  octahedral map (Cigolle et al. 2014, "A Survey of Efficient
 ///                            Representations for Independent Unit Vectors", JCGT 3(2)) as
@@ -18,18 +20,24 @@
 ///                            points); angular error <= 3 sqrt(2) * 0.5 / 32767 = 6.47e-5 rad.
 ///   bytes 16..21  colour     3 x uint16 unorm (value / 65535), display sRGB; error <= 0.5 / 65535.
 ///   bytes 22..23  flags      uint16: bit 0 = repeat (padding copy, no weight); other bits 0.
+///   bytes 24..27  normal     the proxy's shading normal where the sample lies (on the side of
+///                            the camera that saw it), encoded as the direction (same error).
 ///
-/// index.json (nlohmann::json): {"format": "smoe-samples", "version": 2, "sample_bytes": 24,
+/// index.json (nlohmann::json): {"format": "smoe-samples", "version": 3, "sample_bytes": 28,
 ///   "objects": [path...], "background": [r, g, b],
 ///   "counts": {"blocks", "samples" (stored, padding included), "padding", "original"},
 ///   "files": [{"name", "bytes"}],
 ///   "blocks": [{"object", "bounds": {"min": [x,y,z], "max": [x,y,z]}, "count", "padding",
 ///               "file", "offset", "bytes", "checksum" (16 hex digits, of the block's bytes:
-///               XXH3 64-bit with seed 0 in version 2, FNV-1a 64 in version 1)}],
-///   "stats": {"samples_per_object", "training_pixels", "skipped": {"miss", "masked",
-///             "invalid_depth", "outside_fov"}, "directions_per_area"},
+///               XXH3 64-bit with seed 0 from version 2, FNV-1a 64 in version 1),
+///               "validation" (optional, true: the block holds samples of held-out training
+///               views, which the fit never trains on and validates with)}],
+///   "validation_views": [file_path...] (optional: the held-out views),
+///   "stats": {"samples_per_object", "training_pixels", "held_out_pixels", "skipped": {"miss",
+///             "masked", "invalid_depth", "outside_fov"}, "directions_per_area"} (samples and
+///             skipped pixels of the training views; held-out views' pixels counted apart),
 ///   "params": {...the parameters that made it...}}
-/// A reader refuses a newer version, a block whose bytes are not count x 24, an object ID out of
+/// A reader refuses a newer version, a block whose bytes are not count x sample_bytes, an object ID out of
 /// range, a file name with a folder in it, and a file too short for a block it lists.
 #include <cstdint>
 #include <cstring>
@@ -50,6 +58,10 @@ struct Sample {
   Vec3f position;
   Vec3f direction;   ///< Unit, from the surface point towards the camera centre.
   Vec3f color;       ///< Display sRGB in [0, 1].
+  /// Unit shading normal of the proxy at the sample, on the side of the camera that saw it (the
+  /// reflected direction 2 (n.d) n - d follows from it); zero when unknown (SAMPLES before
+  /// version 3).
+  Vec3f normal = Vec3f::Zero();
   bool repeat = false;  ///< Padding copy of another sample of the same block: gets no weight.
 };
 
@@ -59,12 +71,14 @@ struct Block {
   std::vector<Sample> samples;  ///< Originals first until shuffled; repeats flagged.
   int64_t paddingCount = 0;     ///< Number of samples with repeat = true.
   Bounds3f bounds;              ///< Of the positions (originals and repeats alike).
+  bool validation = false;      ///< Samples of held-out training views (BlockInfo::validation).
 };
 
 /// Statistics recorded in the index.
 struct SampleStats {
   std::vector<int64_t> samplesPerObject;   ///< Original samples (no padding) per object ID.
-  int64_t trainingPixels = 0;              ///< Pixels of all training views.
+  int64_t trainingPixels = 0;              ///< Pixels of all training views, held-out ones included.
+  int64_t heldOutPixels = 0;               ///< Pixels of the held-out views (their samples are in validation blocks).
   int64_t skippedMiss = 0, skippedMasked = 0, skippedInvalidDepth = 0, skippedOutsideFov = 0;
   std::vector<double> directionsPerArea;   ///< Per object: samples per unit proxy surface area.
 };
@@ -78,11 +92,14 @@ struct BlockInfo {
   std::string file;           ///< Relative to the SAMPLES folder.
   int64_t offset = 0;         ///< Byte offset in file.
   int64_t bytes = 0;
-  uint64_t checksum = 0;      ///< Of the block's bytes (FNV-1a 64).
+  uint64_t checksum = 0;      ///< Of the block's bytes (BlockChecksum).
+  bool validation = false;    ///< Samples of held-out training views (never trained on).
 };
 
 struct SamplesIndex {
   int version = 1;
+  int sampleBytes = 28;       ///< Bytes per stored record: kSampleBytes, 24 before version 3.
+  std::vector<std::string> validationViews;  ///< file_path of every held-out training view.
   std::vector<std::string> objects;
   std::vector<BlockInfo> blocks;
   Vec3f background = Vec3f::Zero();
@@ -95,9 +112,11 @@ struct SamplesIndex {
 };
 
 /// Bytes per stored sample (layout above).
-constexpr int kSampleBytes = 24;
+constexpr int kSampleBytes = 28;
+/// Bytes per record in SAMPLES of an older format version (no normal).
+constexpr int kSampleBytesV2 = 24;
 /// The SAMPLES format version this smoe writes and the newest it reads.
-constexpr int kSamplesVersion = 2;
+constexpr int kSamplesVersion = 3;
 /// The block checksum of a SAMPLES version (FastChecksum64 from 2 on, Checksum64 before).
 uint64_t BlockChecksum(int version, const void* data, size_t bytes);
 /// Default size past which SamplesWriter starts a new block file.
@@ -115,10 +134,11 @@ void EncodeSamples(const Sample* samples, size_t n, uint8_t* out);
 uint16_t QuantiseColour(float c);
 /// The records EncodeSamples writes for n original samples given as arrays (the reprojection's
 /// hits, without a Sample each): colours already quantised (QuantiseColour), 3 per sample.
-void EncodeSampleArrays(size_t n, const Vec3f* positions, const Vec3f* directions, const uint16_t* colours,
-                        uint8_t* out);
-/// Decodes kSampleBytes bytes; the direction is unit length, the colour in [0, 1].
-Sample DecodeSample(const uint8_t* in);
+void EncodeSampleArrays(size_t n, const Vec3f* positions, const Vec3f* directions, const Vec3f* normals,
+                        const uint16_t* colours, uint8_t* out);
+/// Decodes one record of recordBytes (kSampleBytes, or kSampleBytesV2 for older SAMPLES: the
+/// normal is then zero); the direction and normal are unit length, the colour in [0, 1].
+Sample DecodeSample(const uint8_t* in, int recordBytes = kSampleBytes);
 /// The flag bits of an encoded sample (DecodeSample keeps only bit 0). Inline: the partition
 /// and the bucket grouping read them for every sample.
 inline uint16_t EncodedSampleFlags(const uint8_t* in) { return uint16_t(in[22] | (uint16_t(in[23]) << 8)); }

@@ -51,6 +51,7 @@ struct RenderedImage {
 struct PixelHit {
   Vec3d origin, direction;  ///< The pixel's ray (unit direction).
   Vec3f position;           ///< Closest hit on the proxy.
+  Vec3f normal = Vec3f::Zero();  ///< Shading normal at the hit (Hit::shadingNormal); zero unless asked for.
   int objectId = -1;        ///< Proxy object hit.
 };
 /// Casts every pixel-centre ray of a camera against the proxy, in tiles (coherent ray streams,
@@ -58,8 +59,9 @@ struct PixelHit {
 /// query), and calls onHit(hit, pixel index) for the rays that hit; thread safe callers only
 /// (onHit runs concurrently for different pixels). A template so that onHit, called once per
 /// hit pixel, inlines (a std::function call per pixel was 7 % of a ray-cast-only frame).
+/// normals: also report the shading normal (the residual layer's reflection needs it).
 template <typename OnHit>
-void CastCamera(const RayCaster& proxy, const Camera& cam, int tileSize, OnHit&& onHit) {
+void CastCamera(const RayCaster& proxy, const Camera& cam, int tileSize, OnHit&& onHit, bool normals = false) {
   const int W = cam.width;
   const Vec3d origin = cam.Center();
   ParallelForTiles(cam.width, cam.height, tileSize, [&](int x0, int y0, int x1, int y1) {
@@ -67,10 +69,12 @@ void CastCamera(const RayCaster& proxy, const Camera& cam, int tileSize, OnHit&&
     thread_local std::vector<Vec3d> dirs;
     thread_local std::vector<int> pix, object;
     thread_local std::vector<float> distance;
+    thread_local std::vector<Vec3f> normal;
     thread_local std::unique_ptr<bool[]> inside;
     thread_local size_t insideSize = 0;
     const size_t w = size_t(x1 - x0), cap = w * size_t(y1 - y0);
     if (dirs.size() < cap) dirs.resize(cap), pix.resize(cap), object.resize(cap), distance.resize(cap);
+    if (normals && normal.size() < cap) normal.resize(cap);
     if (insideSize < w) inside.reset(new bool[w]), insideSize = w;
     size_t n = 0;
     for (int y = y0; y < y1; ++y) {
@@ -81,7 +85,7 @@ void CastCamera(const RayCaster& proxy, const Camera& cam, int tileSize, OnHit&&
       for (size_t i = 0; i < w; ++i)
         if (inside[i]) dirs[n] = dirs[rowStart + i], pix[n] = y * W + x0 + int(i), ++n;
     }
-    proxy.IntersectFromOrigin(origin, dirs.data(), n, distance.data(), object.data());
+    proxy.IntersectFromOrigin(origin, dirs.data(), n, distance.data(), object.data(), normals ? normal.data() : nullptr);
     PixelHit h;
     h.origin = origin;
     for (size_t i = 0; i < n; ++i) {
@@ -89,6 +93,7 @@ void CastCamera(const RayCaster& proxy, const Camera& cam, int tileSize, OnHit&&
       h.direction = dirs[i];
       h.position = (origin + double(distance[i]) * dirs[i]).cast<float>();
       h.objectId = object[i];
+      if (normals) h.normal = normal[i];
       onHit(h, pix[i]);
     }
   });

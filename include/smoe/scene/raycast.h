@@ -39,10 +39,11 @@ class RayCaster {
   /// hits.size() becomes rays.size().
   void IntersectCoherent(const std::vector<Ray>& rays, std::vector<std::optional<Hit>>& hits) const;
   /// Rays from one origin (a camera's row of pixels): only the closest-hit distance along each
-  /// unit direction and the object ID (-1 for a miss), with no normals or texture coordinates;
-  /// traced as coherent streams. The cheap query of reprojection.
-  void IntersectFromOrigin(const Vec3d& origin, const Vec3d* directions, size_t n, float* distance,
-                           int* objectId) const;
+  /// unit direction and the object ID (-1 for a miss), and, when shadingNormal is not null, the
+  /// hit's shading normal as Hit::shadingNormal gives it (zero for a miss); no texture
+  /// coordinates; traced as coherent streams. The cheap query of reprojection and rendering.
+  void IntersectFromOrigin(const Vec3d& origin, const Vec3d* directions, size_t n, float* distance, int* objectId,
+                           Vec3f* shadingNormal = nullptr) const;
   /// True when anything blocks the segment origin + t dir, t in (tMin, tMax) (rtcOccluded).
   bool Occluded(const Vec3d& origin, const Vec3d& direction, float tMin, float tMax) const;
   /// Object whose surface is closest to p, if within maxDistance (rtcPointQuery); ties go to the
