@@ -33,10 +33,11 @@ namespace {
 struct Opts {
   std::string input, dataset, split = "test", out, method = "smoe", res, eye, lookAt, up = "0,1,0", flatten,
               background, proxy, cull = "bvh", training, geometry = "proxy";
-  double fov = 50, angle = 4, flattenValue = 0;
+  double fov = 50, angle = 0, flattenValue = 0;  // angle 0: from the rig (points)
   int threads = 0, splat = 1;
   bool showBlocks = false, noLambertian = false, raycastOnly = false, video = false;
   int tile = 0, ulrK = 4;  // tile 0: the method's default
+  int jpeg = 0;            // ulr/nearest: JPEG quality of the training images (0 = as stored)
   int repeat = 1;          // smoe: renders per view, frame time = median
 };
 static Opts o;
@@ -142,12 +143,23 @@ void RenderSmoeViews(const Model& model, const std::vector<std::pair<std::string
 }
 
 // Renders the ULR / nearest-view baselines from the training views (same proxy and cameras).
-void RenderBaselineViews(const std::vector<std::pair<std::string, Camera>>& views, const Vec3f& background,
+void RenderBaselineViews(const std::vector<std::pair<std::string, Camera>>& views, std::optional<Vec3f> background,
                          std::chrono::steady_clock::time_point t0) {
   const std::string trainingPath = o.training.empty() ? o.dataset : o.training;
   const Dataset tr = ReadDataset(trainingPath);
   const bool oracle = o.geometry == "depth";
-  const std::vector<TrainingView> train = LoadTrainingViews(tr, "train", oracle);
+  std::vector<TrainingView> train = LoadTrainingViews(tr, "train", oracle);
+  // --jpeg Q: the training images as a JPEG data set of quality Q would hold them, so that the
+  // baseline is compared with SMoE at the rate of its images (their JPEG bytes are its size).
+  int64_t jpegBytes = 0;
+  if (o.jpeg > 0) {
+    std::vector<int64_t> bytes(train.size(), 0);
+    ParallelForEach(int64_t(train.size()), [&](int64_t i) {
+      TrainingView& v = train[size_t(i)];
+      bytes[size_t(i)] = JpegRoundTrip(v.camera.width, v.camera.height, v.rgb, o.jpeg);
+    });
+    for (int64_t b : bytes) jpegBytes += b;
+  }
   // The depth oracle reads each rendered view's own depth map (same order as views).
   std::vector<FrameImages> viewDepth;
   bool viewPlanar = true;
@@ -176,7 +188,12 @@ void RenderBaselineViews(const std::vector<std::pair<std::string, Camera>>& view
   up.depthGeometry = oracle;
   up.nearest = o.method == "nearest";
   up.k = o.ulrK;
-  up.background = background;
+  // PIPELINE.md's background rule for every method: --background, the data set's, else the
+  // median of the training pixels that see nothing (as preprocess estimates it for SAMPLES).
+  up.background = background ? *background : EstimateBackground(train, caster, oracle);
+  if (!background)
+    fmt::print("render: background ({:.3f}, {:.3f}, {:.3f}), the median of the training pixels that see nothing\n",
+               up.background[0], up.background[1], up.background[2]);
   if (o.tile > 0) up.tileSize = o.tile;
   up.Validate();
   MakeDirectories(o.out);
@@ -184,8 +201,10 @@ void RenderBaselineViews(const std::vector<std::pair<std::string, Camera>>& view
                            {"cull", "none"}, {"load_ms", loadMs}, {"build_ms", buildMs},
                            {"training_views", train.size()}, {"training_bytes_png", pngBytes},
                            {"training_bytes_raw", rawBytes}, {"geometry", oracle ? "depth-oracle" : "proxy"}};
-  timing["size"] = SizeJson("training images (PNG)", pngBytes, rawBytes / 3);
+  timing["size"] = o.jpeg > 0 ? SizeJson(fmt::format("training images (JPEG q{})", o.jpeg), jpegBytes, rawBytes / 3)
+                              : SizeJson("training images (PNG)", pngBytes, rawBytes / 3);
   timing["size"]["raw_bytes"] = rawBytes;
+  if (o.jpeg > 0) timing["jpeg_quality"] = o.jpeg, timing["training_bytes_jpeg"] = jpegBytes;
   double writeMs = 0, sumRay = 0, sumShade = 0;
   Progress progress("render", int64_t(views.size()));
   for (size_t v = 0; v < views.size(); ++v) {
@@ -210,10 +229,11 @@ void RenderBaselineViews(const std::vector<std::pair<std::string, Camera>>& view
   timing["height"] = views.front().second.height;
   timing["write_ms"] = writeMs;
   WriteFileAtomically((fs::path(o.out) / "timing.json").string(), timing.dump(2) + "\n");
-  fmt::print("render: {} views ({}x{}, {}{}, {} training views: {} bytes as PNG, {} raw): {:.1f} ms per frame -> {}\n",
+  fmt::print("render: {} views ({}x{}, {}{}, {} training views: {} bytes as {}, {} raw): {:.1f} ms per frame -> {}\n",
              views.size(), views.front().second.width, views.front().second.height, o.method,
-             oracle ? " with the depth ORACLE (the views' own depth maps, no proxy)" : "", train.size(), pngBytes,
-             rawBytes, (sumRay + sumShade) / n, o.out);
+             oracle ? " with the depth ORACLE (the views' own depth maps, no proxy)" : "", train.size(),
+             o.jpeg > 0 ? jpegBytes : pngBytes, o.jpeg > 0 ? fmt::format("JPEG of quality {}", o.jpeg) : "PNG", rawBytes,
+             (sumRay + sumShade) / n, o.out);
 }
 
 }  // namespace
@@ -233,7 +253,9 @@ void AddRenderCommand(CLI::App& app) {
   cmd->add_option("--fov", o.fov, "single camera: vertical field of view (degrees)")->capture_default_str();
   cmd->add_option("--background", o.background, "colour r,g,b of pixels that see nothing (display sRGB)");
   cmd->add_option("--threads", o.threads, "worker threads (0 = all cores)")->capture_default_str();
-  cmd->add_option("--angle", o.angle, "points: opening angle (degrees)")->capture_default_str();
+  cmd->add_option("--angle", o.angle,
+                  "points: opening angle (degrees; default: 1.25 x the largest angle from a rendered camera to its "
+                  "nearest training camera, seen from the samples' centre, in [2, 30]; 4 without training cameras)");
   cmd->add_option("--splat", o.splat, "points: splat half size (pixels)")->capture_default_str();
   cmd->add_option("--flatten", o.flatten, "points: move samples along their direction onto the plane x|y|z = --flatten-at")
       ->check(CLI::IsMember({"x", "y", "z"}));
@@ -253,6 +275,9 @@ void AddRenderCommand(CLI::App& app) {
                   "ulr/nearest: proxy (default) | depth: an ORACLE that takes geometry and visibility from the data set's "
                   "depth maps of the rendered and the training views (shows what the proxy costs)")
       ->check(CLI::IsMember({"proxy", "depth"}))->capture_default_str();
+  cmd->add_option("--jpeg", o.jpeg,
+                  "ulr/nearest: code the training images as JPEG of this quality (1-100) first, and count their JPEG "
+                  "bytes as the size (rate-distortion against SMoE)");
   cmd->add_flag("--video", o.video, "also encode RENDERS.mp4 beside RENDERS with ffmpeg, when it is installed");
   cmd->callback([] {
     const bool baseline = o.method == "ulr" || o.method == "nearest";
@@ -271,6 +296,8 @@ void AddRenderCommand(CLI::App& app) {
     if (o.tile < 0 || o.tile > 64) throw Error("--tile {} must be in [1, 64] (0 = the method's default)", o.tile);
     if (o.repeat < 1 || o.repeat > 1000) throw Error("--repeat {} must be in [1, 1000]", o.repeat);
     if (o.repeat > 1 && o.method != "smoe") throw Error("--repeat is for --method smoe, not {}", o.method);
+    if (o.jpeg != 0 && !baseline) throw Error("--jpeg is for --method ulr or nearest, not {}", o.method);
+    if (o.jpeg < 0 || o.jpeg > 100) throw Error("--jpeg {} must be a JPEG quality in [1, 100]", o.jpeg);
     const bool single = !o.eye.empty() || !o.lookAt.empty();
     if (single == !o.dataset.empty())
       throw Error("give either --dataset DATASET (with --split) or a single camera (--eye and --look-at)");
@@ -285,7 +312,9 @@ void AddRenderCommand(CLI::App& app) {
     pp.showBlocks = o.showBlocks;
     pp.flattenAxis = o.flatten.empty() ? -1 : o.flatten[0] - 'x';
     pp.flattenValue = o.flattenValue;
-    // Background: --background, else the data set's, else the model's / SAMPLES' estimate.
+    // Background: --background, else the data set's, else the model's / SAMPLES' estimate (the
+    // baselines estimate it from their training views the same way).
+    std::optional<Vec3f> declared;
     const auto t0 = std::chrono::steady_clock::now();
     SamplesIndex index;
     Model model;
@@ -293,13 +322,13 @@ void AddRenderCommand(CLI::App& app) {
       index = ReadSamplesIndex(o.input);
       pp.background = index.background;
     } else if (baseline) {
-      const Dataset tr = ReadDataset(o.training.empty() ? o.dataset : o.training);
-      if (tr.background) pp.background = *tr.background;
+      const Dataset tr = ReadDataset(o.training.empty() ? o.dataset : o.training, /*requireImages=*/false);
+      if (tr.background) declared = *tr.background;
     } else {
       model = ReadModel(o.input);
       pp.background = model.background;
     }
-    if (!o.background.empty()) pp.background = ParseVec3(o.background, "--background").cast<float>();
+    if (!o.background.empty()) declared = ParseVec3(o.background, "--background").cast<float>();
 
     // Cameras and output names.
     std::vector<std::pair<std::string, Camera>> views;
@@ -309,10 +338,7 @@ void AddRenderCommand(CLI::App& app) {
                                               ParseVec3(o.up, "--up"), o.fov * kPi / 180, w, h)});
     } else {
       const Dataset ds = ReadDataset(o.dataset, /*requireImages=*/false);
-      if (!o.background.empty()) {
-      } else if (ds.background) {
-        pp.background = *ds.background;
-      }
+      if (o.background.empty() && ds.background) declared = *ds.background;
       for (int f : ds.Split(o.split)) {
         Camera c = ds.frames[size_t(f)].camera;
         if (res) c = Rescaled(c, res->first, res->second);
@@ -320,14 +346,38 @@ void AddRenderCommand(CLI::App& app) {
       }
       if (views.empty()) throw Error("{}: the {} split has no cameras", o.dataset, o.split);
     }
+    if (declared) pp.background = *declared;
     ThreadLimit limit(o.threads);
     if (o.method == "smoe") {
       RenderSmoeViews(model, views, pp.background, t0);
       return;
     }
     if (baseline) {
-      RenderBaselineViews(views, pp.background, t0);
+      RenderBaselineViews(views, declared, t0);
       return;
+    }
+    if (o.angle == 0) {
+      // A sample is drawn when its direction is within the angle of the direction to the viewer:
+      // the angle must reach the training camera nearest to each rendered one, or a held-out
+      // view between training cameras stays empty.
+      Bounds3f b;
+      for (const BlockInfo& bi : index.blocks) b.Extend(bi.bounds);
+      std::vector<Vec3d> train;
+      if (!o.dataset.empty()) {
+        const Dataset ds = ReadDataset(o.dataset, /*requireImages=*/false);
+        for (int f : ds.Split("train")) train.push_back(ds.frames[size_t(f)].camera.Center());
+      }
+      double widest = 0;
+      const Vec3d c = b.Empty() ? Vec3d(Vec3d::Zero()) : Vec3d(b.Center().cast<double>());
+      for (const auto& [name, cam] : views) {
+        double nearest = kPi;
+        const Vec3d a = (cam.Center() - c).normalized();
+        for (const Vec3d& t : train) nearest = std::min(nearest, std::acos(std::clamp(a.dot((t - c).normalized()), -1.0, 1.0)));
+        widest = std::max(widest, nearest);
+      }
+      pp.angleDeg = train.empty() ? 4.0 : std::clamp(1.25 * widest * 180 / kPi, 2.0, 30.0);
+      fmt::print("render: points drawn within {:.1f} degrees of the direction to the viewer{}\n", pp.angleDeg,
+                 train.empty() ? "" : " (1.25 x the widest gap between a rendered and a training camera)");
     }
     pp.Validate();
     const PointCloud cloud = LoadPointCloud(o.input, index, pp);
@@ -343,6 +393,9 @@ void AddRenderCommand(CLI::App& app) {
     Progress progress("render", int64_t(views.size()));
     for (const auto& [name, cam] : views) {
       const PointsImage img = RenderPoints(cloud, cam, pp);
+      if (img.pointsDrawn == 0)
+        Warn("view '{}': no sample lies within {:.1f} degrees of its viewing direction: the image is background only "
+             "(a larger --angle draws more)", name, pp.angleDeg);
       const auto w0 = std::chrono::steady_clock::now();
       WritePng8((fs::path(o.out) / (name + ".png")).string(), img.width, img.height, 3, img.rgb);
       writeMs += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - w0).count();

@@ -57,6 +57,7 @@ std::vector<std::vector<std::string>> ComparisonCells(const std::vector<EvalResu
     const bool sized = ri.present && ri.bytes > 0;
     std::string method = ri.present ? ri.method : "?";
     if (ri.kernels > 0) method += fmt::format(" ({} kernels)", ri.kernels);
+    if (ri.jpegQuality > 0) method += fmt::format(" (JPEG q{})", ri.jpegQuality);
     rows.push_back({RendersLabel(r), method, sized ? ri.what : "-", sized ? std::to_string(ri.bytes) : "-",
                     sized ? Num(ri.bitsPerPixel, 3) : "-", Num(r.psnr, 2), r.hasFg ? Num(r.psnrFg, 2) : "-", Num(r.ssim, 4),
                     ri.present ? fmt::format("{:.1f} ({}x{}, {} threads)", ri.frameMs, ri.width, ri.height, ri.threads) : "-"});
@@ -83,27 +84,48 @@ std::string RdPlotSvg(const std::vector<EvalResult>& results, const std::string&
     double x, y;
     std::string label;
   };
-  std::vector<Pt> curve, others;
+  // Curves: SMoE's, and one per baseline run on JPEG-coded views; the others are points.
+  struct Curve {
+    std::string key, legend, colour;
+    std::vector<Pt> pts;
+  };
+  std::vector<Curve> curves = {{"smoe", "SMoE (labels: kernels)", "#1f77b4", {}}};
+  std::vector<Pt> others;
+  bool fg = !results.empty();
+  for (const auto& r : results) fg = fg && r.hasFg && std::isfinite(r.psnrFg);
   for (const auto& r : results) {
-    if (!r.render.present || r.render.bytes <= 0 || !(r.render.bitsPerPixel > 0) || !std::isfinite(r.psnr)) continue;
-    Pt p{r.render.bitsPerPixel, r.psnr, RendersLabel(r)};
+    const double y = fg ? r.psnrFg : r.psnr;
+    if (!r.render.present || r.render.bytes <= 0 || !(r.render.bitsPerPixel > 0) || !std::isfinite(y)) continue;
+    Pt p{r.render.bitsPerPixel, y, RendersLabel(r)};
     if (r.render.method == "smoe") {
       p.label = r.render.kernels > 0 ? fmt::format("{}", r.render.kernels) : p.label;
-      curve.push_back(p);
+      curves[0].pts.push_back(p);
+    } else if (r.render.jpegQuality > 0) {
+      const std::string key = r.render.method + " jpeg";
+      auto it = std::find_if(curves.begin(), curves.end(), [&](const Curve& c) { return c.key == key; });
+      if (it == curves.end()) {
+        static const char* kColours[] = {"#2ca02c", "#ff7f0e", "#9467bd", "#8c564b"};
+        curves.push_back({key, r.render.method + " on JPEG-coded views (labels: quality)",
+                          kColours[(curves.size() - 1) % 4], {}});
+        it = curves.end() - 1;
+      }
+      p.label = fmt::format("q{}", r.render.jpegQuality);
+      it->pts.push_back(p);
     } else {
       p.label = r.render.method;
       others.push_back(p);
     }
   }
-  std::sort(curve.begin(), curve.end(), [](const Pt& a, const Pt& b) { return a.x < b.x || (a.x == b.x && a.y < b.y); });
+  for (Curve& c : curves)
+    std::sort(c.pts.begin(), c.pts.end(), [](const Pt& a, const Pt& b) { return a.x < b.x || (a.x == b.x && a.y < b.y); });
   constexpr int W = 640, H = 420, L = 64, R = 24, T = 40, B = 56;
   std::string s = fmt::format(
       "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{}\" viewBox=\"0 0 {} {}\" "
       "font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"{}\" height=\"{}\" fill=\"white\"/>\n"
       "<text x=\"{}\" y=\"22\" text-anchor=\"middle\" font-size=\"14\">{}</text>\n",
       W, H, W, H, W, H, W / 2, Escape(title));
-  std::vector<Pt> all = curve;
-  all.insert(all.end(), others.begin(), others.end());
+  std::vector<Pt> all = others;
+  for (const Curve& c : curves) all.insert(all.end(), c.pts.begin(), c.pts.end());
   if (all.empty()) {
     s += fmt::format("<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">no renders with a size (timing.json)</text>\n</svg>\n",
                      W / 2, H / 2);
@@ -150,19 +172,23 @@ std::string RdPlotSvg(const std::vector<EvalResult>& results, const std::string&
   }
   s += fmt::format("<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">bits per training pixel{}</text>\n", (L + W - R) / 2,
                    H - 14, logX ? " (log scale)" : "");
-  s += fmt::format("<text transform=\"translate(18 {}) rotate(-90)\" text-anchor=\"middle\">PSNR (dB), held-out views</text>\n",
-                   (T + H - B) / 2);
-  // The SMoE curve, labelled with kernel counts; the baselines as squares.
-  if (!curve.empty()) {
-    s += "<polyline fill=\"none\" stroke=\"#1f77b4\" stroke-width=\"2\" points=\"";
-    for (const auto& p : curve) s += fmt::format("{:.1f},{:.1f} ", X(p.x), Y(p.y));
+  s += fmt::format("<text transform=\"translate(18 {}) rotate(-90)\" text-anchor=\"middle\">{} (dB), held-out views</text>\n",
+                   (T + H - B) / 2, fg ? "foreground PSNR" : "PSNR");
+  // The curves, each point labelled; the other baselines as squares.
+  int legend = 0;
+  for (const Curve& c : curves) {
+    if (c.pts.empty()) continue;
+    s += fmt::format("<polyline fill=\"none\" stroke=\"{}\" stroke-width=\"2\" points=\"", c.colour);
+    for (const auto& p : c.pts) s += fmt::format("{:.1f},{:.1f} ", X(p.x), Y(p.y));
     s += "\"/>\n";
-    for (const auto& p : curve)
-      s += fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"4\" fill=\"#1f77b4\"/><text x=\"{:.1f}\" y=\"{:.1f}\" "
-                       "fill=\"#1f77b4\">{}</text>\n",
-                       X(p.x), Y(p.y), X(p.x) + 6, Y(p.y) + 14, Escape(p.label));
+    for (const auto& p : c.pts)
+      s += fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"4\" fill=\"{}\"/><text x=\"{:.1f}\" y=\"{:.1f}\" "
+                       "fill=\"{}\">{}</text>\n",
+                       X(p.x), Y(p.y), c.colour, X(p.x) + 6, Y(p.y) + 14, c.colour, Escape(p.label));
+    s += fmt::format("<text x=\"{}\" y=\"{}\" fill=\"{}\">{}</text>\n", L + 10, T + 18 + 16 * legend++, c.colour,
+                     Escape(c.legend));
   }
-  // Baseline labels go to the left of their squares (SMoE's labels sit below right of its
+  // Baseline labels go to the left of their squares (the curves' labels sit below right of their
   // points); baselines at almost the same place (ulr, nearest and the oracle share the training
   // images' rate) stack their labels upwards, one line each, so all stay readable.
   std::vector<std::pair<double, double>> placed;
@@ -174,8 +200,8 @@ std::string RdPlotSvg(const std::vector<EvalResult>& results, const std::string&
                      "y=\"{:.1f}\" fill=\"#d62728\" text-anchor=\"end\">{}</text>\n",
                      X(p.x) - 4, Y(p.y) - 4, X(p.x) - 8, Y(p.y) + 4 - 14 * crowd, Escape(p.label));
   }
-  s += fmt::format("<text x=\"{}\" y=\"{}\" fill=\"#1f77b4\">SMoE (labels: kernels)</text>\n", L + 10, T + 18);
-  if (!others.empty()) s += fmt::format("<text x=\"{}\" y=\"{}\" fill=\"#d62728\">baselines</text>\n", L + 10, T + 34);
+  if (!others.empty())
+    s += fmt::format("<text x=\"{}\" y=\"{}\" fill=\"#d62728\">baselines</text>\n", L + 10, T + 18 + 16 * legend);
   s += "</svg>\n";
   return s;
 }
@@ -191,6 +217,7 @@ void WriteComparison(const std::vector<EvalResult>& results, const std::string& 
     if (r.hasFg && std::isfinite(r.psnrFg)) row["psnr_fg"] = r.psnrFg;
     if (ri.present) row["frame_ms"] = ri.frameMs, row["width"] = ri.width, row["height"] = ri.height, row["threads"] = ri.threads;
     if (ri.kernels > 0) row["kernels"] = ri.kernels;
+    if (ri.jpegQuality > 0) row["jpeg_quality"] = ri.jpegQuality;
     if (ri.bytes > 0)
       row["size"] = {{"what", ri.what}, {"bytes", ri.bytes}, {"training_pixels", ri.trainingPixels},
                      {"bits_per_pixel", ri.bitsPerPixel}, {"proxy_bytes", ri.proxyBytes}};

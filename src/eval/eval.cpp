@@ -51,6 +51,7 @@ RenderInfo ReadRenderInfo(const std::string& renders) {
     info.method = j.value("method", std::string());
     // The ULR / nearest depth oracle stays visibly labelled in every table.
     if (j.value("geometry", std::string()) == "depth-oracle") info.method += " (depth oracle)";
+    info.jpegQuality = j.value("jpeg_quality", 0);
     info.cull = j.value("cull", std::string());
     info.width = j.value("width", 0), info.height = j.value("height", 0), info.threads = j.value("threads", 0);
     if (j.contains("mean")) info.frameMs = j["mean"].value("total_ms", 0.0);
@@ -156,10 +157,21 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
             for (size_t k = 0; k < fg.size(); ++k) fg[k] = raw.pixels[4 * k + 3] > 0;
           }
         }
+        // Pixels outside a fisheye's image circle are outside the image (PIPELINE.md): no metric
+        // counts them. A pinhole camera sees every pixel (no mask).
+        std::vector<uint8_t> valid;
+        if (fr.camera.model != CameraModel::Pinhole) {
+          valid.resize(static_cast<size_t>(w) * h);
+          for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x)
+              valid[size_t(y) * size_t(w) + size_t(x)] = GenerateRay(fr.camera, Vec2d(x + 0.5, y + 0.5)).has_value();
+          for (size_t k = 0; k < fg.size(); ++k) fg[k] = fg[k] && valid[k];
+        }
+        const uint8_t* mask = valid.empty() ? nullptr : valid.data();
         ViewMetrics& v = r.views[i];
         v.name = fr.name;
-        v.psnr = Psnr(a.data(), b.data(), w, h);
-        v.ssim = Ssim(a.data(), b.data(), w, h);
+        v.psnr = Psnr(a.data(), b.data(), w, h, mask);
+        v.ssim = Ssim(a.data(), b.data(), w, h, mask);
         v.hasFg = !fg.empty();
         if (v.hasFg) v.psnrFg = Psnr(a.data(), b.data(), w, h, fg.data());
         heats[i] = ErrorHeatMap(a.data(), b.data(), w, h);

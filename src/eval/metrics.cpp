@@ -24,7 +24,7 @@ double Psnr(const uint8_t* a, const uint8_t* b, int width, int height, const uin
   return mse > 0 ? 10.0 * std::log10(255.0 * 255.0 / mse) : 100.0;
 }
 
-double Ssim(const uint8_t* a, const uint8_t* b, int width, int height) {
+double Ssim(const uint8_t* a, const uint8_t* b, int width, int height, const uint8_t* mask) {
   constexpr int R = 5, N = 2 * R + 1;
   if (width < N || height < N) return std::numeric_limits<double>::quiet_NaN();
   double w[N];
@@ -53,9 +53,27 @@ double Ssim(const uint8_t* a, const uint8_t* b, int width, int height) {
     }
   const double C1 = (0.01 * 255) * (0.01 * 255), C2 = (0.03 * 255) * (0.03 * 255);
   double total = 0;
+  int64_t positions = 0;
   const int oh = height - 2 * R;
+  // With a mask, a window counts when all its pixels are inside (a summed-area table of it).
+  std::vector<int32_t> sat;
+  if (mask) {
+    sat.assign(static_cast<size_t>(width + 1) * (height + 1), 0);
+    for (int y = 0; y < height; ++y)
+      for (int x = 0; x < width; ++x)
+        sat[static_cast<size_t>(y + 1) * (width + 1) + x + 1] = (mask[static_cast<int64_t>(y) * width + x] != 0) +
+                                                             sat[static_cast<size_t>(y) * (width + 1) + x + 1] +
+                                                             sat[static_cast<size_t>(y + 1) * (width + 1) + x] -
+                                                             sat[static_cast<size_t>(y) * (width + 1) + x];
+  }
+  const auto inside = [&](int x, int y) {
+    const auto at = [&](int u, int v) { return sat[static_cast<size_t>(v) * (width + 1) + u]; };
+    return at(x + N, y + N) - at(x, y + N) - at(x + N, y) + at(x, y) == N * N;
+  };
   for (int y = 0; y < oh; ++y)
     for (int x = 0; x < ow; ++x) {
+      if (mask && !inside(x, y)) continue;
+      ++positions;
       double m[5] = {0, 0, 0, 0, 0};
       for (int k = 0; k < N; ++k)
         for (int j = 0; j < 5; ++j) m[j] += w[k] * h[j][static_cast<size_t>(y + k) * ow + x];
@@ -63,7 +81,8 @@ double Ssim(const uint8_t* a, const uint8_t* b, int width, int height) {
       const double va = m[2] - ma * ma, vb = m[3] - mb * mb, cab = m[4] - ma * mb;
       total += ((2 * ma * mb + C1) * (2 * cab + C2)) / ((ma * ma + mb * mb + C1) * (va + vb + C2));
     }
-  return total / (static_cast<double>(ow) * oh);
+  if (positions == 0) return std::numeric_limits<double>::quiet_NaN();
+  return total / static_cast<double>(positions);
 }
 
 std::vector<uint8_t> ErrorHeatMap(const uint8_t* a, const uint8_t* b, int width, int height, double full) {

@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <filesystem>
 #include <mutex>
@@ -224,6 +225,37 @@ void WriteExr(const std::string& path, int width, int height, const std::vector<
     const std::string error = oiio.writeExr(tmp, width, height, channelNames, data);
     if (!error.empty()) throw Error("cannot write image '{}': {}", path, error);
   });
+}
+
+int64_t JpegRoundTrip(int width, int height, std::vector<float>& rgb, int quality) {
+  if (quality < 1 || quality > 100) throw Error("JPEG quality {} must be in [1, 100]", quality);
+  CheckSize("JPEG round trip", width, height, 3, rgb.size());
+  std::vector<uint8_t> bytes(rgb.size());
+  for (size_t i = 0; i < rgb.size(); ++i) bytes[i] = ToByte(rgb[i]);
+  // Through a file of its own (the libjpeg writer of OpenImageIO 2.4 writes to files): a unique
+  // name in the temporary folder, removed however this ends.
+  static std::atomic<uint64_t> counter{0};
+  const fs::path tmp = fs::temp_directory_path() / fmt::format("smoe-jpeg-{}-{}.jpg", getpid(), counter++);
+  struct Remove {
+    fs::path p;
+    ~Remove() {
+      std::error_code ec;
+      fs::remove(p, ec);
+    }
+  } remove{tmp};
+  const OiioModule& oiio = Oiio(tmp.string());
+  const std::string error = oiio.writeJpeg(tmp.string(), width, height, bytes, quality);
+  if (!error.empty()) throw Error("cannot JPEG-code an image ({}x{}, quality {}): {}", width, height, quality, error);
+  std::error_code ec;
+  const int64_t size = int64_t(fs::file_size(tmp, ec));
+  if (ec) throw Error("{}: {}", tmp.string(), ec.message());
+  const ImageF back = ReadImage(tmp.string());
+  if (back.width != width || back.height != height || back.channels < 3)
+    throw Error("{}: the decoded JPEG is {}x{} with {} channels, not {}x{} RGB", tmp.string(), back.width, back.height,
+                back.channels, width, height);
+  for (size_t p = 0; p < size_t(width) * size_t(height); ++p)
+    for (size_t c = 0; c < 3; ++c) rgb[3 * p + c] = back.pixels[p * size_t(back.channels) + c];
+  return size;
 }
 
 float LinearToSrgb(float linear) {

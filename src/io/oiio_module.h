@@ -16,7 +16,7 @@
 
 namespace smoe {
 
-constexpr int kOiioModuleVersion = 1;
+constexpr int kOiioModuleVersion = 2;
 
 struct OiioModule {
   int version = 0;  ///< kOiioModuleVersion of the module's build.
@@ -27,6 +27,9 @@ struct OiioModule {
   /// Writes float32 channels as zip-compressed EXR to path (the caller makes it atomic).
   std::string (*writeExr)(const std::string& path, int width, int height, const std::vector<std::string>& names,
                           const std::vector<float>& data) = nullptr;
+  /// Writes 8-bit RGB as baseline JPEG of the given quality (1-100) to path.
+  std::string (*writeJpeg)(const std::string& path, int width, int height, const std::vector<uint8_t>& rgb,
+                           int quality) = nullptr;
 };
 
 }  // namespace smoe

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <mutex>
 
 #include "smoe/core/error.h"
 #include "smoe/core/parallel.h"
@@ -146,6 +147,52 @@ void Weights(const std::vector<Candidate>& vis, const UlrParams& p, std::vector<
 }
 
 }  // namespace
+
+Vec3f EstimateBackground(const std::vector<TrainingView>& views, const RayCaster& proxy, bool depth) {
+  // 16-bit codes as preprocess's MissCode: round(clamp(c, 0, 1) * 65535); 64-bit counts.
+  std::vector<uint64_t> bins(3 * 65536, 0);
+  int64_t count = 0;
+  std::mutex merge;
+  ParallelForEach(static_cast<int64_t>(views.size()), [&](int64_t i) {
+    const TrainingView& v = views[size_t(i)];
+    const Camera& cam = v.camera;
+    const size_t n = size_t(cam.width) * size_t(cam.height);
+    std::vector<char> sees(n, 0);
+    if (depth) {
+      for (size_t p = 0; p < n && p < v.depthMeters.size(); ++p) sees[p] = ValidDepth(v.depthMeters[p]);
+    } else {
+      CastCamera(proxy, cam, 16, [&](const PixelHit&, int px) { sees[size_t(px)] = 1; });
+    }
+    std::vector<uint64_t> local(3 * 65536, 0);
+    int64_t misses = 0;
+    for (int y = 0; y < cam.height; ++y)
+      for (int x = 0; x < cam.width; ++x) {
+        const size_t p = size_t(y) * size_t(cam.width) + size_t(x);
+        if (sees[p] || !GenerateRay(cam, Vec2d(x + 0.5, y + 0.5))) continue;
+        ++misses;
+        for (size_t c = 0; c < 3; ++c) {
+          const float f = std::clamp(v.rgb[3 * p + c], 0.f, 1.f);
+          ++local[c * 65536 + size_t(double(f * 65535.f) + 0.5)];
+        }
+      }
+    const std::lock_guard<std::mutex> lock(merge);  // integer sums: the order does not matter
+    for (size_t b = 0; b < bins.size(); ++b) bins[b] += local[b];
+    count += misses;
+  });
+  Vec3f m = Vec3f::Zero();
+  if (count == 0) return m;
+  for (int c = 0; c < 3; ++c) {
+    int64_t acc = 0;
+    for (int v = 0; v < 65536; ++v) {
+      acc += int64_t(bins[size_t(c) * 65536 + size_t(v)]);
+      if (2 * acc >= count) {
+        m[c] = float(v) / 65535.f;
+        break;
+      }
+    }
+  }
+  return m;
+}
 
 std::vector<std::pair<int, double>> UlrWeights(const std::vector<TrainingView>& views, const RayCaster& proxy,
                                                const Vec3d& x, const Vec3d& eye, const UlrParams& p) {

@@ -67,6 +67,41 @@ TEST(EvalCli, IdenticalRendersGive100DbAndWellFormedReports) {
   EXPECT_EQ(files, 2);
 }
 
+// Pixels outside a fisheye's image circle are outside the image: renders that differ from the
+// ground truth only there score as identical.
+TEST(EvalCli, FisheyePixelsOutsideTheCircleAreNotCompared) {
+  const std::string dir = test::TempDir() + "/fisheye";
+  std::string log;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " capture tiny --rig sphere --inward --count 4 --holdout 2 --res 32x32 "
+                          "--spp 1 --camera equidistant --fov 150 --out " + dir + "/ds",
+                      &log),
+            0)
+      << log;
+  const Dataset ds = ReadDataset(dir + "/ds");
+  fs::create_directories(dir + "/r");
+  int outside = 0;
+  for (int f : ds.Split("test")) {
+    const Frame& fr = ds.frames[size_t(f)];
+    ImageF img = ReadImage(fr.imagePath);
+    for (int y = 0; y < img.height; ++y)
+      for (int x = 0; x < img.width; ++x)
+        if (!GenerateRay(fr.camera, Vec2d(x + 0.5, y + 0.5))) {
+          ++outside;
+          for (int c = 0; c < 3; ++c) img.pixels[(size_t(y) * size_t(img.width) + size_t(x)) * size_t(img.channels) + size_t(c)] = 1.f - img.pixels[(size_t(y) * size_t(img.width) + size_t(x)) * size_t(img.channels) + size_t(c)];
+        }
+    std::vector<uint8_t> rgb(size_t(img.width) * size_t(img.height) * 3);
+    for (size_t k = 0; k < rgb.size() / 3; ++k)
+      for (size_t c = 0; c < 3; ++c) rgb[3 * k + c] = ToByte(img.pixels[k * size_t(img.channels) + c]);
+    WritePng8(dir + "/r/" + fr.name + ".png", img.width, img.height, 3, rgb);
+  }
+  ASSERT_GT(outside, 100);  // the corners of a square fisheye image
+  std::string out;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " eval " + dir + "/r --dataset " + dir + "/ds", &out), 0) << out;
+  const auto j = nlohmann::json::parse(ReadFile(dir + "/r.eval/eval.json"));
+  EXPECT_DOUBLE_EQ(j["mean"]["psnr"].get<double>(), 100.0) << out;
+  EXPECT_NEAR(j["mean"]["ssim"].get<double>(), 1.0, 1e-12);
+}
+
 TEST(EvalCli, ErrorsNameTheFile) {
   const Set& s = TinySet();
   ASSERT_EQ(s.status, 0) << s.log;

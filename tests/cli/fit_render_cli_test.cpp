@@ -89,6 +89,30 @@ TEST(FitRenderCli, SameSeedSameBytesForAnyThreadCount) {
   EXPECT_EQ(ReadFile(p.dir + "/m1.smoe"), ReadFile(p.dir + "/m.smoe"));
 }
 
+// The point viewer's default opening angle reaches the training camera nearest to every held-out
+// view (the rig's spacing), so every held-out view draws samples; a tiny angle draws none and says so.
+TEST(FitRenderCli, PointsDefaultAngleDrawsHeldOutViews) {
+  const Pipeline& p = TinyPipeline();
+  ASSERT_EQ(p.status, 0) << p.log;
+  std::string log;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " render " + p.dir + "/samples --method points --dataset " + p.dir +
+                          "/ds --split test --out " + p.dir + "/points",
+                      &log),
+            0)
+      << log;
+  EXPECT_NE(log.find("points drawn within"), std::string::npos) << log;
+  EXPECT_EQ(log.find("no sample lies within"), std::string::npos) << log;
+  const auto t = nlohmann::json::parse(ReadFile(p.dir + "/points/timing.json"));
+  ASSERT_EQ(t["views"].size(), 3u);
+  for (const auto& v : t["views"]) EXPECT_GT(v["points_drawn"].get<int64_t>(), 100) << v.dump();
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " render " + p.dir + "/samples --method points --angle 0.001 --dataset " +
+                          p.dir + "/ds --split test --out " + p.dir + "/points-narrow",
+                      &log),
+            0)
+      << log;
+  EXPECT_NE(log.find("no sample lies within 0.0 degrees"), std::string::npos) << log;
+}
+
 TEST(FitRenderCli, RendersTestViewsWithTiming) {
   const Pipeline& p = TinyPipeline();
   ASSERT_EQ(p.status, 0) << p.log;

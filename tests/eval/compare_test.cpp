@@ -68,6 +68,30 @@ TEST(Compare, RdPlotJoinsSmoeRowsInOrderOfRateAndMarksBaselines) {
   EXPECT_EQ(svg, RdPlotSvg(rows, "t <&>")) << "deterministic";
 }
 
+// ULR on JPEG-coded views is a curve of its own (labels: quality), and the plot uses the
+// foreground PSNR when every row has one.
+TEST(Compare, RdPlotDrawsTheJpegBaselineAsACurveOnForegroundPsnr) {
+  std::vector<EvalResult> rows = {Row("smoe-1024", "smoe", 1024, 10000, 30), Row("smoe-4096", "smoe", 4096, 40000, 32),
+                                  Row("ulr-q90", "ulr", 0, 30000, 31), Row("ulr-q30", "ulr", 0, 9000, 28),
+                                  Row("ulr", "ulr", 0, 60000, 31.5)};
+  rows[2].render.jpegQuality = 90, rows[3].render.jpegQuality = 30;
+  for (EvalResult& r : rows) r.hasFg = true, r.psnrFg = r.psnr - 5;
+  const std::string svg = RdPlotSvg(rows, "t");
+  size_t lines = 0;
+  for (size_t at = svg.find("<polyline"); at != std::string::npos; at = svg.find("<polyline", at + 1)) ++lines;
+  EXPECT_EQ(lines, 2u) << svg;
+  EXPECT_NE(svg.find(">q30<"), std::string::npos);
+  EXPECT_NE(svg.find(">q90<"), std::string::npos);
+  EXPECT_NE(svg.find("ulr on JPEG-coded views"), std::string::npos);
+  EXPECT_NE(svg.find("foreground PSNR (dB)"), std::string::npos);
+  // The PNG ULR stays a point; the table names the JPEG quality.
+  EXPECT_NE(svg.find(">ulr<"), std::string::npos);
+  EXPECT_NE(ComparisonMarkdown(rows).find("ulr (JPEG q30)"), std::string::npos);
+  // One row without a foreground: all-pixel PSNR for all.
+  rows[4].hasFg = false;
+  EXPECT_EQ(RdPlotSvg(rows, "t").find("foreground PSNR"), std::string::npos);
+}
+
 TEST(Compare, EmptyPlotSaysWhy) {
   const std::string svg = RdPlotSvg({Row("a", "smoe", 1, 0, 20)}, "t");
   EXPECT_NE(svg.find("no renders with a size"), std::string::npos);

@@ -40,6 +40,22 @@ TEST(Metrics, MaskSelectsPixels) {
   EXPECT_TRUE(std::isnan(Psnr(a.data(), b.data(), 4, 4, none.data())));
 }
 
+// With a mask (a fisheye's image circle) SSIM averages only the windows wholly inside it: an
+// error outside leaves it at 1.
+TEST(Metrics, SsimMaskKeepsTheWindowsInside) {
+  auto a = Gray(32, 32, 100), b = Gray(32, 32, 100);
+  std::vector<uint8_t> mask(32 * 32, 0);
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 16; ++x) mask[size_t(y) * 32 + size_t(x)] = 1;
+  for (int y = 0; y < 32; ++y)
+    for (int x = 16; x < 32; ++x)
+      for (int c = 0; c < 3; ++c) b[3 * (size_t(y) * 32 + size_t(x)) + size_t(c)] = 200;
+  EXPECT_NEAR(Ssim(a.data(), b.data(), 32, 32, mask.data()), 1.0, 1e-12);
+  EXPECT_LT(Ssim(a.data(), b.data(), 32, 32), 0.9);
+  std::vector<uint8_t> none(32 * 32, 0);
+  EXPECT_TRUE(std::isnan(Ssim(a.data(), b.data(), 32, 32, none.data())));
+}
+
 TEST(Metrics, SsimOfConstantImagesMatchesTheFormula) {
   // Constant grey images 100 and 110: no variance, so SSIM = (2 mu_a mu_b + C1) / (mu_a^2 + mu_b^2 + C1)
   // with C1 = (0.01 * 255)^2 = 6.5025: 22006.5025 / 22106.5025 = 0.9954764...

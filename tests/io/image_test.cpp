@@ -204,5 +204,26 @@ TEST(Image, OverwriteReplacesFileAtomically) {
   EXPECT_EQ(FilesIn(dir), 1);
 }
 
+// The JPEG baseline's coding: smaller at lower quality, close to the input at high quality, and
+// the decoded image replaces the input; a bad quality is refused.
+TEST(Image, JpegRoundTripCodesAndDecodes) {
+  const int w = 64, h = 48;
+  std::vector<float> rgb(size_t(w) * h * 3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c)
+        rgb[(size_t(y) * w + size_t(x)) * 3 + size_t(c)] = 0.5f + 0.4f * std::sin(0.2f * x + 0.3f * y + c);
+  std::vector<float> hi = rgb, lo = rgb;
+  const int64_t bytesHi = JpegRoundTrip(w, h, hi, 95), bytesLo = JpegRoundTrip(w, h, lo, 10);
+  EXPECT_GT(bytesHi, bytesLo);
+  EXPECT_GT(bytesLo, 100);
+  double errHi = 0, errLo = 0;
+  for (size_t i = 0; i < rgb.size(); ++i) errHi += std::abs(hi[i] - rgb[i]), errLo += std::abs(lo[i] - rgb[i]);
+  EXPECT_LT(errHi / double(rgb.size()), 0.02);  // 4:2:0 chroma on a colourful pattern
+  EXPECT_GT(errLo, errHi);
+  EXPECT_THROW(JpegRoundTrip(w, h, hi, 0), Error);
+  EXPECT_THROW(JpegRoundTrip(w, h + 1, hi, 50), Error);
+}
+
 }  // namespace
 }  // namespace smoe

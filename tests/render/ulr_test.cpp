@@ -62,6 +62,44 @@ TEST(Ulr, ViewAtATrainingCameraReproducesItsImage) {
   }
 }
 
+// The baselines' background is what preprocess estimates: the median of the training pixels
+// whose rays miss the proxy (here a uniform colour around the tiny scene, with noise on the
+// object's pixels that must not move it).
+TEST(Ulr, BackgroundIsTheMedianOfTheTrainingMisses) {
+  const Scene scene = MakeBuiltinScene("tiny");
+  const RayCaster rc(scene);
+  const Vec3f background(0.2f, 0.4f, 0.6f);
+  std::vector<TrainingView> train;
+  int misses = 0;
+  Rng rng(3);
+  for (int i = 0; i < 3; ++i) {
+    const Camera cam = Around(scene, 0.7 * i, 24, 20);
+    std::vector<float> rgb(24 * 20 * 3);
+    for (int p = 0; p < 24 * 20; ++p) {
+      const bool hit = rc.Intersect(*GenerateRay(cam, Vec2d(p % 24 + 0.5, p / 24 + 0.5))).has_value();
+      misses += !hit;
+      for (int c = 0; c < 3; ++c) rgb[3 * size_t(p) + size_t(c)] = hit ? rng.Uniform() : background[c];
+    }
+    train.push_back(Tv(cam, rgb));
+  }
+  ASSERT_GT(misses, 24 * 20);
+  const Vec3f b = EstimateBackground(train, rc, false);
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(b[c], background[c], 0.5 / 65535 + 1e-7) << c;
+  // Rendered misses take it (not black), and so do hits that no camera sees.
+  UlrParams p;
+  p.background = b;
+  const RenderedImage img = RenderUlr(train, rc, Around(scene, 2.5, 24, 20), p);
+  int bg = 0;
+  for (int px = 0; px < 24 * 20; ++px)
+    bg += img.rgb[3 * size_t(px)] == ToByte(b[0]) && img.rgb[3 * size_t(px) + 2] == ToByte(b[2]);
+  EXPECT_GT(bg, 24 * 20 / 4);
+  // No miss at all: black.
+  const RayCaster none(Scene{});
+  std::vector<TrainingView> one = {train[0]};
+  one[0].depthMeters.assign(24 * 20, 1.f);
+  EXPECT_EQ(EstimateBackground(one, none, true), Vec3f::Zero());
+}
+
 TEST(Ulr, WeightsSumToOneAndAreAtMostK) {
   const Scene scene = MakeBuiltinScene("tiny");
   const RayCaster rc(scene);

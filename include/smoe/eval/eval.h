@@ -29,6 +29,7 @@ struct RenderInfo {
   std::string what;              ///< What the bytes count, e.g. "MODEL.smoe" or "training images (PNG)".
   std::string cull;
   int64_t kernels = 0;           ///< smoe: kernels in the model.
+  int jpegQuality = 0;           ///< ulr / nearest: the training images were JPEG-coded at this quality (0: as stored).
   int64_t bytes = 0;             ///< The representation's bytes (PIPELINE.md: the model file's bytes).
   int64_t rawBytes = 0;          ///< ulr / nearest: the training images as raw 8-bit RGB.
   int64_t proxyBytes = 0;        ///< The proxy file every proxy-based method also needs.
@@ -68,9 +69,11 @@ std::vector<std::vector<std::string>> ComparisonCells(const std::vector<EvalResu
 /// A result's row label: the name of its RENDERS folder.
 std::string RendersLabel(const EvalResult& r);
 
-/// The rate-distortion plot as a self-contained SVG: PSNR against bits per training pixel, the
-/// smoe rows joined into a curve in order of rate, every other method a labelled point. Rows
-/// without a size (no timing.json) are left out. Deterministic output for the same input.
+/// The rate-distortion plot as a self-contained SVG: PSNR (the foreground PSNR when every row
+/// has one) against bits per training pixel; the smoe rows joined into a curve in order of rate
+/// (labels: kernels), the rows of each baseline on JPEG-coded training images joined into a
+/// curve of their own (labels: JPEG quality), every other method a labelled point. Rows without
+/// a size (no timing.json) are left out. Deterministic output for the same input.
 std::string RdPlotSvg(const std::vector<EvalResult>& results, const std::string& title);
 
 /// Writes comparison.md, comparison.json and rd.svg into outDir (atomically).

@@ -14,9 +14,10 @@ double Psnr(const uint8_t* a, const uint8_t* b, int width, int height, const uin
 /// SSIM (Wang, Bovik, Sheikh, Simoncelli 2004, "Image quality assessment: from error visibility
 /// to structural similarity", eq. 13) on luma Y = 0.299 R + 0.587 G + 0.114 B of the 8-bit values,
 /// L = 255, K1 = 0.01, K2 = 0.03, an 11x11 Gaussian window with sigma 1.5 (normalised to sum 1),
-/// evaluated at every window position fully inside the image (no padding), mean over them.
-/// Images smaller than 11x11 give NaN.
-double Ssim(const uint8_t* a, const uint8_t* b, int width, int height);
+/// evaluated at every window position fully inside the image (no padding), mean over them;
+/// with a mask, over the windows whose pixels all have a non-zero mask byte (inside a fisheye's
+/// image circle). Images smaller than 11x11, or a mask that keeps no window, give NaN.
+double Ssim(const uint8_t* a, const uint8_t* b, int width, int height, const uint8_t* mask = nullptr);
 
 /// Per-pixel error heat map: e = sqrt(mean over RGB of (a - b)^2) / 255, scaled so that `full`
 /// (default 0.25, a quarter of the range) is the top colour, mapped through a black-red-yellow-white

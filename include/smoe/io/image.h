@@ -55,6 +55,12 @@ void WritePng16(const std::string& path, int width, int height, int channels, co
 void WriteExr(const std::string& path, int width, int height, const std::vector<std::string>& channelNames,
               const std::vector<float>& data);
 
+/// Codes an image as a JPEG file would hold it: 8-bit RGB (rgb: display sRGB floats, w x h x 3)
+/// encoded at `quality` (1-100, OpenImageIO's libjpeg writer, 4:2:0) and decoded again into rgb.
+/// Returns the JPEG's bytes (what a data set of such files would store). Throws smoe::Error on a
+/// bad quality or an encoder failure.
+int64_t JpegRoundTrip(int width, int height, std::vector<float>& rgb, int quality);
+
 /// sRGB transfer function (IEC 61966-2-1) and its inverse, on [0, 1].
 float LinearToSrgb(float linear);
 float SrgbToLinear(float srgb);

@@ -57,6 +57,14 @@ struct DepthGeometry {
   bool planar = true;
 };
 
+/// The background of the baselines when neither --background nor the data set gives one: the
+/// per-channel median of the training pixels that see no geometry (their pixel-centre ray misses
+/// the proxy, or with depth their depth is 0; pixels outside a fisheye's image circle excluded),
+/// colours quantised to 16 bits -- the rule by which preprocess estimates the background that
+/// SAMPLES and models carry (PIPELINE.md), so every method paints the same colour. Black when
+/// every pixel sees something.
+Vec3f EstimateBackground(const std::vector<TrainingView>& views, const RayCaster& proxy, bool depth);
+
 /// Blending weights of the training cameras for a point x seen from eye (indices into views and
 /// weights summing to 1; empty when no camera sees x).
 std::vector<std::pair<int, double>> UlrWeights(const std::vector<TrainingView>& views, const RayCaster& proxy,

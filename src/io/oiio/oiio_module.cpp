@@ -237,6 +237,21 @@ std::string OiioWriteExr(const std::string& path, int width, int height, const s
   });
 }
 
+std::string OiioWriteJpeg(const std::string& path, int width, int height, const std::vector<uint8_t>& rgb, int quality) {
+  return Guard([&] {
+    OIIO::ImageSpec spec(width, height, 3, OIIO::TypeDesc::UINT8);
+    // OpenImageIO's JPEG writer reads the quality from "compression" ("jpeg:Q"), with its
+    // default chroma subsampling (4:2:0), as a typical encoder would code the views.
+    spec.attribute("compression", fmt::format("jpeg:{}", quality));
+    auto out = OIIO::ImageOutput::create("jpg");
+    if (!out) Fail("{}", LastOiioError("no JPEG writer"));
+    if (!out->open(path, spec)) Fail("{}", out->geterror().empty() ? "open failed" : out->geterror());
+    if (!out->write_image(OIIO::TypeDesc::UINT8, rgb.data()))
+      Fail("{}", out->geterror().empty() ? "write failed" : out->geterror());
+    if (!out->close()) Fail("{}", out->geterror().empty() ? "close failed" : out->geterror());
+  });
+}
+
 }  // namespace
 }  // namespace smoe
 
@@ -249,6 +264,7 @@ extern "C" __attribute__((visibility("default"))) const smoe::OiioModule* smoe_o
     m.readU16 = smoe::OiioReadU16;
     m.readChannels = smoe::OiioReadChannels;
     m.writeExr = smoe::OiioWriteExr;
+    m.writeJpeg = smoe::OiioWriteJpeg;
     return m;
   }();
   return &module;
