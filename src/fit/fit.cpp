@@ -440,6 +440,7 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
     if (residual) {
       for (ObjectFit& o : objs) std::swap(o.kernels, o.base);  // kernels: residual layer, base: base layer
       prepareBase();
+      residualValidation(preparedBase);
       src.UseResidualSpace(preparedBase, origin);
       setFloors(p.residualPosFloor, p.residualDirFloor);
       for (ObjectFit& o : objs) InitStats(o);

@@ -929,17 +929,27 @@ void AppendValidationBlocks(const Dataset& ds, const std::vector<int>& frames, c
   std::vector<UninitVector<uint8_t>> records(static_cast<size_t>(nObjects));
   std::vector<int64_t> counts(static_cast<size_t>(nObjects), 0);
   Progress progress("preprocess: held-out views", int64_t(frames.size()));
-  for (int f : frames) {
-    ViewSamples v = ReprojectView(ds, f, caster, params, planar, objectMap, /*decode=*/false);
-    stats.trainingPixels += v.pixels;
-    stats.heldOutPixels += v.pixels;
-    for (size_t i = 0; i < v.objectIds.size(); i += size_t(stride)) {
-      const uint8_t* record = v.encoded.data() + i * kSampleBytes;
-      records[size_t(v.objectIds[i])].insert(records[size_t(v.objectIds[i])].end(), record, record + kSampleBytes);
-      ++counts[size_t(v.objectIds[i])];
-    }
-    progress.Add();
-  }
+  // Views in parallel, appended in view order (the same bytes for any thread count).
+  const int inFlight = std::max(1, MaxThreads());
+  std::vector<ViewSamples> slots(static_cast<size_t>(inFlight));
+  ParallelOrdered(
+      int64_t(frames.size()), inFlight,
+      [&](int64_t i) {
+        slots[size_t(i % inFlight)] =
+            ReprojectView(ds, frames[size_t(i)], caster, params, planar, objectMap, /*decode=*/false);
+        progress.Add();
+      },
+      [&](int64_t i) {
+        ViewSamples& v = slots[size_t(i % inFlight)];
+        stats.trainingPixels += v.pixels;
+        stats.heldOutPixels += v.pixels;
+        for (size_t k = 0; k < v.objectIds.size(); k += size_t(stride)) {
+          const uint8_t* record = v.encoded.data() + k * kSampleBytes;
+          records[size_t(v.objectIds[k])].insert(records[size_t(v.objectIds[k])].end(), record, record + kSampleBytes);
+          ++counts[size_t(v.objectIds[k])];
+        }
+        v = ViewSamples();
+      });
   progress.Done();
   for (int o = 0; o < nObjects; ++o) {
     if (counts[size_t(o)] == 0) continue;

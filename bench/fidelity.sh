@@ -1,0 +1,145 @@
+#!/usr/bin/env bash
+# Fidelity and rate on independent data and on smoe's own captures (issue 21), as Markdown on
+# stdout; bench/run.sh puts it into BENCHMARKS.md (section "fidelity").
+# Usage: bench/fidelity.sh BUILD_DIR WORK_DIR
+# Environment:
+#   SMOE_DATASETS_DIR  the independent data sets (default ../shared/datasets: mixer_cycles)
+#   SMOE_ASSETS_DIR    the shared glTF assets (default ../shared/assets: DamagedHelmet,
+#                      MetalRoughSpheresNoTextures), captured here with smoe capture
+#   FIDELITY_SETS      which sets to run (default "mixer helmet spheres still-life")
+#   FIDELITY_KERNELS   SMoE kernel budgets (default "2000 4000 8000 16000")
+#   FIDELITY_JPEG      JPEG qualities of the ULR rate ladder (default "5 10 20 40 70 90")
+#   FIDELITY_IMAGES=1  also copies mixer_cycles' rd.svg and contact sheets into docs/images/
+# Per set: SMoE at every budget with `smoe fit`'s defaults (only --kernels chosen), ULR on the
+# PNG training images and on JPEG-coded ones, nearest view, ULR with the depth oracle, and (for
+# mixer_cycles) the 1 % proxy; every method sees the same training views, proxy and test cameras.
+set -euo pipefail
+NAME=fidelity
+# shellcheck source=bench/common.sh
+source "$(dirname "$0")/common.sh" "$@"
+DATASETS=${SMOE_DATASETS_DIR:-../shared/datasets}
+ASSETS=${SMOE_ASSETS_DIR:-../shared/assets}
+SETS=${FIDELITY_SETS:-mixer helmet spheres still-life}
+KERNELS=${FIDELITY_KERNELS:-2000 4000 8000 16000}
+JPEG=${FIDELITY_JPEG:-5 10 20 40 70 90}
+
+# The data set and proxy of a set name: "DATASET PROXY" (capturing our own sets first).
+prepare() {
+  local set=$1 dir="$WORK/$1"
+  mkdir -p "$dir"
+  case $set in
+    mixer)
+      [ -f "$DATASETS/mixer_cycles/transforms.json" ] || { log "no $DATASETS/mixer_cycles: skipped"; return 1; }
+      echo "$DATASETS/mixer_cycles $DATASETS/mixer_cycles/proxy.glb" ;;
+    *)
+      local scene
+      case $set in
+        helmet) scene="$ASSETS/DamagedHelmet/DamagedHelmet.glb" ;;
+        spheres) scene="$ASSETS/MetalRoughSpheresNoTextures/MetalRoughSpheresNoTextures.glb" ;;
+        *) scene=$set ;;
+      esac
+      if [ "$scene" != "$set" ] && [ ! -f "$scene" ]; then log "no $scene: skipped"; return 1; fi
+      if [ ! -f "$dir/ds/transforms.json" ]; then
+        log "$set: capture (100 + 12 views of 256x256, 16 spp)"
+        "$SMOE" capture "$scene" --rig sphere --inward --count 100 --holdout 12 --res 256x256 --spp 16 --out "$dir/ds" >/dev/null 2>&1
+        "$SMOE" proxy "$scene" --ratio 0.1 --out "$dir/proxy.glb" >/dev/null
+      fi
+      echo "$dir/ds $dir/proxy.glb" ;;
+  esac
+}
+
+describe() {
+  case $1 in
+    mixer) echo "mixer_cycles (independent: Blender Cycles, 100 training + 12 test views of 256x256, proxy.glb = 10 % of the faces)" ;;
+    helmet) echo "DamagedHelmet (smoe capture: inward sphere, 100 + 12 held-out views of 256x256, 16 spp; proxy --ratio 0.1)" ;;
+    spheres) echo "MetalRoughSpheresNoTextures (smoe capture, as above)" ;;
+    *) echo "$1 (built-in scene; smoe capture, as above)" ;;
+  esac
+}
+
+# One SMoE fit + render; prints "fit_seconds validation_psnr".
+smoe_row() {
+  local dir=$1 samples=$2 proxy=$3 ds=$4 k=$5 tag=$6
+  local start end
+  start=$(date +%s.%N)
+  "$SMOE" fit "$samples" --kernels "$k" --quiet --out "$dir/m$tag.smoe" >/dev/null
+  end=$(date +%s.%N)
+  "$SMOE" render "$dir/m$tag.smoe" --proxy "$proxy" --dataset "$ds" --split test --out "$dir/r/smoe-$tag" >/dev/null 2>&1
+  echo "$(awk -v s="$start" -v e="$end" 'BEGIN { printf "%.0f", e - s }') $(json "$dir/m$tag.smoe.fit.json" "'%.2f' % d['validation_psnr']")"
+}
+
+echo "## Fidelity and rate (issue 21)"
+echo
+echo "Every row renders the 12 held-out views of its set at 256x256 with $THREADS threads ($DATE) from the same training views, proxy"
+echo "and cameras; PSNR over all pixels and over the ground-truth foreground (PIPELINE.md's protocol), SSIM on luma, size in"
+echo "bytes and bits per training pixel (8 x bytes / training pixels; the proxy is not counted, every method needs it)."
+echo "SMoE: \`smoe preprocess DATASET --proxy PROXY\` (held-out views: every 8th), \`smoe fit SAMPLES --kernels K\` (nothing else"
+echo "chosen), \`smoe render\`. ULR: \`smoe render --method ulr\`, on the PNG training images and with \`--jpeg Q\` (the images coded"
+echo "as JPEG of quality Q, their bytes counted). Validation is the fit's own PSNR on the held-out training views, before they join"
+echo "the training for its final iterations."
+echo
+for set in $SETS; do
+  read -r DS PROXY < <(prepare "$set") || continue
+  dir="$WORK/$set"
+  mkdir -p "$dir/r"
+  log "$set: preprocess"
+  "$SMOE" preprocess "$DS" --proxy "$PROXY" --out "$dir/samples" >/dev/null
+  declare -A FIT=()
+  renders=()
+  for k in $KERNELS; do
+    log "$set: SMoE $k kernels"
+    FIT[$k]=$(smoe_row "$dir" "$dir/samples" "$PROXY" "$DS" "$k" "$k")
+    renders+=("$dir/r/smoe-$k")
+  done
+  log "$set: baselines"
+  "$SMOE" render --method ulr --proxy "$PROXY" --dataset "$DS" --split test --out "$dir/r/ulr" >/dev/null 2>&1
+  "$SMOE" render --method nearest --proxy "$PROXY" --dataset "$DS" --split test --out "$dir/r/nearest" >/dev/null 2>&1
+  "$SMOE" render --method ulr --geometry depth --proxy "$PROXY" --dataset "$DS" --split test --out "$dir/r/ulr-depth" >/dev/null 2>&1
+  renders+=("$dir/r/ulr" "$dir/r/nearest" "$dir/r/ulr-depth")
+  for q in $JPEG; do
+    "$SMOE" render --method ulr --jpeg "$q" --proxy "$PROXY" --dataset "$DS" --split test --out "$dir/r/ulr-q$q" >/dev/null 2>&1
+    renders+=("$dir/r/ulr-q$q")
+  done
+  if [ "$set" = mixer ] && [ -f "$DATASETS/mixer_cycles/proxy_1pct.glb" ]; then
+    log "$set: the 1 % proxy"
+    P1="$DATASETS/mixer_cycles/proxy_1pct.glb"
+    "$SMOE" preprocess "$DS" --proxy "$P1" --out "$dir/samples-1pct" >/dev/null
+    kmax=${KERNELS##* }
+    FIT[1pct]=$(smoe_row "$dir" "$dir/samples-1pct" "$P1" "$DS" "$kmax" "1pct")
+    "$SMOE" render --method ulr --proxy "$P1" --dataset "$DS" --split test --out "$dir/r/ulr-1pct" >/dev/null 2>&1
+    renders+=("$dir/r/smoe-1pct" "$dir/r/ulr-1pct")
+  fi
+  rm -rf "$dir/cmp"
+  "$SMOE" eval "${renders[@]}" --dataset "$DS" --split test --out "$dir/cmp" >/dev/null 2>&1
+  echo "### $(describe "$set")"
+  echo
+  echo "| renders | method | size | bits per training pixel | PSNR (dB) | PSNR fg (dB) | SSIM | validation PSNR (dB) | fit (s) | ms per frame |"
+  echo "|---|---|---|---|---|---|---|---|---|---|"
+  for r in "${renders[@]}"; do
+    label=$(basename "$r")
+    tag=${label#smoe-}
+    fit="- -"
+    [ "$tag" != "$label" ] && fit=${FIT[$tag]}
+    python3 - "$dir/cmp/comparison.json" "$label" "$fit" <<'PY'
+import json, sys
+rows = json.load(open(sys.argv[1]))["rows"]
+label, fit = sys.argv[2], sys.argv[3].split()
+r = next(x for x in rows if x["label"] == label)
+z = r.get("size", {})
+method = r["method"] + (" (%d kernels)" % r["kernels"] if r.get("kernels") else "") + (" (JPEG q%d)" % r["jpeg_quality"] if r.get("jpeg_quality") else "")
+if label.endswith("1pct"): method += ", proxy_1pct.glb"
+size = "%d kB %s" % (round(z["bytes"] / 1000), z["what"]) if z else "-"
+bpp = "%.3f" % z["bits_per_pixel"] if z else "-"
+val = fit[1] if fit[1] != "-" else "-"
+secs = fit[0] if fit[0] != "-" else "-"
+print("| %s | %s | %s | %s | %.2f | %.2f | %.4f | %s | %s | %.1f |" % (label, method, size, bpp, r["psnr"], r.get("psnr_fg", float("nan")), r["ssim"], val, secs, r.get("frame_ms", 0)))
+PY
+  done
+  echo
+  if [ "${FIDELITY_IMAGES:-0}" = 1 ] && [ "$set" = mixer ]; then
+    cp "$dir/cmp/rd.svg" docs/images/rd-mixer.svg
+    cp "$dir/cmp/smoe-${KERNELS##* }/contact-sheet.png" docs/images/contact-sheet-mixer-smoe.png
+    cp "$dir/cmp/ulr/contact-sheet.png" docs/images/contact-sheet-mixer-ulr.png
+  fi
+  unset FIT
+done
