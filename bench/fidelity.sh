@@ -10,6 +10,7 @@
 #   FIDELITY_KERNELS   SMoE kernel budgets (default "2000 4000 8000 16000")
 #   FIDELITY_JPEG      JPEG qualities of the ULR rate ladder (default "5 10 20 40 70 90")
 #   FIDELITY_IMAGES=1  also copies mixer_cycles' rd.svg and contact sheets into docs/images/
+#   FIDELITY_REUSE=1   keeps models and renders already in WORK_DIR (re-evaluates only)
 # Per set: SMoE at every budget with `smoe fit`'s defaults (only --kernels chosen), ULR on the
 # PNG training images and on JPEG-coded ones, nearest view, ULR with the depth oracle, and (for
 # mixer_cycles) the 1 % proxy; every method sees the same training views, proxy and test cameras.
@@ -60,12 +61,11 @@ describe() {
 # One SMoE fit + render; prints "fit_seconds validation_psnr".
 smoe_row() {
   local dir=$1 samples=$2 proxy=$3 ds=$4 k=$5 tag=$6
-  local start end
-  start=$(date +%s.%N)
-  "$SMOE" fit "$samples" --kernels "$k" --quiet --out "$dir/m$tag.smoe" >/dev/null
-  end=$(date +%s.%N)
-  "$SMOE" render "$dir/m$tag.smoe" --proxy "$proxy" --dataset "$ds" --split test --out "$dir/r/smoe-$tag" >/dev/null 2>&1
-  echo "$(awk -v s="$start" -v e="$end" 'BEGIN { printf "%.0f", e - s }') $(json "$dir/m$tag.smoe.fit.json" "'%.2f' % d['validation_psnr']")"
+  if [ "${FIDELITY_REUSE:-0}" != 1 ] || [ ! -f "$dir/r/smoe-$tag/timing.json" ]; then
+    "$SMOE" fit "$samples" --kernels "$k" --quiet --out "$dir/m$tag.smoe" >/dev/null
+    "$SMOE" render "$dir/m$tag.smoe" --proxy "$proxy" --dataset "$ds" --split test --out "$dir/r/smoe-$tag" >/dev/null 2>&1
+  fi
+  echo "$(json "$dir/m$tag.smoe.fit.json" "'%.0f %.2f' % (d['seconds'], d['validation_psnr'])")"
 }
 
 echo "## Fidelity and rate (issue 21)"
@@ -83,7 +83,7 @@ for set in $SETS; do
   dir="$WORK/$set"
   mkdir -p "$dir/r"
   log "$set: preprocess"
-  "$SMOE" preprocess "$DS" --proxy "$PROXY" --out "$dir/samples" >/dev/null
+  [ "${FIDELITY_REUSE:-0}" = 1 ] && [ -f "$dir/samples/index.json" ] || "$SMOE" preprocess "$DS" --proxy "$PROXY" --out "$dir/samples" >/dev/null
   declare -A FIT=()
   renders=()
   for k in $KERNELS; do
@@ -92,25 +92,36 @@ for set in $SETS; do
     renders+=("$dir/r/smoe-$k")
   done
   log "$set: baselines"
-  "$SMOE" render --method ulr --proxy "$PROXY" --dataset "$DS" --split test --out "$dir/r/ulr" >/dev/null 2>&1
-  "$SMOE" render --method nearest --proxy "$PROXY" --dataset "$DS" --split test --out "$dir/r/nearest" >/dev/null 2>&1
-  "$SMOE" render --method ulr --geometry depth --proxy "$PROXY" --dataset "$DS" --split test --out "$dir/r/ulr-depth" >/dev/null 2>&1
+  # baseline NAME FLAGS...: one baseline render (kept with FIDELITY_REUSE=1).
+  baseline() {
+    local name=$1
+    shift
+    [ "${FIDELITY_REUSE:-0}" = 1 ] && [ -f "$dir/r/$name/timing.json" ] && return 0
+    "$SMOE" render "$@" --dataset "$DS" --split test --out "$dir/r/$name" >/dev/null 2>&1
+  }
+  baseline ulr --method ulr --proxy "$PROXY"
+  baseline nearest --method nearest --proxy "$PROXY"
+  baseline ulr-depth --method ulr --geometry depth --proxy "$PROXY"
   renders+=("$dir/r/ulr" "$dir/r/nearest" "$dir/r/ulr-depth")
   for q in $JPEG; do
-    "$SMOE" render --method ulr --jpeg "$q" --proxy "$PROXY" --dataset "$DS" --split test --out "$dir/r/ulr-q$q" >/dev/null 2>&1
+    baseline "ulr-q$q" --method ulr --jpeg "$q" --proxy "$PROXY"
     renders+=("$dir/r/ulr-q$q")
   done
+  rm -rf "$dir/cmp" "$dir/cmp-1pct"
+  "$SMOE" eval "${renders[@]}" --dataset "$DS" --split test --out "$dir/cmp" >/dev/null 2>&1
+  cmps=("$dir/cmp/comparison.json")
   if [ "$set" = mixer ] && [ -f "$DATASETS/mixer_cycles/proxy_1pct.glb" ]; then
+    # The coarser proxy in a comparison of its own: rd.svg shows one proxy.
     log "$set: the 1 % proxy"
     P1="$DATASETS/mixer_cycles/proxy_1pct.glb"
-    "$SMOE" preprocess "$DS" --proxy "$P1" --out "$dir/samples-1pct" >/dev/null
+    [ "${FIDELITY_REUSE:-0}" = 1 ] && [ -f "$dir/samples-1pct/index.json" ] || "$SMOE" preprocess "$DS" --proxy "$P1" --out "$dir/samples-1pct" >/dev/null
     kmax=${KERNELS##* }
     FIT[1pct]=$(smoe_row "$dir" "$dir/samples-1pct" "$P1" "$DS" "$kmax" "1pct")
-    "$SMOE" render --method ulr --proxy "$P1" --dataset "$DS" --split test --out "$dir/r/ulr-1pct" >/dev/null 2>&1
+    baseline ulr-1pct --method ulr --proxy "$P1"
     renders+=("$dir/r/smoe-1pct" "$dir/r/ulr-1pct")
+    "$SMOE" eval "$dir/r/smoe-1pct" "$dir/r/ulr-1pct" --dataset "$DS" --split test --out "$dir/cmp-1pct" >/dev/null 2>&1
+    cmps+=("$dir/cmp-1pct/comparison.json")
   fi
-  rm -rf "$dir/cmp"
-  "$SMOE" eval "${renders[@]}" --dataset "$DS" --split test --out "$dir/cmp" >/dev/null 2>&1
   echo "### $(describe "$set")"
   echo
   echo "| renders | method | size | bits per training pixel | PSNR (dB) | PSNR fg (dB) | SSIM | validation PSNR (dB) | fit (s) | ms per frame |"
@@ -120,10 +131,10 @@ for set in $SETS; do
     tag=${label#smoe-}
     fit="- -"
     [ "$tag" != "$label" ] && fit=${FIT[$tag]}
-    python3 - "$dir/cmp/comparison.json" "$label" "$fit" <<'PY'
+    python3 - "$label" "$fit" "${cmps[@]}" <<'PY'
 import json, sys
-rows = json.load(open(sys.argv[1]))["rows"]
-label, fit = sys.argv[2], sys.argv[3].split()
+label, fit = sys.argv[1], sys.argv[2].split()
+rows = [r for path in sys.argv[3:] for r in json.load(open(path))["rows"]]
 r = next(x for x in rows if x["label"] == label)
 z = r.get("size", {})
 method = r["method"] + (" (%d kernels)" % r["kernels"] if r.get("kernels") else "") + (" (JPEG q%d)" % r["jpeg_quality"] if r.get("jpeg_quality") else "")
@@ -138,8 +149,11 @@ PY
   echo
   if [ "${FIDELITY_IMAGES:-0}" = 1 ] && [ "$set" = mixer ]; then
     cp "$dir/cmp/rd.svg" docs/images/rd-mixer.svg
-    cp "$dir/cmp/smoe-${KERNELS##* }/contact-sheet.png" docs/images/contact-sheet-mixer-smoe.png
-    cp "$dir/cmp/ulr/contact-sheet.png" docs/images/contact-sheet-mixer-ulr.png
+    # Contact sheets at a README's size (ground truth | render | error, a row per view).
+    for r in "smoe-${KERNELS##* }" ulr; do
+      "$SMOE" eval "$dir/r/$r" --dataset "$DS" --split test --thumbnail 96 --out "$dir/sheet-$r" >/dev/null 2>&1
+      cp "$dir/sheet-$r/contact-sheet.png" "docs/images/contact-sheet-mixer-${r%%-*}.png"
+    done
   fi
   unset FIT
 done

@@ -27,6 +27,7 @@ void AddEvalCommand(CLI::App& app) {
   cmd->add_option("--out", o.p.out,
                   "output folder EVAL (one RENDERS: default RENDERS.eval; several: required, each evaluated into "
                   "EVAL/<name>, plus comparison.md, comparison.json and rd.svg)");
+  cmd->add_option("--thumbnail", o.p.thumbnail, "width of each contact-sheet cell (pixels)")->capture_default_str();
   cmd->callback([] {
     namespace fs = std::filesystem;
     if (o.renders.size() == 1) {

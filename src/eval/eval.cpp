@@ -127,66 +127,58 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
   r.render = ReadRenderInfo(renders);
   r.views.resize(frames.size());
   std::vector<std::vector<uint8_t>> gts(frames.size()), rds(frames.size()), heats(frames.size());
-  std::vector<std::string> errors(frames.size());
   Progress progress("eval", static_cast<int64_t>(frames.size()));
-  ParallelFor(static_cast<int64_t>(frames.size()), 1, [&](int64_t i0, int64_t i1) {
-    for (int64_t i = i0; i < i1; ++i) {
-      try {
-        const Frame& fr = ds.frames[frames[i]];
-        const FrameImages gt = LoadFrame(ds, frames[i], !fr.depthPath.empty(), !fr.objectIdPath.empty(), false);
-        const int w = gt.width, h = gt.height;
-        const ImageF ren = ReadImage((fs::path(renders) / (fr.name + ".png")).string());
-        if (ren.width != w || ren.height != h || ren.channels < 3)
-          throw Error("{}/{}.png: {}x{} with {} channels, the reference is {}x{} RGB", renders, fr.name, ren.width,
-                      ren.height, ren.channels, w, h);
-        std::vector<uint8_t> a = ToBytes(gt.rgb), b(static_cast<size_t>(w) * h * 3);
-        for (int64_t px = 0; px < int64_t(w) * h; ++px)
-          for (int c = 0; c < 3; ++c) b[3 * px + c] = ToByte(ren.pixels[px * ren.channels + c]);
-        // Ground-truth foreground: object IDs, else depth, else the image's alpha.
-        std::vector<uint8_t> fg;
-        if (!gt.objectIds.empty()) {
-          fg.resize(gt.objectIds.size());
-          for (size_t k = 0; k < fg.size(); ++k) fg[k] = gt.objectIds[k] > 0;
-        } else if (!gt.depthMeters.empty()) {
-          fg.resize(gt.depthMeters.size());
-          for (size_t k = 0; k < fg.size(); ++k) fg[k] = gt.depthMeters[k] > 0 && gt.depthMeters[k] < 1e9f;
-        } else {
-          const ImageF raw = ReadImage(fr.imagePath);
-          if (raw.channels == 4) {
-            fg.resize(static_cast<size_t>(w) * h);
-            for (size_t k = 0; k < fg.size(); ++k) fg[k] = raw.pixels[4 * k + 3] > 0;
-          }
-        }
-        // Pixels outside a fisheye's image circle are outside the image (PIPELINE.md): no metric
-        // counts them. A pinhole camera sees every pixel (no mask).
-        std::vector<uint8_t> valid;
-        if (fr.camera.model != CameraModel::Pinhole) {
-          valid.resize(static_cast<size_t>(w) * h);
-          for (int y = 0; y < h; ++y)
-            for (int x = 0; x < w; ++x)
-              valid[size_t(y) * size_t(w) + size_t(x)] = GenerateRay(fr.camera, Vec2d(x + 0.5, y + 0.5)).has_value();
-          for (size_t k = 0; k < fg.size(); ++k) fg[k] = fg[k] && valid[k];
-        }
-        const uint8_t* mask = valid.empty() ? nullptr : valid.data();
-        ViewMetrics& v = r.views[i];
-        v.name = fr.name;
-        v.psnr = Psnr(a.data(), b.data(), w, h, mask);
-        v.ssim = Ssim(a.data(), b.data(), w, h, mask);
-        v.hasFg = !fg.empty();
-        if (v.hasFg) v.psnrFg = Psnr(a.data(), b.data(), w, h, fg.data());
-        heats[i] = ErrorHeatMap(a.data(), b.data(), w, h);
-        WritePng8((fs::path(out) / (fr.name + "-error.png")).string(), w, h, 3, heats[i]);
-        gts[i] = std::move(a);
-        rds[i] = std::move(b);
-      } catch (const Error& e) {
-        errors[i] = e.what();
+  // One item per view; an error (or Ctrl-C, which Progress::Add raises) keeps its type.
+  ParallelForEach(static_cast<int64_t>(frames.size()), [&](int64_t i) {
+    const Frame& fr = ds.frames[frames[i]];
+    const FrameImages gt = LoadFrame(ds, frames[i], !fr.depthPath.empty(), !fr.objectIdPath.empty(), false);
+    const int w = gt.width, h = gt.height;
+    const ImageF ren = ReadImage((fs::path(renders) / (fr.name + ".png")).string());
+    if (ren.width != w || ren.height != h || ren.channels < 3)
+      throw Error("{}/{}.png: {}x{} with {} channels, the reference is {}x{} RGB", renders, fr.name, ren.width,
+                  ren.height, ren.channels, w, h);
+    std::vector<uint8_t> a = ToBytes(gt.rgb), b(static_cast<size_t>(w) * h * 3);
+    for (int64_t px = 0; px < int64_t(w) * h; ++px)
+      for (int c = 0; c < 3; ++c) b[3 * px + c] = ToByte(ren.pixels[px * ren.channels + c]);
+    // Ground-truth foreground: object IDs, else depth, else the image's alpha.
+    std::vector<uint8_t> fg;
+    if (!gt.objectIds.empty()) {
+      fg.resize(gt.objectIds.size());
+      for (size_t k = 0; k < fg.size(); ++k) fg[k] = gt.objectIds[k] > 0;
+    } else if (!gt.depthMeters.empty()) {
+      fg.resize(gt.depthMeters.size());
+      for (size_t k = 0; k < fg.size(); ++k) fg[k] = gt.depthMeters[k] > 0 && gt.depthMeters[k] < 1e9f;
+    } else {
+      const ImageF raw = ReadImage(fr.imagePath);
+      if (raw.channels == 4) {
+        fg.resize(static_cast<size_t>(w) * h);
+        for (size_t k = 0; k < fg.size(); ++k) fg[k] = raw.pixels[4 * k + 3] > 0;
       }
-      progress.Add();  // outside the try: an interruption must not become a view's error
     }
+    // Pixels outside a fisheye's image circle are outside the image (PIPELINE.md): no metric
+    // counts them. A pinhole camera sees every pixel (no mask).
+    std::vector<uint8_t> valid;
+    if (fr.camera.model != CameraModel::Pinhole) {
+      valid.resize(static_cast<size_t>(w) * h);
+      for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x)
+          valid[size_t(y) * size_t(w) + size_t(x)] = GenerateRay(fr.camera, Vec2d(x + 0.5, y + 0.5)).has_value();
+      for (size_t k = 0; k < fg.size(); ++k) fg[k] = fg[k] && valid[k];
+    }
+    const uint8_t* mask = valid.empty() ? nullptr : valid.data();
+    ViewMetrics& v = r.views[i];
+    v.name = fr.name;
+    v.psnr = Psnr(a.data(), b.data(), w, h, mask);
+    v.ssim = Ssim(a.data(), b.data(), w, h, mask);
+    v.hasFg = !fg.empty();
+    if (v.hasFg) v.psnrFg = Psnr(a.data(), b.data(), w, h, fg.data());
+    heats[i] = ErrorHeatMap(a.data(), b.data(), w, h);
+    WritePng8((fs::path(out) / (fr.name + "-error.png")).string(), w, h, 3, heats[i]);
+    gts[i] = std::move(a);
+    rds[i] = std::move(b);
+    progress.Add();
   });
   progress.Done();
-  for (const auto& e : errors)
-    if (!e.empty()) throw Error(e);
   r.hasFg = true;
   int nFg = 0;
   for (const auto& v : r.views) {

@@ -39,7 +39,8 @@ double SetSse(const PreparedObject& po, const ValSet& v, bool residual) {
   constexpr int kGroup = 16;
   const int64_t groups = (n + kGroup - 1) / kGroup;
   std::vector<double> sse(static_cast<size_t>((groups + 15) / 16), 0.0);
-  const RegressionParams rp;
+  // The residual layer is evaluated as the renderer evaluates it.
+  const RegressionParams rp = residual ? ResidualParams(RegressionParams()) : RegressionParams();
   ParallelFor(groups, 16, [&](int64_t g0, int64_t g1) {
     float u[6 * kGroup], rgb[3 * kGroup];
     double s = 0;

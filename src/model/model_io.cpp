@@ -243,7 +243,6 @@ std::string EncodeModel(const Model& model, const ModelWriteParams& params) {
   if (quantised) {
     // Columns of zigzag integers as byte planes: column c of kernel i at plane 4 c + b, index i.
     std::vector<uint8_t> raw(static_cast<size_t>(count) * kColumns * 4);
-    std::vector<std::string> errors;
     int64_t i = 0;
     for (size_t o = 0; o < model.objects.size(); ++o) {
       const ModelObject& mo = model.objects[o];

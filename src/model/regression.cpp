@@ -418,7 +418,10 @@ bool Finish(const Acc& a, int i, const RegressionParams& p, int mode, const Vec3
     // is exactly 0 and most points need no logarithm; the same bytes either way.
     const bool settled = ratio >= std::numeric_limits<float>::min() && LogLowerBound(ratio) + shift >= -0.5f * s2;
     const float alpha = settled ? 0.f : std::clamp((s2 + 2.f * (std::log(ratio) + shift)) / (s2 - f2), 0.f, 1.f);
-    if (alpha > 0.f) {
+    if (alpha > 0.f && p.lambertianToNeutral) {
+      for (int ch = 0; ch < 3; ++ch) c[ch] += alpha * (p.neutralColour[ch] - c[ch]);
+      if (stats) ++stats->lambertianPoints;
+    } else if (alpha > 0.f) {
       if (mode == 1) return false;
       const float invx = 1.f / a.sumWx[i];
       c[0] += alpha * (a.rx[i] * invx - c[0]);
@@ -649,26 +652,16 @@ PreparedModel PrepareModel(const Model& model, const RegressionParams& params) {
   pm.objects.resize(nObj);
   pm.residual.resize(nObj);
   const double total = static_cast<double>(std::max<int64_t>(model.SampleCount(), 1));
-  std::vector<std::string> errors(2 * nObj);
   // Items 0 .. nObj - 1 are the base layers, nObj .. 2 nObj - 1 the residual ones.
-  ParallelFor(static_cast<int64_t>(2 * nObj), 1, [&](int64_t b, int64_t e) {
-    for (int64_t i = b; i < e; ++i) {
-      const size_t o = size_t(i) % nObj;
-      const bool res = size_t(i) >= nObj;
-      const ModelObject& mo = model.objects[o];
-      PreparedObject& po = res ? pm.residual[o] : pm.objects[o];
-      try {
-        po = PrepareObject(res ? mo.residual : mo.kernels, params,
-                           "object '" + mo.name + "'" + (res ? " (residual layer)" : ""));
-      } catch (const Error& err) {
-        errors[size_t(i)] = err.what();
-      }
-      const double share = static_cast<double>(mo.samples) / total;
-      po.logShare = share > 0 ? std::log(share) : -std::numeric_limits<double>::infinity();
-    }
+  ParallelForEach(static_cast<int64_t>(2 * nObj), [&](int64_t i) {
+    const size_t o = size_t(i) % nObj;
+    const bool res = size_t(i) >= nObj;
+    const ModelObject& mo = model.objects[o];
+    PreparedObject& po = res ? pm.residual[o] : pm.objects[o];
+    po = PrepareObject(res ? mo.residual : mo.kernels, params, "object '" + mo.name + "'" + (res ? " (residual layer)" : ""));
+    const double share = static_cast<double>(mo.samples) / total;
+    po.logShare = share > 0 ? std::log(share) : -std::numeric_limits<double>::infinity();
   });
-  for (const auto& e : errors)
-    if (!e.empty()) throw Error(e);
   return pm;
 }
 
@@ -1060,6 +1053,14 @@ void EvaluateGlobal(const std::vector<PreparedObject>& objects, const PointsSoA&
   if (stats) stats->Add(local);
 }
 
+RegressionParams ResidualParams(const RegressionParams& base) {
+  RegressionParams rp = base;
+  rp.colorTolerance = base.residualTolerance;
+  rp.lambertianToNeutral = true;
+  rp.neutralColour = Vec3f::Constant(0.5f);
+  return rp;
+}
+
 bool PreparedModel::HasResidual() const {
   for (const PreparedObject& o : residual)
     if (!o.kernels.empty()) return true;
@@ -1094,8 +1095,7 @@ void EvaluateLayers(const PreparedModel& model, int object, const PointsSoA& pts
   if (!residual || !normals) return;
   std::vector<float> r(6 * size_t(n)), res(3 * size_t(n));
   ReflectDirections(pts, normals, normalStride, r.data());
-  RegressionParams rp = params;
-  rp.colorTolerance = params.residualTolerance;
+  const RegressionParams rp = ResidualParams(params);
   const PointsSoA rpts{r.data(), n, n};
   const Vec3f zero(0.5f, 0.5f, 0.5f);  // no residual
   if (global) EvaluateGlobal(model.residual, rpts, rp, zero, res.data(), stats);

@@ -25,26 +25,16 @@ std::vector<TrainingView> LoadTrainingViews(const Dataset& ds, const std::string
   const std::vector<int> frames = ds.Split(split);
   if (frames.empty()) throw Error("{}: the {} split has no training views", ds.root, split);
   std::vector<TrainingView> views(frames.size());
-  std::vector<std::string> errors(frames.size());
-  ParallelFor(static_cast<int64_t>(frames.size()), 1, [&](int64_t a, int64_t b) {
-    for (int64_t i = a; i < b; ++i) {
-      try {
-        const Frame& fr = ds.frames[frames[i]];
-        if (depth && fr.depthPath.empty())
-          throw Error("{}: frame '{}' has no depth map: the depth oracle needs depth for every training view", ds.root,
-                      fr.name);
-        FrameImages img = LoadFrame(ds, frames[i], depth, false, false);
-        views[i].camera = fr.camera;
-        views[i].rgb = std::move(img.rgb);
-        views[i].depthMeters = std::move(img.depthMeters);
-        views[i].planarDepth = ds.depthType == DepthType::Planar;
-      } catch (const Error& e) {
-        errors[i] = e.what();
-      }
-    }
+  ParallelForEach(static_cast<int64_t>(frames.size()), [&](int64_t i) {
+    const Frame& fr = ds.frames[size_t(frames[size_t(i)])];
+    if (depth && fr.depthPath.empty())
+      throw Error("{}: frame '{}' has no depth map: the depth oracle needs depth for every training view", ds.root, fr.name);
+    FrameImages img = LoadFrame(ds, frames[size_t(i)], depth, false, false);
+    views[size_t(i)].camera = fr.camera;
+    views[size_t(i)].rgb = std::move(img.rgb);
+    views[size_t(i)].depthMeters = std::move(img.depthMeters);
+    views[size_t(i)].planarDepth = ds.depthType == DepthType::Planar;
   });
-  for (const auto& e : errors)
-    if (!e.empty()) throw Error(e);
   return views;
 }
 

@@ -1,18 +1,52 @@
 #include "smoe/core/parallel.h"
 
 #include <gtest/gtest.h>
+#include <signal.h>
 
 #include <atomic>
 #include <stdexcept>
 #include <vector>
 
+#include "smoe/core/error.h"
+#include "smoe/core/interrupt.h"
+
 namespace smoe {
+
+// ParallelForEach runs every item and rethrows the exception of the lowest index with its own
+// type: an Interrupted from a worker stays an Interrupted (smoe exits 130, not 1).
+TEST(Parallel, ForEachRethrowsTheLowestIndexWithItsType) {
+  for (int threads : {1, 2}) {
+    ThreadLimit limit(threads);
+    std::vector<std::atomic<int>> ran(40);
+    try {
+      ParallelForEach(40, [&](int64_t i) {
+        ran[size_t(i)]++;
+        if (i == 7) throw Interrupted(SIGINT);
+        if (i == 30) throw Error("item 30");
+      });
+      ADD_FAILURE() << "nothing thrown";
+    } catch (const Interrupted& e) {
+      EXPECT_EQ(e.signal(), SIGINT);
+    }
+    for (auto& r : ran) EXPECT_EQ(r.load(), 1);
+    try {
+      ParallelForEach(40, [&](int64_t i) {
+        if (i == 3) throw Error("item 3");
+        if (i == 9) throw Interrupted(SIGTERM);
+      });
+      ADD_FAILURE() << "nothing thrown";
+    } catch (const Interrupted&) {
+      ADD_FAILURE() << "the lowest index is item 3's Error";
+    } catch (const Error& e) {
+      EXPECT_STREQ(e.what(), "item 3");
+    }
+  }
+}
 
 TEST(Parallel, ChunksCoverRangeOnceWithFixedBoundaries) {
   for (int threads : {1, 2}) {
     ThreadLimit limit(threads);
     std::vector<std::atomic<int>> seen(1003);
-    std::vector<int64_t> starts(1003, -1);
     ParallelFor(1003, 100, [&](int64_t b, int64_t e) {
       EXPECT_EQ(b % 100, 0);
       EXPECT_EQ(e, std::min<int64_t>(b + 100, 1003));

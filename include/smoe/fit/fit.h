@@ -54,6 +54,13 @@
 ///     steps 1-4 and 6 run again with residualShare of the kernel budget and the residual floors.
 ///     Its position floor is wide (a highlight's kernel spans the surface that reflects it) and
 ///     its direction floor narrow.
+///     Defaults (dirFloor 0.3, residualShare 0.25, residualPosFloor 0.01, residualDirFloor 0.05)
+///     were chosen on the held-out training views of four sets (mixer_cycles and smoe's captures
+///     of DamagedHelmet, MetalRoughSpheresNoTextures and still-life; 16,000 kernels), by the mean
+///     of their validation PSNRs: 25.67 dB with these; dirFloor 0.2 / 0.5: 25.58 / 25.41;
+///     residualShare 0.5: 25.64; residualDirFloor 0.03 / 0.08: 25.66 / 25.71; residualPosFloor
+///     0.02: 25.78 dB, but 1.6 times the fit time on mixer_cycles for that 0.1 dB, so 0.01 stays;
+///     the base layer alone at its best floor (0.1): 23.84 dB.
 ///  8. With held-out views, once both layers have stopped, the held-out views join the training
 ///     blocks for finalIters more iterations of the base layer, then (its colour errors
 ///     recomputed) of the residual layer, so that the model is made from every view; the
