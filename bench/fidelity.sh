@@ -6,7 +6,8 @@
 #   SMOE_DATASETS_DIR  the independent data sets (default ../shared/datasets: mixer_cycles)
 #   SMOE_ASSETS_DIR    the shared glTF assets (default ../shared/assets: DamagedHelmet,
 #                      MetalRoughSpheresNoTextures), captured here with smoe capture
-#   FIDELITY_SETS      which sets to run (default "mixer helmet spheres still-life")
+#   FIDELITY_SETS      which sets to run (default "mixer head helmet spheres still-life"; head is
+#                      ethiopian_head, a real capture, with a proxy made from its masks)
 #   FIDELITY_KERNELS   SMoE kernel budgets (default "2000 4000 8000 16000")
 #   FIDELITY_JPEG      JPEG qualities of the ULR rate ladder (default "5 10 20 40 70 90")
 #   FIDELITY_IMAGES=1  also copies mixer_cycles' rd.svg and contact sheets into docs/images/
@@ -20,7 +21,7 @@ NAME=fidelity
 source "$(dirname "$0")/common.sh" "$@"
 DATASETS=${SMOE_DATASETS_DIR:-../shared/datasets}
 ASSETS=${SMOE_ASSETS_DIR:-../shared/assets}
-SETS=${FIDELITY_SETS:-mixer helmet spheres still-life}
+SETS=${FIDELITY_SETS:-mixer head helmet spheres still-life}
 KERNELS=${FIDELITY_KERNELS:-2000 4000 8000 16000}
 JPEG=${FIDELITY_JPEG:-5 10 20 40 70 90}
 
@@ -32,6 +33,13 @@ prepare() {
     mixer)
       [ -f "$DATASETS/mixer_cycles/transforms.json" ] || { log "no $DATASETS/mixer_cycles: skipped"; return 1; }
       echo "$DATASETS/mixer_cycles $DATASETS/mixer_cycles/proxy.glb" ;;
+    head)
+      [ -f "$DATASETS/ethiopian_head/poses_bounds.npy" ] || { log "no $DATASETS/ethiopian_head: skipped"; return 1; }
+      if [ ! -f "$dir/proxy.glb" ]; then
+        log "$set: proxy from the masks (visual hull)"
+        "$SMOE" proxy --from-masks "$DATASETS/ethiopian_head" --out "$dir/proxy.glb" >"$dir/proxy.log" 2>&1
+      fi
+      echo "$DATASETS/ethiopian_head $dir/proxy.glb" ;;
     *)
       local scene
       case $set in
@@ -52,6 +60,7 @@ prepare() {
 describe() {
   case $1 in
     mixer) echo "mixer_cycles (independent: Blender Cycles, 100 training + 12 test views of 256x256, proxy.glb = 10 % of the faces)" ;;
+    head) echo "ethiopian_head (independent, a real capture: 66 photographs at 500x500 (images_8), LLFF poses, every 8th held out (57 + 9); proxy: the visual hull of the training views' masks, \`smoe proxy --from-masks\`; foreground = the masks)" ;;
     helmet) echo "DamagedHelmet (smoe capture: inward sphere, 100 + 12 held-out views of 256x256, 16 spp; proxy --ratio 0.1)" ;;
     spheres) echo "MetalRoughSpheresNoTextures (smoe capture, as above)" ;;
     *) echo "$1 (built-in scene; smoe capture, as above)" ;;
@@ -92,21 +101,21 @@ for set in $SETS; do
     renders+=("$dir/r/smoe-$k")
   done
   log "$set: baselines"
-  # baseline NAME FLAGS...: one baseline render (kept with FIDELITY_REUSE=1).
+  # baseline NAME FLAGS...: one baseline render, added to the table (kept with FIDELITY_REUSE=1;
+  # the depth oracle needs depth maps, which a real capture does not have).
   baseline() {
     local name=$1
     shift
-    [ "${FIDELITY_REUSE:-0}" = 1 ] && [ -f "$dir/r/$name/timing.json" ] && return 0
-    "$SMOE" render "$@" --dataset "$DS" --split test --out "$dir/r/$name" >/dev/null 2>&1
+    if [ "${FIDELITY_REUSE:-0}" != 1 ] || [ ! -f "$dir/r/$name/timing.json" ]; then
+      "$SMOE" render "$@" --dataset "$DS" --split test --out "$dir/r/$name" >"$dir/$name.log" 2>&1 ||
+        { log "$set: $name: $(tail -n 1 "$dir/$name.log")"; return 0; }
+    fi
+    renders+=("$dir/r/$name")
   }
   baseline ulr --method ulr --proxy "$PROXY"
   baseline nearest --method nearest --proxy "$PROXY"
   baseline ulr-depth --method ulr --geometry depth --proxy "$PROXY"
-  renders+=("$dir/r/ulr" "$dir/r/nearest" "$dir/r/ulr-depth")
-  for q in $JPEG; do
-    baseline "ulr-q$q" --method ulr --jpeg "$q" --proxy "$PROXY"
-    renders+=("$dir/r/ulr-q$q")
-  done
+  for q in $JPEG; do baseline "ulr-q$q" --method ulr --jpeg "$q" --proxy "$PROXY"; done
   rm -rf "$dir/cmp" "$dir/cmp-1pct"
   "$SMOE" eval "${renders[@]}" --dataset "$DS" --split test --out "$dir/cmp" >/dev/null 2>&1
   cmps=("$dir/cmp/comparison.json")
@@ -117,8 +126,8 @@ for set in $SETS; do
     [ "${FIDELITY_REUSE:-0}" = 1 ] && [ -f "$dir/samples-1pct/index.json" ] || "$SMOE" preprocess "$DS" --proxy "$P1" --out "$dir/samples-1pct" >/dev/null
     kmax=${KERNELS##* }
     FIT[1pct]=$(smoe_row "$dir" "$dir/samples-1pct" "$P1" "$DS" "$kmax" "1pct")
+    renders+=("$dir/r/smoe-1pct")
     baseline ulr-1pct --method ulr --proxy "$P1"
-    renders+=("$dir/r/smoe-1pct" "$dir/r/ulr-1pct")
     "$SMOE" eval "$dir/r/smoe-1pct" "$dir/r/ulr-1pct" --dataset "$DS" --split test --out "$dir/cmp-1pct" >/dev/null 2>&1
     cmps+=("$dir/cmp-1pct/comparison.json")
   fi

@@ -7,6 +7,7 @@
 #include <fmt/format.h>
 
 #include "commands.h"
+#include "options.h"
 #include "smoe/core/error.h"
 #include "smoe/eval/eval.h"
 
@@ -28,6 +29,7 @@ void AddEvalCommand(CLI::App& app) {
                   "output folder EVAL (one RENDERS: default RENDERS.eval; several: required, each evaluated into "
                   "EVAL/<name>, plus comparison.md, comparison.json and rd.svg)");
   cmd->add_option("--thumbnail", o.p.thumbnail, "width of each contact-sheet cell (pixels)")->capture_default_str();
+  AddDatasetOptions(cmd, o.p.dataset);
   cmd->callback([] {
     namespace fs = std::filesystem;
     if (o.renders.size() == 1) {

@@ -106,6 +106,7 @@ void PrintDataset(const std::string& path) {
   const char* kind = present == 0 ? "rig (no images)" : "data set";
   const char* format = d.format == DatasetFormat::Lightfield      ? "lightfield.json (IDLab Blender add-on)"
                        : d.format == DatasetFormat::NerfSynthetic ? "NeRF-synthetic"
+                       : d.format == DatasetFormat::Llff          ? "LLFF poses_bounds.npy"
                                                                   : "transforms.json";
   fmt::print("{} {} ({})\n", kind, d.sourceFile.empty() ? path : d.sourceFile, format);
   fmt::print("  views: {} ({} with images), train {}, val {}, test {}\n", d.frames.size(), present,

@@ -23,6 +23,7 @@ void AddPreprocessCommand(CLI::App& app) {
     uint64_t seed = 0;
     int threads = 0;
     int holdoutViews = PreprocessParams().holdoutViews;
+    DatasetOptions datasetOptions;
   };
   static Opts o;
   cmd->add_option("DATASET", o.dataset, "data-set folder or file (transforms.json, lightfield.json, ...)")->required();
@@ -41,6 +42,7 @@ void AddPreprocessCommand(CLI::App& app) {
   cmd->add_option("--split", o.split, "frames to use")->check(CLI::IsMember({"train", "val", "test", "all"}))->capture_default_str();
   cmd->add_option("--seed", o.seed, "seed of padding and shuffles")->capture_default_str();
   cmd->add_option("--threads", o.threads, "worker threads (0 = all cores)")->capture_default_str();
+  AddDatasetOptions(cmd, o.datasetOptions);
   cmd->add_option("--holdout-views", o.holdoutViews,
                   "hold out every N-th view of the split (positions N/2, N/2 + N, ...) for the fit's validation; 0 = none")
       ->capture_default_str();
@@ -66,7 +68,7 @@ void AddPreprocessCommand(CLI::App& app) {
     const auto start = std::chrono::steady_clock::now();
     // Depth maps and object IDs are read only with --depth dataset.
     const bool depth = p.depth == DepthSource::Dataset;
-    const Dataset ds = ReadDataset(o.dataset, DatasetFileChecks{true, depth, true, depth});
+    const Dataset ds = ReadDataset(o.dataset, DatasetFileChecks{true, depth, true, depth}, o.datasetOptions);
     const Scene proxy = LoadGltf(o.proxy);
     const SamplesIndex index = Preprocess(ds, proxy, p, o.out);
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

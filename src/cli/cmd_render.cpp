@@ -2,6 +2,7 @@
 // views of a representation: --method smoe (MODEL.smoe + proxy), points (SAMPLES), or the
 // ulr / nearest baselines from the training views (proxy + --training).
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -38,6 +39,7 @@ struct Opts {
   bool showBlocks = false, noLambertian = false, raycastOnly = false, video = false;
   int tile = 0, ulrK = 4;  // tile 0: the method's default
   int jpeg = 0;            // ulr/nearest: JPEG quality of the training images (0 = as stored)
+  DatasetOptions datasetOptions;  // --downscale, --holdout-every (every data set read)
   int repeat = 1;          // smoe: renders per view, frame time = median
 };
 static Opts o;
@@ -146,7 +148,7 @@ void RenderSmoeViews(const Model& model, const std::vector<std::pair<std::string
 void RenderBaselineViews(const std::vector<std::pair<std::string, Camera>>& views, std::optional<Vec3f> background,
                          std::chrono::steady_clock::time_point t0) {
   const std::string trainingPath = o.training.empty() ? o.dataset : o.training;
-  const Dataset tr = ReadDataset(trainingPath);
+  const Dataset tr = ReadDataset(trainingPath, true, o.datasetOptions);
   const bool oracle = o.geometry == "depth";
   std::vector<TrainingView> train = LoadTrainingViews(tr, "train", oracle);
   // --jpeg Q: the training images as a JPEG data set of quality Q would hold them, so that the
@@ -164,7 +166,7 @@ void RenderBaselineViews(const std::vector<std::pair<std::string, Camera>>& view
   std::vector<FrameImages> viewDepth;
   bool viewPlanar = true;
   if (oracle) {
-    const Dataset ds = ReadDataset(o.dataset);
+    const Dataset ds = ReadDataset(o.dataset, true, o.datasetOptions);
     viewPlanar = ds.depthType == DepthType::Planar;
     for (int f : ds.Split(o.split)) {
       if (ds.frames[size_t(f)].depthPath.empty())
@@ -174,6 +176,11 @@ void RenderBaselineViews(const std::vector<std::pair<std::string, Camera>>& view
     }
   }
   int64_t pngBytes = 0, rawBytes = 0;
+  // The files' own format names the size (PNG for smoe's captures, JPEG for real photographs).
+  std::string fileKind = train.empty() ? "PNG" : fs::path(tr.frames[0].imagePath).extension().string();
+  if (!fileKind.empty() && fileKind[0] == '.') fileKind.erase(0, 1);
+  for (char& c : fileKind) c = char(std::toupper(static_cast<unsigned char>(c)));
+  if (fileKind == "JPG") fileKind = "JPEG";
   for (int f : tr.Split("train")) {
     const Frame& fr = tr.frames[size_t(f)];
     if (fs::exists(fr.imagePath)) pngBytes += int64_t(fs::file_size(fr.imagePath));
@@ -202,7 +209,7 @@ void RenderBaselineViews(const std::vector<std::pair<std::string, Camera>>& view
                            {"training_views", train.size()}, {"training_bytes_png", pngBytes},
                            {"training_bytes_raw", rawBytes}, {"geometry", oracle ? "depth-oracle" : "proxy"}};
   timing["size"] = o.jpeg > 0 ? SizeJson(fmt::format("training images (JPEG q{})", o.jpeg), jpegBytes, rawBytes / 3)
-                              : SizeJson("training images (PNG)", pngBytes, rawBytes / 3);
+                              : SizeJson(fmt::format("training images ({})", fileKind), pngBytes, rawBytes / 3);
   timing["size"]["raw_bytes"] = rawBytes;
   if (o.jpeg > 0) timing["jpeg_quality"] = o.jpeg, timing["training_bytes_jpeg"] = jpegBytes;
   double writeMs = 0, sumRay = 0, sumShade = 0;
@@ -232,7 +239,7 @@ void RenderBaselineViews(const std::vector<std::pair<std::string, Camera>>& view
   fmt::print("render: {} views ({}x{}, {}{}, {} training views: {} bytes as {}, {} raw): {:.1f} ms per frame -> {}\n",
              views.size(), views.front().second.width, views.front().second.height, o.method,
              oracle ? " with the depth ORACLE (the views' own depth maps, no proxy)" : "", train.size(),
-             o.jpeg > 0 ? jpegBytes : pngBytes, o.jpeg > 0 ? fmt::format("JPEG of quality {}", o.jpeg) : "PNG", rawBytes,
+             o.jpeg > 0 ? jpegBytes : pngBytes, o.jpeg > 0 ? fmt::format("JPEG of quality {}", o.jpeg) : fileKind, rawBytes,
              (sumRay + sumShade) / n, o.out);
 }
 
@@ -278,6 +285,7 @@ void AddRenderCommand(CLI::App& app) {
   cmd->add_option("--jpeg", o.jpeg,
                   "ulr/nearest: code the training images as JPEG of this quality (1-100) first, and count their JPEG "
                   "bytes as the size (rate-distortion against SMoE)");
+  AddDatasetOptions(cmd, o.datasetOptions);
   cmd->add_flag("--video", o.video, "also encode RENDERS.mp4 beside RENDERS with ffmpeg, when it is installed");
   cmd->callback([] {
     const bool baseline = o.method == "ulr" || o.method == "nearest";
@@ -322,7 +330,7 @@ void AddRenderCommand(CLI::App& app) {
       index = ReadSamplesIndex(o.input);
       pp.background = index.background;
     } else if (baseline) {
-      const Dataset tr = ReadDataset(o.training.empty() ? o.dataset : o.training, /*requireImages=*/false);
+      const Dataset tr = ReadDataset(o.training.empty() ? o.dataset : o.training, /*requireImages=*/false, o.datasetOptions);
       if (tr.background) declared = *tr.background;
     } else {
       model = ReadModel(o.input);
@@ -337,7 +345,7 @@ void AddRenderCommand(CLI::App& app) {
       views.push_back({"camera", LookAtCamera(ParseVec3(o.eye, "--eye"), ParseVec3(o.lookAt, "--look-at"),
                                               ParseVec3(o.up, "--up"), o.fov * kPi / 180, w, h)});
     } else {
-      const Dataset ds = ReadDataset(o.dataset, /*requireImages=*/false);
+      const Dataset ds = ReadDataset(o.dataset, /*requireImages=*/false, o.datasetOptions);
       if (o.background.empty() && ds.background) declared = *ds.background;
       for (int f : ds.Split(o.split)) {
         Camera c = ds.frames[size_t(f)].camera;
@@ -364,7 +372,7 @@ void AddRenderCommand(CLI::App& app) {
       for (const BlockInfo& bi : index.blocks) b.Extend(bi.bounds);
       std::vector<Vec3d> train;
       if (!o.dataset.empty()) {
-        const Dataset ds = ReadDataset(o.dataset, /*requireImages=*/false);
+        const Dataset ds = ReadDataset(o.dataset, /*requireImages=*/false, o.datasetOptions);
         for (int f : ds.Split("train")) train.push_back(ds.frames[size_t(f)].camera.Center());
       }
       double widest = 0;

@@ -6,7 +6,10 @@
 #include <sstream>
 #include <vector>
 
+#include <CLI/CLI.hpp>
+
 #include "smoe/core/error.h"
+#include "smoe/io/dataset.h"
 
 namespace smoe::cli {
 
@@ -51,6 +54,17 @@ std::pair<int, int> ParseResolution(const std::string& text, const std::string& 
   if (ws.empty() || hs.empty() || *e1 || *e2 || w < 1 || h < 1 || w > 65536 || h > 65536)
     throw Error("{} '{}' must be WxH with sizes in 1..65536", flag, text);
   return {int(w), int(h)};
+}
+
+}  // namespace smoe::cli
+
+namespace smoe::cli {
+
+void AddDatasetOptions(CLI::App* cmd, DatasetOptions& options) {
+  cmd->add_option("--downscale", options.downscale,
+                  "LLFF: read images_N/ and masks_N/ (default: images/ when present, else the smallest images_N/)");
+  cmd->add_option("--holdout-every", options.holdoutEvery,
+                  "a data set without a test split: frames 0, N, 2N, ... become it (LLFF: 8 unless given; 0 = none)");
 }
 
 }  // namespace smoe::cli

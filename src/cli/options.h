@@ -5,7 +5,17 @@
 
 #include "smoe/core/math.h"
 
+namespace CLI {
+class App;
+}
+namespace smoe {
+struct DatasetOptions;
+}
+
 namespace smoe::cli {
+
+/// Adds --downscale and --holdout-every (DatasetOptions) to a command that reads a data set.
+void AddDatasetOptions(CLI::App* cmd, DatasetOptions& options);
 
 /// "1G", "256M", "512k", "1000" (bytes; binary multiples). Throws smoe::Error naming the flag.
 int64_t ParseBytes(const std::string& text, const std::string& flag);

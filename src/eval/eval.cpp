@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <set>
 #include <nlohmann/json.hpp>
 
 #include <fmt/format.h>
@@ -108,9 +109,19 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
     if (!rel.empty() && rel.native().rfind("..", 0) != 0)
       throw Error("--out {} lies inside RENDERS {}: eval never writes into RENDERS", out, renders);
   }
-  const Dataset ds = ReadDataset(datasetPath);
+  const Dataset ds = ReadDataset(datasetPath, true, p.dataset);
   const std::vector<int> frames = ds.Split(p.split);
   if (frames.empty()) throw Error("{}: the {} split has no views", datasetPath, p.split);
+  if (p.split != "train" && p.split != "all") {
+    const std::vector<int> train = ds.Split("train");
+    const std::set<int> trainSet(train.begin(), train.end());
+    size_t seen = 0;
+    for (int f : frames) seen += trainSet.count(f);
+    if (seen > 0)
+      Warn("{}: {} of the {} {} views are also training views: their scores are not of novel views (--holdout-every N "
+           "holds out every N-th view)",
+           datasetPath, seen, frames.size(), p.split);
+  }
   // Check every render before computing anything.
   for (int f : frames) {
     const Frame& fr = ds.frames[f];
@@ -131,7 +142,7 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
   // One item per view; an error (or Ctrl-C, which Progress::Add raises) keeps its type.
   ParallelForEach(static_cast<int64_t>(frames.size()), [&](int64_t i) {
     const Frame& fr = ds.frames[frames[i]];
-    const FrameImages gt = LoadFrame(ds, frames[i], !fr.depthPath.empty(), !fr.objectIdPath.empty(), false);
+    const FrameImages gt = LoadFrame(ds, frames[i], !fr.depthPath.empty(), !fr.objectIdPath.empty(), !fr.maskPath.empty());
     const int w = gt.width, h = gt.height;
     const ImageF ren = ReadImage((fs::path(renders) / (fr.name + ".png")).string());
     if (ren.width != w || ren.height != h || ren.channels < 3)
@@ -140,7 +151,8 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
     std::vector<uint8_t> a = ToBytes(gt.rgb), b(static_cast<size_t>(w) * h * 3);
     for (int64_t px = 0; px < int64_t(w) * h; ++px)
       for (int c = 0; c < 3; ++c) b[3 * px + c] = ToByte(ren.pixels[px * ren.channels + c]);
-    // Ground-truth foreground: object IDs, else depth, else the image's alpha.
+    // Ground-truth foreground: object IDs, else depth, else the foreground mask (a real
+    // capture's), else the image's alpha.
     std::vector<uint8_t> fg;
     if (!gt.objectIds.empty()) {
       fg.resize(gt.objectIds.size());
@@ -148,6 +160,8 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
     } else if (!gt.depthMeters.empty()) {
       fg.resize(gt.depthMeters.size());
       for (size_t k = 0; k < fg.size(); ++k) fg[k] = gt.depthMeters[k] > 0 && gt.depthMeters[k] < 1e9f;
+    } else if (!gt.mask.empty()) {
+      fg = gt.mask;
     } else {
       const ImageF raw = ReadImage(fr.imagePath);
       if (raw.channels == 4) {

@@ -546,7 +546,7 @@ std::vector<int> Dataset::Split(const std::string& split) const {
   if (split != "train" && split != "val" && split != "test" && split != "all")
     throw Error("unknown split '{}' (expected train, val, test or all)", split);
   std::vector<int> out;
-  if (split == "all" || format == DatasetFormat::Lightfield) {
+  if (split == "all" || (format == DatasetFormat::Lightfield && trainFiles.empty() && testFiles.empty())) {
     for (size_t i = 0; i < frames.size(); ++i) out.push_back(int(i));
     return out;
   }
@@ -558,11 +558,18 @@ std::vector<int> Dataset::Split(const std::string& split) const {
   return out;
 }
 
-Dataset ReadDataset(const std::string& path, bool requireImages) {
-  return ReadDataset(path, requireImages ? DatasetFileChecks{} : DatasetFileChecks{false, false, false, false});
+void DatasetOptions::Validate() const {
+  if (downscale < 0) throw Error("--downscale {} must be >= 1 (0: the folder's default)", downscale);
+  if (holdoutEvery < -1 || holdoutEvery == 1)
+    throw Error("--holdout-every {} must be 0 (none) or at least 2 (one frame in N held out)", holdoutEvery);
 }
 
-Dataset ReadDataset(const std::string& path, const DatasetFileChecks& checks) {
+Dataset ReadDataset(const std::string& path, bool requireImages, const DatasetOptions& options) {
+  return ReadDataset(path, requireImages ? DatasetFileChecks{} : DatasetFileChecks{false, false, false, false}, options);
+}
+
+Dataset ReadDataset(const std::string& path, const DatasetFileChecks& checks, const DatasetOptions& options) {
+  options.Validate();
   std::error_code ec;
   if (!fs::exists(path, ec)) throw Error("cannot read data set '{}': no such file or folder", path);
   Dataset d;
@@ -574,13 +581,17 @@ Dataset ReadDataset(const std::string& path, const DatasetFileChecks& checks) {
       d = ReadNerfSynthetic(dir.string());
     else if (Exists((dir / "lightfield.json").string()))
       d = ParseLightfield(ReadJsonObject((dir / "lightfield.json").string()), (dir / "lightfield.json").string());
+    else if (Exists((dir / "poses_bounds.npy").string()))
+      d = ReadLlff(dir.string(), options);
     else
-      throw Error("cannot read data set '{}': the folder holds no transforms.json, transforms_train.json or "
-                  "lightfield.json",
+      throw Error("cannot read data set '{}': the folder holds no transforms.json, transforms_train.json, "
+                  "lightfield.json or poses_bounds.npy",
                   path);
   } else {
     const std::string name = fs::path(path).filename().string();
-    if (name == "transforms_train.json" || name == "transforms_val.json" || name == "transforms_test.json") {
+    if (name == "poses_bounds.npy") {
+      d = ReadLlff(fs::path(path).parent_path().string(), options);
+    } else if (name == "transforms_train.json" || name == "transforms_val.json" || name == "transforms_test.json") {
       d = ReadNerfSynthetic(fs::path(path).parent_path().string());
     } else {
       const json j = ReadJsonObject(path);
@@ -591,6 +602,19 @@ Dataset ReadDataset(const std::string& path, const DatasetFileChecks& checks) {
     }
   }
   if (d.frames.empty()) throw Error("data set '{}' has no frames", d.sourceFile);
+  if (options.downscale > 1 && d.format != DatasetFormat::Llff)
+    throw Error("{}: --downscale {} is read from LLFF images_N/ folders only; this data set is not LLFF",
+                d.sourceFile, options.downscale);
+  // --holdout-every for a set without an independent test split (none, or the training views
+  // themselves, as the add-on's folders have); LLFF applies its rule itself.
+  const bool noTest = d.testFiles.empty() || d.testFiles == d.trainFiles;
+  if (options.holdoutEvery > 0 && noTest && d.format != DatasetFormat::Llff) {
+    d.trainFiles.clear(), d.testFiles.clear();
+    for (size_t i = 0; i < d.frames.size(); ++i)
+      (i % size_t(options.holdoutEvery) == 0 && d.frames.size() > 1 ? d.testFiles : d.trainFiles)
+          .push_back(d.frames[i].filePath);
+    d.valFiles = d.testFiles;
+  }
   ValidateImages(d, checks);
   return d;
 }

@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "smoe/core/math.h"
 #include "smoe/io/dataset.h"
@@ -33,5 +34,16 @@ std::string FrameWhere(const std::string& file, int index, const std::string& fi
 /// Parses the IDLab Blender add-on's lightfield.json (already read as `j`) into a data set
 /// rooted at the file's folder; does not touch the images.
 Dataset ParseLightfield(const nlohmann::json& j, const std::string& file);
+
+/// A numpy .npy array of floats (llff.cpp has the format): its shape and values in C order.
+struct NpyArray {
+  std::vector<int64_t> shape;
+  std::vector<double> values;
+};
+/// Reads a little-endian float64 or float32 .npy file; throws naming the file and what is wrong.
+NpyArray ReadNpy(const std::string& path);
+
+/// Reads an LLFF folder (llff.cpp); does not read the images' pixels.
+Dataset ReadLlff(const std::string& folder, const DatasetOptions& options);
 
 }  // namespace smoe::io_detail

@@ -116,3 +116,47 @@ TEST(ProxyCli, BadArgumentsFailBeforeWriting) {
 }
 
 }  // namespace smoe
+
+namespace smoe {
+
+TEST(ProxyCli, VisualHullFromTheMasksOfACapture) {
+  // A capture's object IDs are its masks: the hull of the tiny scene is one object that covers
+  // every foreground pixel of the training views' rays it was carved from.
+  const std::string dir = test::TempDir();
+  std::string log;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " rig sphere --scene tiny --inward --count 16 --out " + dir + "/rig.json", &log), 0)
+      << log;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " capture tiny --rig " + dir + "/rig.json --res 48x48 --spp 1 --out " + dir +
+                          "/set",
+                      &log),
+            0)
+      << log;
+  const std::string out = dir + "/hull.glb";
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " proxy --from-masks " + dir + "/set --resolution 48 --faces 1000 --out " + out,
+                      &log),
+            0)
+      << log;
+  EXPECT_TRUE(Contains(log, "visual hull of the masks of 16 train views")) << log;
+  const Scene hull = LoadGltf(out);
+  ASSERT_EQ(hull.objects.size(), 1u);
+  EXPECT_EQ(hull.objects[0].path, "object");
+  EXPECT_GT(hull.objects[0].mesh.TriangleCount(), 100u);
+  EXPECT_LE(hull.objects[0].mesh.TriangleCount(), 1100u);
+  // The hull contains the scene (within a few voxels).
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " scene export tiny " + dir + "/tiny.glb", &log), 0) << log;
+  const Bounds3f scene = LoadGltf(dir + "/tiny.glb").Bounds();
+  ASSERT_FALSE(scene.Empty());
+  const Bounds3f box = hull.Bounds();
+  const float pad = 0.1f * (scene.max - scene.min).maxCoeff();
+  EXPECT_TRUE(((box.min.array() <= scene.min.array() + pad) && (box.max.array() >= scene.max.array() - pad)).all())
+      << box.min.transpose() << " / " << box.max.transpose() << " vs " << scene.min.transpose() << " / "
+      << scene.max.transpose();
+  // A SCENE and --from-masks together, and neither, are refused.
+  EXPECT_NE(test::Run(test::SmoeBinary() + " proxy tiny --from-masks " + dir + "/set --out " + dir + "/x.glb", &log), 0);
+  EXPECT_TRUE(Contains(log, "not both")) << log;
+  EXPECT_NE(test::Run(test::SmoeBinary() + " proxy --out " + dir + "/x.glb", &log), 0);
+  EXPECT_TRUE(Contains(log, "--from-masks DATASET")) << log;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/x.glb"));
+}
+
+}  // namespace smoe

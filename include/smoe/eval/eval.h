@@ -6,12 +6,15 @@
 #include <string>
 #include <vector>
 
+#include "smoe/io/dataset.h"
+
 namespace smoe {
 
 struct EvalParams {
   std::string split = "test";
   std::string out;          ///< EVAL folder; empty = RENDERS + ".eval".
   int thumbnail = 192;      ///< Width of each contact-sheet cell (height keeps the aspect).
+  DatasetOptions dataset;   ///< How the data set is read (--downscale, --holdout-every).
   void Validate() const;
 };
 

@@ -1,7 +1,8 @@
 #pragma once
 /// Data sets (PIPELINE.md "Data sets"): our transforms.json, nerfstudio transforms.json,
-/// NeRF-synthetic (transforms_{train,val,test}.json) and the IDLab Blender add-on's
-/// lightfield.json + EXR. A RIG.json is a data set whose images do not exist yet.
+/// NeRF-synthetic (transforms_{train,val,test}.json), the IDLab Blender add-on's lightfield.json
+/// + EXR, and LLFF folders (poses_bounds.npy + images/ or images_N/, src/io/llff.cpp). A RIG.json
+/// is a data set whose images do not exist yet.
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -14,7 +15,7 @@
 namespace smoe {
 
 enum class DepthType { Planar, Euclidean };
-enum class DatasetFormat { Transforms, NerfSynthetic, Lightfield };
+enum class DatasetFormat { Transforms, NerfSynthetic, Lightfield, Llff };
 
 struct Frame {
   std::string filePath;        ///< As written in the data set (relative), e.g. "images/0007.png"; for
@@ -43,8 +44,20 @@ struct Dataset {
   nlohmann::json rig;                ///< Rig parameters (null when unknown).
 
   /// Frames of a split: "train", "val", "test" or "all". A lightfield.json folder holds one
-  /// split: every value selects all frames. Throws smoe::Error for an unknown split name.
+  /// split (every value selects all frames) unless --holdout-every made one. Throws
+  /// smoe::Error for an unknown split name.
   std::vector<int> Split(const std::string& split) const;
+};
+
+/// How a data set is read (the commands' --downscale and --holdout-every).
+struct DatasetOptions {
+  int downscale = 0;      ///< LLFF: read images_N/ and masks_N/ (0: images/ when present, else the
+                          ///< smallest images_N/; 1: images/).
+  /// A set without a test split gets one: frames 0, N, 2N, ... (in the data set's order) become
+  /// the test split (and val), the others train. -1: the format's rule (8 for LLFF, NeRF's and
+  /// 3DGS's; none otherwise); 0: none.
+  int holdoutEvery = -1;
+  void Validate() const;  ///< Throws smoe::Error naming the flag.
 };
 
 /// Reads a data set from a folder (or the file itself): transforms.json, transforms_train.json
@@ -53,7 +66,7 @@ struct Dataset {
 /// Poses are made rigid (scale removed, with a warning for transforms.json); a transforms.json
 /// without split lists puts every frame in train and leaves val and test empty; a path to one
 /// of transforms_{train,val,test}.json reads the whole NeRF-synthetic folder.
-Dataset ReadDataset(const std::string& path, bool requireImages = true);
+Dataset ReadDataset(const std::string& path, bool requireImages = true, const DatasetOptions& options = {});
 
 /// Which files of every frame ReadDataset checks before any work (present, a readable header,
 /// the camera's size, the channels a format needs). A command checks the files it will read, so
@@ -63,7 +76,7 @@ struct DatasetFileChecks {
   bool images = true, depth = true, masks = true, objectIds = true;
 };
 /// ReadDataset with a choice of checks (requireImages = true checks all four kinds, false none).
-Dataset ReadDataset(const std::string& path, const DatasetFileChecks& checks);
+Dataset ReadDataset(const std::string& path, const DatasetFileChecks& checks, const DatasetOptions& options = {});
 
 /// Writes the data set as our transforms.json (at path, a file) atomically: intrinsics at the
 /// top level (per frame where a frame differs), all three split lists, and every path relative
