@@ -79,12 +79,13 @@ smoe_row() {
 
 echo "## Fidelity and rate (issue 21)"
 echo
-echo "Every row renders the 12 held-out views of its set at 256x256 with $THREADS threads ($DATE) from the same training views, proxy"
-echo "and cameras; PSNR over all pixels and over the ground-truth foreground (PIPELINE.md's protocol), SSIM on luma, size in"
-echo "bytes and bits per training pixel (8 x bytes / training pixels; the proxy is not counted, every method needs it)."
+echo "Every row renders the held-out views of its set (count and size in its heading) with $THREADS threads ($DATE) from the same"
+echo "training views, proxy and cameras; PSNR over all pixels and over the ground-truth foreground (PIPELINE.md's protocol; a real"
+echo "capture's foreground is its masks, and its all-pixel PSNR compares a flat background with a cluttered room), SSIM on luma,"
+echo "size in bytes and bits per training pixel (8 x bytes / training pixels; the proxy is not counted, every method needs it)."
 echo "SMoE: \`smoe preprocess DATASET --proxy PROXY\` (held-out views: every 8th), \`smoe fit SAMPLES --kernels K\` (nothing else"
-echo "chosen), \`smoe render\`. ULR: \`smoe render --method ulr\`, on the PNG training images and with \`--jpeg Q\` (the images coded"
-echo "as JPEG of quality Q, their bytes counted). Validation is the fit's own PSNR on the held-out training views, before they join"
+echo "chosen), \`smoe render\`. ULR: \`smoe render --method ulr\`, on the training images as they are on disk (PNG, or the"
+echo "photographs' JPEG) and with \`--jpeg Q\` (the images coded as JPEG of quality Q, their bytes counted). Validation is the fit's own PSNR on the held-out training views, before they join"
 echo "the training for its final iterations."
 echo
 for set in $SETS; do

@@ -245,9 +245,13 @@ for path in sections:
         new = new.rstrip("\n") + "\n\n"
         title = new.splitlines()[0]
         hits = [i for i, p in enumerate(parts) if p.splitlines()[0] == title]
-        if len(hits) != 1:
+        if len(hits) > 1:
             sys.exit("bench/run.sh: %s has %d sections titled '%s'" % (out, len(hits), title))
-        parts[hits[0]] = new
+        if hits:
+            parts[hits[0]] = new
+        else:  # a section new to the file goes at its end
+            parts[-1] = parts[-1].rstrip("\n") + "\n\n"
+            parts.append(new)
 text = "".join(parts).rstrip("\n") + "\n"
 open(out + ".tmp", "w").write(text)
 PY
