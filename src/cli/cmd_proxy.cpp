@@ -2,6 +2,8 @@
 // geometry with the scene's object paths (proxy.h). Prints faces before -> after per object.
 // smoe proxy --from-masks DATASET [--resolution N] [--faces F] --out PROXY.glb: the visual hull
 // of the data set's foreground masks (visual_hull.h).
+// Either followed by --refine DATASET: the proxy made photo-consistent with the data set's
+// training views (proxy_refine.h), reported per object against the input (and --original).
 #include <cctype>
 #include <filesystem>
 #include <memory>
@@ -16,6 +18,7 @@
 #include "smoe/core/progress.h"
 #include "smoe/io/dataset.h"
 #include "smoe/preprocess/proxy.h"
+#include "smoe/preprocess/proxy_refine.h"
 #include "smoe/preprocess/visual_hull.h"
 #include "smoe/scene/builtin.h"
 #include "smoe/scene/gltf.h"
@@ -30,26 +33,67 @@ struct ProxyArgs {
   ProxyParams params;
   std::string fromMasks;
   VisualHullParams hull;
+  std::string refine;
+  ProxyRefineParams refineParams;
+  std::string original;
+  int64_t faces = 20000;
+  bool ratioGiven = false;
   DatasetOptions dataset;
 };
+
+// --refine: the coarse proxy made photo-consistent, with a line per object.
+Scene Refine(const ProxyArgs& args, const Scene& coarse) {
+  const Dataset ds = ReadDataset(args.refine, DatasetFileChecks{true, false, false, false}, args.dataset);
+  ProxyRefineParams rp = args.refineParams;
+  rp.faces = args.faces;
+  rp.split = args.hull.split;
+  const ProxyRefineResult r = RefineProxy(coarse, ds, rp);
+  const Scene original = args.original.empty() ? Scene() : LoadSceneArgument(args.original);
+  const std::vector<double> toCoarse = ObjectHausdorff(r.scene, coarse);
+  const std::vector<double> toOriginal = args.original.empty() ? std::vector<double>() : ObjectHausdorff(r.scene, original);
+  fmt::print("proxy: refined against {} {} views of {} (band {:.4g}, {} steps, {} neighbours, {}x{} windows)\n", r.views,
+             rp.split, args.refine, r.band, rp.steps, rp.neighbours, 2 * rp.window + 1, 2 * rp.window + 1);
+  for (size_t i = 0; i < r.objects.size(); ++i) {
+    const ProxyRefineObject& o = r.objects[i];
+    std::string line = fmt::format("  object {:3d}  {:>7d} -> {:>7d} faces  {:5.1f} % of {} pixels matched, mean shift {:.3g}, "
+                                   "hausdorff to the input {:.4g}",
+                                   i, o.coarseFaces, o.faces, o.pixels > 0 ? 100.0 * double(o.refinedPixels) / double(o.pixels) : 0.0,
+                                   o.pixels, o.meanShift, toCoarse[i]);
+    if (!toOriginal.empty()) line += fmt::format(", to the original {:.4g}", toOriginal[i]);
+    fmt::print("{}  {}\n", line, o.path);
+  }
+  if (!args.original.empty()) {
+    const std::vector<double> before = ObjectHausdorff(coarse, original);
+    for (size_t i = 0; i < before.size(); ++i)
+      fmt::print("  object {:3d}  hausdorff of the input to the original {:.4g}\n", i, before[i]);
+  }
+  return r.scene;
+}
 
 void RunHull(const ProxyArgs& args) {
   args.hull.Validate();
   args.dataset.Validate();
   const Dataset ds = ReadDataset(args.fromMasks, DatasetFileChecks{true, false, true, true}, args.dataset);
-  const VisualHullResult r = VisualHullFromMasks(ds, args.hull);
+  VisualHullParams hp = args.hull;
+  hp.faces = args.faces;
+  const VisualHullResult r = VisualHullFromMasks(ds, hp);
   const Bounds3f& b = r.box;
   fmt::print("proxy: visual hull of the masks of {} {} views of {}: {} voxels of {:.4g} kept in the box ({:.3g}, {:.3g}, "
              "{:.3g}) - ({:.3g}, {:.3g}, {:.3g}), {} faces\n",
              r.views, args.hull.split, args.fromMasks, r.keptVoxels, r.voxel, b.min.x(), b.min.y(), b.min.z(), b.max.x(),
              b.max.y(), b.max.z(), r.scene.TriangleCount());
-  SaveGltf(r.scene, args.out);
+  SaveGltf(args.refine.empty() ? r.scene : Refine(args, r.scene), args.out);
   fmt::print("wrote {}\n", args.out);
 }
 
 void RunProxy(const ProxyArgs& args) {
   // Everything is checked before the scene is read.
   args.params.Validate();
+  if (!args.refine.empty()) {
+    ProxyRefineParams rp = args.refineParams;
+    rp.faces = args.faces;
+    rp.Validate();
+  }
   const std::string outExt = LowerExtension(args.out);
   if (outExt != ".glb" && outExt != ".gltf")
     throw Error("smoe proxy: --out '{}' must end in .glb (binary) or .gltf", args.out);
@@ -67,17 +111,20 @@ void RunProxy(const ProxyArgs& args) {
   }
 
   const Scene scene = LoadSceneArgument(args.scene);
-  const Scene proxy = MakeProxy(scene, args.params);
+  // With --refine, SCENE is the coarse proxy as it is, unless --ratio, --noise or --boxes say otherwise.
+  ProxyParams pp = args.params;
+  if (!args.refine.empty() && !args.ratioGiven) pp.ratio = 1;
+  const Scene proxy = MakeProxy(scene, pp);
   if (args.params.boxes)
     fmt::print("proxy of {}: oriented boxes, noise {}, seed {}\n", args.scene, args.params.noise, args.params.seed);
   else
-    fmt::print("proxy of {}: ratio {}, noise {}, seed {}\n", args.scene, args.params.ratio, args.params.noise,
+    fmt::print("proxy of {}: ratio {}, noise {}, seed {}\n", args.scene, pp.ratio, args.params.noise,
                args.params.seed);
   for (size_t i = 0; i < scene.objects.size(); ++i)
     fmt::print("  object {:3d}  {:>8d} -> {:>7d} faces  {}\n", i, scene.objects[i].mesh.TriangleCount(),
                proxy.objects[i].mesh.TriangleCount(), scene.objects[i].path);
   fmt::print("  total       {:>8d} -> {:>7d} faces\n", scene.TriangleCount(), proxy.TriangleCount());
-  SaveGltf(proxy, args.out);
+  SaveGltf(args.refine.empty() ? proxy : Refine(args, proxy), args.out);
   fmt::print("wrote {}\n", args.out);
 }
 
@@ -104,14 +151,37 @@ void AddProxyCommand(CLI::App& app) {
   cmd->add_option("--tolerance", args->hull.tolerance,
                   "--from-masks: share of the views seeing a voxel that may call it background")
       ->capture_default_str();
-  cmd->add_option("--faces", args->hull.faces, "--from-masks: face budget of the decimated hull (0 = no decimation)")
+  cmd->add_option("--faces", args->faces,
+                  "--from-masks, --refine: face budget of the hull or refined proxy (0 = no decimation)")
       ->capture_default_str();
-  cmd->add_option("--split", args->hull.split, "--from-masks: the frames whose masks carve")
+  cmd->add_option("--refine", args->refine,
+                  "make the proxy (SCENE as it is, or the hull) agree with this data set's training views: depth "
+                  "search in a band around it, fusion, decimation to --faces");
+  cmd->add_option("--band", args->refineParams.band,
+                  "--refine: depth search half-width in scene units (0 = 2 % of the proxy's diagonal)")
+      ->capture_default_str();
+  cmd->add_option("--steps", args->refineParams.steps, "--refine: depth candidates in the band")->capture_default_str();
+  cmd->add_option("--neighbours", args->refineParams.neighbours, "--refine: views matched against each view")
+      ->capture_default_str();
+  cmd->add_option("--window", args->refineParams.window, "--refine: half-size of the matching window (pixels)")
+      ->capture_default_str();
+  cmd->add_option("--min-score", args->refineParams.minScore,
+                  "--refine: normalised cross-correlation below which a pixel keeps the proxy's depth")
+      ->capture_default_str();
+  cmd->add_option("--fusion-resolution", args->refineParams.resolution,
+                  "--refine: fusion voxels along each object's longest side")
+      ->capture_default_str();
+  cmd->add_option("--original", args->original,
+                  "--refine: also report each object's Hausdorff distance to this scene (glTF or built-in name)");
+  cmd->add_option("--split", args->hull.split, "--from-masks, --refine: the frames whose masks carve or whose views are matched")
       ->check(CLI::IsMember({"train", "val", "test", "all"}))
       ->capture_default_str();
   AddDatasetOptions(cmd, args->dataset);
   cmd->add_option("--out", args->out, "output PROXY.glb (or .gltf)")->required();
-  cmd->callback([args] { RunProxy(*args); });
+  cmd->callback([args, cmd] {
+    args->ratioGiven = cmd->get_option("--ratio")->count() > 0;
+    RunProxy(*args);
+  });
 }
 
 }  // namespace smoe::cli

@@ -12,6 +12,7 @@
 #include "smoe/core/progress.h"
 #include "smoe/io/image.h"
 #include "smoe/preprocess/proxy.h"
+#include "smoe/preprocess/surface_nets.h"
 
 namespace smoe {
 namespace {
@@ -51,28 +52,8 @@ MaskView LoadMask(const Dataset& ds, int frame) {
   return v;
 }
 
-// A regular grid over box: nx x ny x nz voxel centres, cubic voxels of edge `voxel`.
-struct Grid {
-  Vec3d origin = Vec3d::Zero();  // centre of voxel (0, 0, 0)
-  double voxel = 1;
-  int nx = 0, ny = 0, nz = 0;
-  Vec3d Centre(int i, int j, int k) const { return origin + voxel * Vec3d(i, j, k); }
-  size_t Index(int i, int j, int k) const { return (size_t(k) * size_t(ny) + size_t(j)) * size_t(nx) + size_t(i); }
-};
-
-Grid GridOver(const Bounds3f& box, int longest) {
-  Grid g;
-  const Vec3d lo = box.min.cast<double>(), ext = (box.max - box.min).cast<double>();
-  g.voxel = std::max(ext.maxCoeff(), 1e-12) / longest;
-  g.nx = std::max(1, int(std::ceil(ext.x() / g.voxel)));
-  g.ny = std::max(1, int(std::ceil(ext.y() / g.voxel)));
-  g.nz = std::max(1, int(std::ceil(ext.z() / g.voxel)));
-  g.origin = lo + Vec3d::Constant(0.5 * g.voxel);
-  return g;
-}
-
 // Occupancy of every voxel centre (1 kept, 0 carved), by the vote of visual_hull.h step 2.
-std::vector<uint8_t> Carve(const std::vector<MaskView>& views, const Grid& g, double tolerance) {
+std::vector<uint8_t> Carve(const std::vector<MaskView>& views, const VoxelGrid& g, double tolerance) {
   std::vector<uint8_t> occ(size_t(g.nx) * size_t(g.ny) * size_t(g.nz), 0);
   ParallelFor(g.nz, 1, [&](int64_t k0, int64_t k1) {
     for (int64_t k = k0; k < k1; ++k)
@@ -97,7 +78,7 @@ std::vector<uint8_t> Carve(const std::vector<MaskView>& views, const Grid& g, do
 }
 
 // The box of the kept voxels of g, padded by `pad` voxels; empty when none is kept.
-Bounds3f KeptBox(const std::vector<uint8_t>& occ, const Grid& g, int pad) {
+Bounds3f KeptBox(const std::vector<uint8_t>& occ, const VoxelGrid& g, int pad) {
   Bounds3f b;
   for (int k = 0; k < g.nz; ++k)
     for (int j = 0; j < g.ny; ++j)
@@ -108,66 +89,6 @@ Bounds3f KeptBox(const std::vector<uint8_t>& occ, const Grid& g, int pad) {
   b.min.array() -= r;
   b.max.array() += r;
   return b;
-}
-
-// Naive surface nets of the 0.5 level of f (grid g, already padded with zeros on every side):
-// a vertex per crossed cell at the mean of its edges' crossings, a quad per crossed grid edge,
-// wound so that normals point from inside (f >= 0.5) to outside.
-TriangleMesh SurfaceNets(const std::vector<float>& f, const Grid& g) {
-  TriangleMesh m;
-  const int cx = g.nx - 1, cy = g.ny - 1, cz = g.nz - 1;
-  std::vector<int32_t> vertexOf(size_t(std::max(cx, 0)) * size_t(std::max(cy, 0)) * size_t(std::max(cz, 0)), -1);
-  const auto cell = [&](int i, int j, int k) { return (size_t(k) * size_t(cy) + size_t(j)) * size_t(cx) + size_t(i); };
-  const auto at = [&](int i, int j, int k) { return f[g.Index(i, j, k)]; };
-  static const int kCorner[8][3] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}, {0, 0, 1}, {1, 0, 1}, {0, 1, 1}, {1, 1, 1}};
-  static const int kEdge[12][2] = {{0, 1}, {2, 3}, {4, 5}, {6, 7}, {0, 2}, {1, 3}, {4, 6}, {5, 7}, {0, 4}, {1, 5}, {2, 6}, {3, 7}};
-  for (int k = 0; k < cz; ++k)
-    for (int j = 0; j < cy; ++j)
-      for (int i = 0; i < cx; ++i) {
-        float v[8];
-        int inside = 0;
-        for (int c = 0; c < 8; ++c) inside += (v[c] = at(i + kCorner[c][0], j + kCorner[c][1], k + kCorner[c][2])) >= 0.5f;
-        if (inside == 0 || inside == 8) continue;
-        Vec3d sum = Vec3d::Zero();
-        int crossings = 0;
-        for (const auto& e : kEdge) {
-          const float a = v[e[0]], b = v[e[1]];
-          if ((a >= 0.5f) == (b >= 0.5f)) continue;
-          const double t = (0.5 - a) / (double(b) - a);
-          const Vec3d pa(kCorner[e[0]][0], kCorner[e[0]][1], kCorner[e[0]][2]);
-          const Vec3d pb(kCorner[e[1]][0], kCorner[e[1]][1], kCorner[e[1]][2]);
-          sum += pa + t * (pb - pa);
-          ++crossings;
-        }
-        vertexOf[cell(i, j, k)] = int32_t(m.positions.size());
-        m.positions.push_back((g.Centre(i, j, k) + g.voxel * (sum / crossings)).cast<float>());
-      }
-  const auto quad = [&](int32_t a, int32_t b, int32_t c, int32_t d, bool flip) {
-    if (a < 0 || b < 0 || c < 0 || d < 0) return;
-    const uint32_t q[4] = {uint32_t(a), uint32_t(b), uint32_t(c), uint32_t(d)};
-    const uint32_t t[6] = {q[0], q[1], q[2], q[0], q[2], q[3]};
-    for (int s = 0; s < 6; ++s) m.indices.push_back(flip ? t[5 - s] : t[s]);
-  };
-  // Grid edges along axis a between samples p and p + e_a; the four cells around it, in the
-  // cyclic order of the other two axes (b, c) = (a + 1, a + 2): (-,-), (+,-), (+,+), (-,+),
-  // whose quad faces +a.
-  for (int k = 0; k < g.nz; ++k)
-    for (int j = 0; j < g.ny; ++j)
-      for (int i = 0; i < g.nx; ++i) {
-        const bool in0 = at(i, j, k) >= 0.5f;
-        // The four cells around an edge exist when its two other coordinates are in [1, n - 2].
-        const bool jOk = j >= 1 && j + 1 < g.ny, kOk = k >= 1 && k + 1 < g.nz, iOk = i >= 1 && i + 1 < g.nx;
-        if (i + 1 < g.nx && jOk && kOk && in0 != (at(i + 1, j, k) >= 0.5f))  // x edge: (b, c) = (y, z)
-          quad(vertexOf[cell(i, j - 1, k - 1)], vertexOf[cell(i, j, k - 1)], vertexOf[cell(i, j, k)],
-               vertexOf[cell(i, j - 1, k)], !in0);
-        if (j + 1 < g.ny && kOk && iOk && in0 != (at(i, j + 1, k) >= 0.5f))  // y edge: (b, c) = (z, x)
-          quad(vertexOf[cell(i - 1, j, k - 1)], vertexOf[cell(i - 1, j, k)], vertexOf[cell(i, j, k)],
-               vertexOf[cell(i, j, k - 1)], !in0);
-        if (k + 1 < g.nz && iOk && jOk && in0 != (at(i, j, k + 1) >= 0.5f))  // z edge: (b, c) = (x, y)
-          quad(vertexOf[cell(i - 1, j - 1, k)], vertexOf[cell(i, j - 1, k)], vertexOf[cell(i, j, k)],
-               vertexOf[cell(i - 1, j, k)], !in0);
-      }
-  return m;
 }
 
 }  // namespace
@@ -214,16 +135,16 @@ VisualHullResult VisualHullFromMasks(const Dataset& ds, const VisualHullParams& 
   box.Extend(Vec3f((centre - Vec3d::Constant(r)).cast<float>()));
   box.Extend(Vec3f((centre + Vec3d::Constant(r)).cast<float>()));
 
-  const Grid coarse = GridOver(box, 48);
+  const VoxelGrid coarse = GridOver(box, 48);
   const Bounds3f kept = KeptBox(Carve(views, coarse, p.tolerance), coarse, 2);
   if (kept.Empty())
     throw Error("{}: no point is foreground in the views that see it: the masks and the poses disagree (or the masks "
                 "are empty)",
                 ds.sourceFile);
   // Step 2: the fine carving, with one empty voxel on every side so the surface closes.
-  Grid g = GridOver(kept, p.resolution);
+  VoxelGrid g = GridOver(kept, p.resolution);
   const std::vector<uint8_t> inner = Carve(views, g, p.tolerance);
-  Grid pg = g;
+  VoxelGrid pg = g;
   pg.nx += 2, pg.ny += 2, pg.nz += 2;
   pg.origin -= Vec3d::Constant(g.voxel);
   std::vector<float> f(size_t(pg.nx) * size_t(pg.ny) * size_t(pg.nz), 0.f);
@@ -232,26 +153,11 @@ VisualHullResult VisualHullFromMasks(const Dataset& ds, const VisualHullParams& 
     for (int j = 0; j < g.ny; ++j)
       for (int i = 0; i < g.nx; ++i)
         if (inner[g.Index(i, j, k)]) f[pg.Index(i + 1, j + 1, k + 1)] = 1.f, ++res.keptVoxels;
-  // Step 3: a 3x3x3 binomial filter (1 2 1 / 4 per axis), then the 0.5 level.
-  for (int axis = 0; axis < 3; ++axis) {
-    std::vector<float> s(f.size(), 0.f);
-    const int n[3] = {pg.nx, pg.ny, pg.nz};
-    for (int k = 0; k < pg.nz; ++k)
-      for (int j = 0; j < pg.ny; ++j)
-        for (int i = 0; i < pg.nx; ++i) {
-          int q[3] = {i, j, k};
-          float acc = 2.f * f[pg.Index(i, j, k)];
-          for (int d : {-1, 1}) {
-            q[axis] = (axis == 0 ? i : axis == 1 ? j : k) + d;
-            if (q[axis] >= 0 && q[axis] < n[axis]) acc += f[pg.Index(q[0], q[1], q[2])];
-          }
-          s[pg.Index(i, j, k)] = 0.25f * acc;
-        }
-    f.swap(s);
-  }
+  // Step 3: a 3x3x3 binomial filter, then the 0.5 level.
+  BinomialFilter(f, pg);
   Object o;
   o.path = p.objectName;
-  o.mesh = SurfaceNets(f, pg);
+  o.mesh = SurfaceNets(f, pg, 0.5f);
   if (o.mesh.TriangleCount() == 0) throw Error("{}: the carved hull has no surface", ds.sourceFile);
   Scene hull;
   hull.objects.push_back(std::move(o));

@@ -160,3 +160,35 @@ TEST(ProxyCli, VisualHullFromTheMasksOfACapture) {
 }
 
 }  // namespace smoe
+
+namespace smoe {
+
+TEST(ProxyCli, RefineKeepsTheObjectsAndReportsThem) {
+  const std::string dir = test::TempDir();
+  std::string log;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " capture tiny --rig sphere --inward --count 12 --res 48x48 --spp 1 --out " + dir +
+                          "/set",
+                      &log),
+            0)
+      << log;
+  const std::string out = dir + "/refined.glb";
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " proxy tiny --refine " + dir + "/set --fusion-resolution 48 --faces 600 --original tiny --out " +
+                          out,
+                      &log),
+            0)
+      << log;
+  EXPECT_TRUE(Contains(log, "refined against 12 train views")) << log;
+  EXPECT_TRUE(Contains(log, "hausdorff to the input")) << log;
+  EXPECT_TRUE(Contains(log, "to the original")) << log;
+  const Scene tiny = LoadGltf(out);
+  EXPECT_EQ(tiny.ObjectNames().size(), 3u);
+  // The budget holds, or a warning says where decimation stopped (surface nets leave a few
+  // non-manifold vertices, which decimation keeps).
+  EXPECT_TRUE(tiny.TriangleCount() <= 660u || Contains(log, "decimation stopped")) << tiny.TriangleCount() << log;
+  EXPECT_LT(tiny.TriangleCount(), 2000u);
+  EXPECT_NE(test::Run(test::SmoeBinary() + " proxy tiny --refine " + dir + "/set --steps 1 --out " + dir + "/x.glb", &log), 0);
+  EXPECT_TRUE(Contains(log, "--steps 1")) << log;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/x.glb"));
+}
+
+}  // namespace smoe
