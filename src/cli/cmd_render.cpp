@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
+#include <set>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -243,6 +244,30 @@ void RenderBaselineViews(const std::vector<std::pair<std::string, Camera>>& view
              (sumRay + sumShade) / n, o.out);
 }
 
+// --out must not be a folder of the inputs: renders named like the views would overwrite a data
+// set's images (and eval would then score the ground truth against itself), or mix with a
+// SAMPLES folder.
+void RefuseOutOverInputs() {
+  std::error_code ec;
+  const fs::path out = fs::weakly_canonical(o.out, ec);
+  if (ec) return;
+  const auto refuse = [&](const fs::path& folder, const std::string& what) {
+    std::error_code e;
+    if (fs::weakly_canonical(folder, e) == out && !e)
+      throw Error("--out {} is the folder of {}: rendering there would overwrite or mix with it; choose another folder",
+                  o.out, what);
+  };
+  for (const std::string& path : {o.dataset, o.training}) {
+    if (path.empty() || !fs::exists(path, ec)) continue;
+    const Dataset ds = ReadDataset(path, false, o.datasetOptions);
+    std::set<std::string> folders;
+    for (const Frame& f : ds.frames)
+      if (!f.imagePath.empty() && fs::exists(f.imagePath, ec)) folders.insert(fs::path(f.imagePath).parent_path().string());
+    for (const std::string& folder : folders) refuse(folder, "the images of the data set " + path);
+  }
+  if (!o.input.empty() && fs::is_directory(o.input, ec)) refuse(o.input, "the input " + o.input);
+}
+
 }  // namespace
 
 void AddRenderCommand(CLI::App& app) {
@@ -313,6 +338,7 @@ void AddRenderCommand(CLI::App& app) {
     if (!(o.fov > 0 && o.fov < 180)) throw Error("--fov {} must be in (0, 180) degrees", o.fov);
     std::optional<std::pair<int, int>> res;
     if (!o.res.empty()) res = ParseResolution(o.res, "--res");
+    RefuseOutOverInputs();
 
     PointsParams pp;
     pp.angleDeg = o.angle;

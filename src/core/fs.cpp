@@ -50,13 +50,24 @@ void WriteFileAtomically(const std::string& path, const std::string& bytes) {
     if (!out) throw Error("cannot open '{}' for writing", tmp);
     out.write(bytes.data(), std::streamsize(bytes.size()));
     out.close();
-    if (!out) throw Error("write failed for '{}' (disk full?)", path);
+    if (!out) throw Error("write failed for '{}' (disk full, or a file-size limit?)", path);
   });
 }
 
+void RequireRegularFile(const std::string& path) {
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  if (ec || !fs::exists(st)) throw Error("cannot open '{}': no such file", path);
+  if (!fs::is_regular_file(st))
+    throw Error("cannot read '{}': not a regular file ({}); smoe reads only regular files", path,
+                fs::is_directory(st) ? "a folder" : fs::is_fifo(st) ? "a FIFO" : fs::is_character_file(st) ? "a character device"
+                : fs::is_block_file(st) ? "a block device" : fs::is_socket(st) ? "a socket" : "not a file");
+}
+
 std::string ReadFile(const std::string& path) {
+  RequireRegularFile(path);
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error("cannot open '{}': {}", path, fs::exists(path) ? "not readable" : "no such file");
+  if (!in) throw Error("cannot open '{}': not readable", path);
   std::ostringstream ss;
   ss << in.rdbuf();
   return ss.str();

@@ -56,6 +56,13 @@ void InstallInterruptHandlers() {
   sa.sa_flags = SA_RESTART;
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
+  // Past a file-size limit (ulimit -f) the kernel sends SIGXFSZ, whose default ends the process
+  // without a word and leaves temporary files; ignored, the write fails with EFBIG instead and
+  // is reported like a full disk, and the temporary files are removed.
+  struct sigaction ignore {};
+  ignore.sa_handler = SIG_IGN;
+  sigemptyset(&ignore.sa_mask);
+  sigaction(SIGXFSZ, &ignore, nullptr);
 }
 
 void RequestInterrupt(int s) {

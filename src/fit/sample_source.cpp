@@ -28,7 +28,13 @@ void Center(std::vector<float>& y, const Vec3d& origin) {
 
 SampleSource::SampleSource(std::string folder, const SamplesIndex& index, bool cache)
     : folder_(std::move(folder)), index_(index), cached_(cache) {
-  if (!cache) return;
+  if (!cache) {
+    // Window reads cannot check a block's checksum, so every block is read whole once first:
+    // a corrupted or misplaced block is refused whatever --memory allows to cache.
+    ParallelForEach(static_cast<int64_t>(index.blocks.size()),
+                    [&](int64_t b) { (void)ReadBlock(folder_, index_, static_cast<int>(b)); });
+    return;
+  }
   blocks_.resize(index.blocks.size());
   ParallelForEach(static_cast<int64_t>(index.blocks.size()), [&](int64_t b) {
     const Block blk = ReadBlock(folder_, index_, static_cast<int>(b));

@@ -35,6 +35,7 @@ void CheckReadable(const std::string& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw Error("cannot read image '{}': no such file", path);
   if (fs::is_directory(path, ec)) throw Error("cannot read image '{}': is a folder", path);
+  RequireRegularFile(path);  // a FIFO or /dev/zero would block or never end
 }
 
 // The module next to the running executable (smoe, the tests and benchmarks are all built in

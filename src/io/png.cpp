@@ -31,6 +31,7 @@
 
 #include "smoe/core/buffer.h"
 #include "smoe/core/error.h"
+#include "smoe/core/fs.h"
 
 namespace smoe {
 namespace {
@@ -93,6 +94,7 @@ bool ReadRows(png_structp png, png_infop info, png_bytepp rows) {
 
 // The file's bytes, or only its first maxBytes (the whole file when it is shorter).
 std::vector<uint8_t> FileBytes(const std::string& path, size_t maxBytes = SIZE_MAX) {
+  RequireRegularFile(path);
   std::ifstream f(path, std::ios::binary | std::ios::ate);
   if (!f) throw Error("cannot read image '{}': cannot open the file", path);
   const std::streamoff n = f.tellg();

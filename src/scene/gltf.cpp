@@ -21,12 +21,15 @@
 
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <utility>
 
 #include "smoe/core/error.h"
+#include "smoe/core/fs.h"
 
 namespace smoe {
 namespace {
@@ -97,28 +100,109 @@ bool DecodeImageCallback(tg::Image* image, const int imageIndex, std::string* /*
   return true;
 }
 
-bool StartsWithGlbMagic(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  char magic[4] = {};
-  in.read(magic, 4);
-  return in.gcount() == 4 && std::memcmp(magic, "glTF", 4) == 0;
+// The JSON chunk of a GLB (spec "GLB File Format Specification": a 12-byte header, then chunks
+// of uint32 length, uint32 type, data; the first is JSON, type 0x4E4F534A); empty when the
+// header is malformed (tinygltf then says why).
+std::string GlbJson(const std::string& bytes) {
+  if (bytes.size() < 20) return {};
+  uint32_t length = 0, type = 0;
+  std::memcpy(&length, bytes.data() + 12, 4);
+  std::memcpy(&type, bytes.data() + 16, 4);
+  if (type != 0x4E4F534Au || length > bytes.size() - 20) return {};
+  return bytes.substr(20, length);
 }
 
-// Loads the file with tinygltf (binary when it starts with the GLB magic, whatever its name).
-void ParseFile(const std::string& path, tg::Model& model, ImageLoadState& images) {
-  {
-    std::ifstream probe(path, std::ios::binary);
-    if (!probe) throw Error("{}: cannot open file", path);
+// What tinygltf would accept with another meaning, or could not parse at all, is refused here
+// naming the element: JSON nested deeper than kMaxJsonDepth (its recursive parser would
+// overflow the stack), and indices and offsets that are not non-negative integers (tinygltf
+// reads a string "0" as absent and a negative offset as 0).
+constexpr int kMaxJsonDepth = 128;
+
+void CheckGltfJson(const std::string& text, const std::string& path) {
+  int depth = 0;
+  bool inString = false, escaped = false;
+  for (size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (inString) {
+      if (escaped) escaped = false;
+      else if (c == '\\') escaped = true;
+      else if (c == '"') inString = false;
+    } else if (c == '"') {
+      inString = true;
+    } else if (c == '[' || c == '{') {
+      if (++depth > kMaxJsonDepth)
+        throw Error("{}: the glTF JSON nests deeper than {} levels (at byte {}); refused", path, kMaxJsonDepth, i);
+    } else if (c == ']' || c == '}') {
+      --depth;
+    }
   }
+  const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+  if (j.is_discarded() || !j.is_object()) return;  // tinygltf reports the syntax error
+  const auto index = [&](const nlohmann::json& v, const std::string& where, int64_t min) {
+    if (!v.is_number_integer() || v.get<int64_t>() < min)
+      throw Error("{}: {} is {}, not an integer >= {}", path, where, v.dump().substr(0, 40), min);
+  };
+  const auto each = [&](const char* array, const auto& check) {
+    const auto it = j.find(array);
+    if (it == j.end()) return;
+    if (!it->is_array()) throw Error("{}: '{}' is not an array", path, array);
+    for (size_t i = 0; i < it->size(); ++i)
+      if ((*it)[i].is_object()) check((*it)[i], fmt::format("{}[{}]", array, i));
+  };
+  const auto field = [&](const nlohmann::json& o, const std::string& where, const char* key, int64_t min) {
+    if (const auto f = o.find(key); f != o.end()) index(*f, where + "." + key, min);
+  };
+  const auto list = [&](const nlohmann::json& o, const std::string& where, const char* key) {
+    const auto f = o.find(key);
+    if (f == o.end()) return;
+    if (!f->is_array()) throw Error("{}: {}.{} is not an array", path, where, key);
+    for (size_t i = 0; i < f->size(); ++i) index((*f)[i], fmt::format("{}.{}[{}]", where, key, i), 0);
+  };
+  if (const auto sc = j.find("scene"); sc != j.end()) index(*sc, "scene", 0);
+  each("scenes", [&](const nlohmann::json& o, const std::string& w) { list(o, w, "nodes"); });
+  each("nodes", [&](const nlohmann::json& o, const std::string& w) {
+    field(o, w, "mesh", 0), field(o, w, "camera", 0), field(o, w, "skin", 0);
+    list(o, w, "children");
+  });
+  each("bufferViews", [&](const nlohmann::json& o, const std::string& w) {
+    field(o, w, "buffer", 0), field(o, w, "byteOffset", 0), field(o, w, "byteLength", 1), field(o, w, "byteStride", 4);
+  });
+  each("accessors", [&](const nlohmann::json& o, const std::string& w) {
+    field(o, w, "bufferView", 0), field(o, w, "byteOffset", 0), field(o, w, "count", 1);
+  });
+  each("meshes", [&](const nlohmann::json& o, const std::string& w) {
+    const auto prims = o.find("primitives");
+    if (prims == o.end() || !prims->is_array()) return;
+    for (size_t i = 0; i < prims->size(); ++i)
+      if ((*prims)[i].is_object()) {
+        const std::string pw = fmt::format("{}.primitives[{}]", w, i);
+        field((*prims)[i], pw, "indices", 0), field((*prims)[i], pw, "material", 0), field((*prims)[i], pw, "mode", 0);
+      }
+  });
+}
+
+// Loads the file with tinygltf (binary when it starts with the GLB magic, whatever its name),
+// from memory: smoe reads the file itself (a regular file only, at most 4 GiB, tinygltf's
+// limit) so that the JSON is checked before tinygltf parses it.
+void ParseFile(const std::string& path, tg::Model& model, ImageLoadState& images) {
+  RequireRegularFile(path);
+  std::error_code ec;
+  const uintmax_t size = std::filesystem::file_size(path, ec);
+  if (ec) throw Error("{}: cannot open file", path);
+  if (size >= (uintmax_t(1) << 32)) throw Error("{}: {} bytes; glTF files of 4 GiB or more are not read", path, size);
+  const std::string bytes = ReadFile(path);
+  const bool binary = bytes.size() >= 4 && std::memcmp(bytes.data(), "glTF", 4) == 0;
+  CheckGltfJson(binary ? GlbJson(bytes) : bytes, path);
   tg::TinyGLTF loader;
   images.model = &model;
   loader.SetImageLoader(&DecodeImageCallback, &images);
   std::string err, warn;
   bool ok = false;
-  const bool binary = StartsWithGlbMagic(path);
+  const std::string baseDir = std::filesystem::path(path).parent_path().string();
   try {
-    ok = binary ? loader.LoadBinaryFromFile(&model, &err, &warn, path)
-                : loader.LoadASCIIFromFile(&model, &err, &warn, path);
+    ok = binary ? loader.LoadBinaryFromMemory(&model, &err, &warn, reinterpret_cast<const unsigned char*>(bytes.data()),
+                                              unsigned(bytes.size()), baseDir)
+                : loader.LoadASCIIFromString(&model, &err, &warn, bytes.data(), unsigned(bytes.size()), baseDir);
   } catch (const std::exception& e) {
     // tinygltf indexes with .at() in places; malformed files surface as exceptions.
     throw Error("{}: cannot load as glTF 2.0 {}: {}", path, binary ? "binary (.glb)" : "JSON (.gltf)", e.what());
@@ -872,6 +956,8 @@ std::string UniquePath(Loader& ld, std::set<std::string>& used, const std::strin
   }
 }
 
+constexpr int kMaxNodeDepth = 1000;
+
 // Depth-first, pre-order walk from the scene roots (explicit stack: deep hierarchies cannot
 // overflow the call stack), composing world = parentWorld * local from root to leaf.
 void TraverseNodes(Loader& ld) {
@@ -881,10 +967,11 @@ void TraverseNodes(Loader& ld) {
     Mat4d parentWorld;
     std::string parentPath;
     std::string parentLabel;
+    int depth;
   };
   std::vector<Item> stack;
   const std::vector<int> roots = SceneRoots(ld);
-  for (auto it = roots.rbegin(); it != roots.rend(); ++it) stack.push_back({*it, Mat4d::Identity(), "", "scene"});
+  for (auto it = roots.rbegin(); it != roots.rend(); ++it) stack.push_back({*it, Mat4d::Identity(), "", "scene", 1});
   std::vector<uint8_t> visited(m.nodes.size(), 0);
   std::set<std::string> usedPaths;
   while (!stack.empty()) {
@@ -897,6 +984,10 @@ void TraverseNodes(Loader& ld) {
     if (visited[size_t(item.node)])
       ld.Fail(where, "is reached twice (from {}); a node must have one parent and no cycles", item.parentLabel);
     visited[size_t(item.node)] = 1;
+    // Object paths hold every ancestor's name: a hierarchy this deep costs quadratic time and
+    // memory and is no scene anyone made.
+    if (item.depth > kMaxNodeDepth)
+      ld.Fail(where, "lies {} levels deep; node hierarchies deeper than {} are refused", item.depth, kMaxNodeDepth);
 
     const Mat4d world = item.parentWorld * LocalTransform(ld, node, where);
     if (!world.allFinite()) ld.Fail(where, "world transform is not finite");
@@ -913,8 +1004,13 @@ void TraverseNodes(Loader& ld) {
     }
     if (node.camera >= 0) ld.scene.cameras.push_back(ConvertCamera(ld, node.camera, world, where, path));
     for (auto it = node.children.rbegin(); it != node.children.rend(); ++it)
-      stack.push_back({*it, world, path, where});
+      stack.push_back({*it, world, path, where, item.depth + 1});
   }
+  // Without scenes every node belongs to the hierarchy: one that no root reaches is on a cycle.
+  if (m.scenes.empty())
+    for (size_t i = 0; i < m.nodes.size(); ++i)
+      if (!visited[i])
+        ld.Fail(Label("node", i, m.nodes[i].name), "is reached from no root: the node hierarchy has a cycle");
 }
 
 }  // namespace

@@ -14,6 +14,7 @@
 #include <cstring>
 #include <filesystem>
 #include <map>
+#include <sstream>
 
 #include "smoe/core/error.h"
 #include "smoe/core/fs.h"
@@ -238,15 +239,14 @@ int AddNode(tg::Model& model, const std::string& name, int parent, std::vector<i
 
 // One node per path component, shared between objects with a common prefix.
 void AddObjects(tg::Model& model, const Scene& scene, const std::string& path, std::vector<int>& roots) {
-  std::map<std::string, int> nodeOfPrefix;
+  // Keyed by (parent node, name), not by the whole prefix: memory linear in the path length.
+  std::map<std::pair<int, std::string>, int> childOf;
   for (const Object& obj : scene.objects) {
     const std::vector<std::string> parts = SplitPath(obj.path, path);
     int parent = -1;
-    std::string prefix;
     for (const std::string& part : parts) {
-      prefix += (prefix.empty() ? "" : "/") + part;
-      auto it = nodeOfPrefix.find(prefix);
-      if (it == nodeOfPrefix.end()) it = nodeOfPrefix.emplace(prefix, AddNode(model, part, parent, roots)).first;
+      auto it = childOf.find({parent, part});
+      if (it == childOf.end()) it = childOf.emplace(std::make_pair(parent, part), AddNode(model, part, parent, roots)).first;
       parent = it->second;
     }
     tg::Node& node = model.nodes[size_t(parent)];
@@ -343,19 +343,18 @@ void SaveGltf(const Scene& scene, const std::string& path) {
   if (model.buffers[0].data.empty()) model.buffers.clear();  // a buffer needs byteLength >= 1
 
   const bool binary = EndsWith(path, ".glb");
-  WriteAtomically(path, [&](const std::string& tmp) {
-    tg::TinyGLTF writer;
-    bool ok = false;
-    try {
-      ok = writer.WriteGltfSceneToFile(&model, tmp, /*embedImages=*/true, /*embedBuffers=*/true,
-                                       /*prettyPrint=*/!binary, binary);
-    } catch (const std::exception& e) {
-      throw Error("{}: glTF writing failed: {}", path, e.what());
-    }
-    std::error_code ec;
-    if (!ok || !std::filesystem::exists(tmp, ec) || std::filesystem::file_size(tmp, ec) == 0)
-      throw Error("{}: glTF writing failed (folder not writable or disk full?)", path);
-  });
+  // Serialised in memory, then written through the atomic writer, which checks every byte
+  // (a full disk or a file-size limit is an error, never a truncated file under the final name).
+  std::ostringstream bytes;
+  tg::TinyGLTF writer;
+  bool ok = false;
+  try {
+    ok = writer.WriteGltfSceneToStream(&model, bytes, /*prettyPrint=*/!binary, binary);
+  } catch (const std::exception& e) {
+    throw Error("{}: glTF writing failed: {}", path, e.what());
+  }
+  if (!ok || !bytes) throw Error("{}: glTF serialisation failed", path);
+  WriteFileAtomically(path, bytes.str());
 }
 
 }  // namespace smoe

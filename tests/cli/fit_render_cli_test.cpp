@@ -217,6 +217,26 @@ TEST(FitRenderCli, BaselinesRenderFromTheTrainingViews) {
   EXPECT_NE(log.find("--proxy"), std::string::npos) << log;
 }
 
+// Renders into the folder of a data set's images would overwrite the ground truth (and eval
+// would then score it against itself); into a SAMPLES folder they would mix with its blocks.
+TEST(FitRenderCli, OutOverTheInputsIsRefused) {
+  const Pipeline& p = TinyPipeline();
+  ASSERT_EQ(p.status, 0) << p.log;
+  const std::string before = ReadFile(p.dir + "/ds/images/0000.png");
+  std::string log;
+  for (const std::string& cmd :
+       {" render " + p.dir + "/m.smoe --proxy " + p.dir + "/proxy.glb --dataset " + p.dir + "/ds --split train --out " + p.dir +
+            "/ds/images",
+        " render --method ulr --proxy " + p.dir + "/proxy.glb --training " + p.dir + "/ds --dataset " + p.dir +
+            "/ds --split test --out " + p.dir + "/ds/images/",
+        " render " + p.dir + "/samples --method points --dataset " + p.dir + "/ds --split test --out " + p.dir + "/samples"}) {
+    EXPECT_NE(test::Run(test::SmoeBinary() + cmd, &log), 0) << cmd;
+    EXPECT_NE(log.find("rendering there would overwrite or mix with it"), std::string::npos) << log;
+  }
+  EXPECT_EQ(ReadFile(p.dir + "/ds/images/0000.png"), before);
+  EXPECT_FALSE(fs::exists(p.dir + "/samples/timing.json"));
+}
+
 TEST(FitRenderCli, DepthOracleIsLabelledAndNeedsDepth) {
   const Pipeline& p = TinyPipeline();
   ASSERT_EQ(p.status, 0) << p.log;

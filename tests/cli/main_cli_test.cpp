@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <vector>
 
 #include "test_util.h"
 
@@ -27,6 +28,30 @@ TEST(MainCli, SigintStopsARunCleanly) {
   EXPECT_NE(out.find("status=130"), std::string::npos) << out;
   EXPECT_NE(out.find("smoe: interrupted by SIGINT"), std::string::npos) << out;
   ASSERT_TRUE(fs::is_directory(dir)) << out;
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
+}
+
+// Past a file-size limit (ulimit -f, in KiB) every writer fails with a message and status 1,
+// never SIGXFSZ (status 153, no word), and leaves neither the final file nor a temporary one.
+TEST(MainCli, FileSizeLimitIsAnErrorLikeAFullDisk) {
+  const std::string dir = test::TempDir();
+  const std::string s = test::SmoeBinary();
+  std::string log;
+  ASSERT_EQ(test::Run(s + " capture tiny --rig sphere --inward --count 6 --res 48x48 --spp 1 --out " + dir + "/ds", &log), 0)
+      << log;
+  ASSERT_EQ(test::Run(s + " proxy tiny --ratio 0.5 --out " + dir + "/proxy.glb", &log), 0) << log;
+  struct Case {
+    std::string command, output;
+  };
+  for (const Case& c : std::vector<Case>{{" scene export still-life " + dir + "/big.glb", dir + "/big.glb"},
+                                         {" preprocess " + dir + "/ds --proxy " + dir + "/proxy.glb --out " + dir + "/s",
+                                          dir + "/s/index.json"}}) {
+    const int status = test::Run("ulimit -f 16 && " + s + c.command, &log);
+    EXPECT_EQ(status, 1) << c.command << ": " << log;
+    EXPECT_NE(log.find("write failed"), std::string::npos) << log;
+    EXPECT_FALSE(fs::exists(c.output)) << c.output;
+  }
   for (const auto& e : fs::recursive_directory_iterator(dir))
     EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
 }

@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "smoe/core/error.h"
+#include "smoe/core/fs.h"
 #include "smoe/core/interrupt.h"
 #include "smoe/core/rng.h"
 #include "smoe/model/model_io.h"
@@ -187,6 +188,25 @@ TEST(Fit, SameBytesForAnyThreadCount) {
   EXPECT_EQ(EncodeModel(FitSamples(dir, p).model), one);
   p.seed = 8;
   EXPECT_NE(EncodeModel(FitSamples(dir, p).model), one);
+}
+
+// A flipped byte in a block is refused whatever --memory lets the fitter cache: out of core the
+// windows cannot check checksums, so every block is verified whole first.
+TEST(Fit, CorruptBlocksAreRefusedForAnyCacheSize) {
+  const std::string dir = MakeSamples(ThreeKernels(), 5000, 2, 9);
+  const SamplesIndex index = ReadSamplesIndex(dir);
+  const BlockInfo& b = index.blocks.back();
+  const std::string file = dir + "/" + b.file;
+  std::string bytes = ReadFile(file);
+  bytes[size_t(b.offset + b.bytes / 2)] ^= 0x10;
+  WriteFileAtomically(file, bytes);
+  FitParams p;
+  p.kernels = 8;
+  p.maxIters = 2;
+  for (int64_t memory : {int64_t(0), int64_t(1024), FitParams().memory}) {
+    p.memory = memory;
+    EXPECT_NE(test::ErrorOf([&] { FitSamples(dir, p); }).find("checksum mismatch"), std::string::npos) << memory;
+  }
 }
 
 TEST(Fit, ResumeContinuesIterations) {

@@ -1,6 +1,7 @@
 #include "smoe/io/dataset.h"
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include <algorithm>
 #include <cmath>
@@ -544,6 +545,16 @@ TEST(Dataset, BadImagesNameFileAndFrame) {
     EXPECT_CONTAINS(e, "frame 1");
     EXPECT_CONTAINS(e, "depth/frame_00001.exr");
     EXPECT_CONTAINS(e, "(2, 1)");
+  }
+  {
+    // A FIFO (or a device) named as an image: refused at once, never read (it would block).
+    SmallSet s = MakeSmallSet();
+    const std::string image = s.dir + "/images/frame_00000.png";
+    fs::remove(image);
+    ASSERT_EQ(mkfifo(image.c_str(), 0600), 0);
+    const std::string e = ErrorOf([&] { ReadDataset(s.dir, true); });
+    EXPECT_CONTAINS(e, "frame_00000.png");
+    EXPECT_CONTAINS(e, "not a regular file (a FIFO)");
   }
   {
     // Object ID beyond the name table.

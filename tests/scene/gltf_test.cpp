@@ -2,6 +2,7 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include <cmath>
 #include <cstring>
@@ -918,6 +919,73 @@ TEST(GltfBad, NotGltf) {
   std::ofstream(dir + "/short.glb") << "glTF\x02";
   ExpectError(dir + "/short.glb", {"cannot load as glTF 2.0 binary"});
   ExpectError(dir + "/missing.glb", {"cannot open"});
+}
+
+// Refused before tinygltf parses: deep JSON (its recursive parser would overflow the stack),
+// and values tinygltf would read with another meaning.
+TEST(GltfBad, DeepJsonAndMistypedIndicesAreRefusedByName) {
+  const std::string dir = test::TempDir();
+  {
+    GltfBuilder b;
+    b.Triangle();
+    b.Node({{"mesh", 0}});
+    std::string text = b.doc.dump();
+    const std::string deep = std::string(20000, '[') + std::string(20000, ']');
+    text.insert(text.size() - 1, ", \"extras\": " + deep);
+    std::ofstream(dir + "/deep.gltf") << text;
+    ExpectError(dir + "/deep.gltf", {"nests deeper than 128 levels"});
+    // A GLB's JSON chunk is checked too; shallow extras load.
+    b.doc["extras"] = json::array({json::array({1})});
+    EXPECT_EQ(LoadError(b.Write(dir, "ok", GltfBuilder::Storage::Glb)), "(no error)");
+  }
+  struct Case {
+    std::function<void(GltfBuilder&)> edit;
+    std::string expected;
+  };
+  const std::vector<Case> cases = {
+      {[](GltfBuilder& b) { b.doc["nodes"][0]["mesh"] = "0"; }, "nodes[0].mesh is \"0\", not an integer >= 0"},
+      {[](GltfBuilder& b) { b.doc["bufferViews"][0]["byteOffset"] = -8; }, "bufferViews[0].byteOffset is -8"},
+      {[](GltfBuilder& b) { b.doc["accessors"][1]["count"] = 0; }, "accessors[1].count is 0, not an integer >= 1"},
+      {[](GltfBuilder& b) { b.doc["nodes"][0]["children"] = {1.5}; }, "nodes[0].children[0] is 1.5"},
+      {[](GltfBuilder& b) { b.doc["meshes"][0]["primitives"][0]["indices"] = -1; }, "meshes[0].primitives[0].indices is -1"},
+  };
+  for (size_t i = 0; i < cases.size(); ++i) {
+    GltfBuilder b;
+    b.Triangle();
+    b.Node({{"mesh", 0}});
+    cases[i].edit(b);
+    ExpectError(b.Write(dir, "case" + std::to_string(i)), {cases[i].expected});
+  }
+}
+
+TEST(GltfBad, NodeCyclesWithoutScenesAndAbsurdDepthAreRefused) {
+  const std::string dir = test::TempDir();
+  {
+    // Two nodes that are each other's child: no root, so nothing would load.
+    GltfBuilder b;
+    b.Triangle();
+    b.Node({{"name", "A"}, {"mesh", 0}, {"children", {1}}});
+    b.Node({{"name", "B"}, {"children", {0}}});
+    ExpectError(b.Write(dir, "cycle"), {"node 0 'A'", "the node hierarchy has a cycle"});
+  }
+  {
+    // A chain of 1001 nodes, the mesh at its end.
+    GltfBuilder b;
+    b.Triangle();
+    for (int i = 0; i < 1000; ++i) b.Node({{"name", "n"}, {"children", {i + 1}}});
+    b.Node({{"name", "leaf"}, {"mesh", 0}});
+    b.Scene({0});
+    ExpectError(b.Write(dir, "chain"), {"1001 levels deep", "deeper than 1000"});
+  }
+}
+
+TEST(GltfBad, OnlyRegularFilesAreRead) {
+  const std::string dir = test::TempDir();
+  const std::string fifo = dir + "/pipe.glb";
+  ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+  ExpectError(fifo, {"not a regular file (a FIFO)"});
+  EXPECT_THAT(LoadError("/dev/zero"), HasSubstr("not a regular file (a character device)"));
+  EXPECT_THAT(LoadError(dir), HasSubstr("not a regular file (a folder)"));
 }
 
 TEST(GltfBad, TruncatedGlbNeverCrashes) {

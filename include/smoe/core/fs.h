@@ -18,6 +18,9 @@ void WriteFileAtomically(const std::string& path, const std::string& bytes);
 
 /// Reads a whole file; throws smoe::Error naming the file when it cannot.
 std::string ReadFile(const std::string& path);
+/// Throws smoe::Error naming the file when it does not exist or is not a regular file (a FIFO or
+/// a device would block or never end): every reader checks its inputs with it before opening.
+void RequireRegularFile(const std::string& path);
 
 /// Creates a folder and its parents; throws smoe::Error naming it on failure.
 void MakeDirectories(const std::string& path);

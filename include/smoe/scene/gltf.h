@@ -13,6 +13,9 @@ namespace smoe {
 /// and emissive textures as RGBA8. Duplicate object paths get "#2", "#3"... (warned). Throws
 /// smoe::Error (one line, naming the file and the element: mesh, primitive, accessor, node,
 /// material, texture, image) for anything it cannot load faithfully; never reads out of bounds.
+/// Refused before parsing: anything but a regular file, files of 4 GiB or more, JSON nested
+/// deeper than 128 levels, and indices or offsets that are not non-negative integers; after:
+/// node hierarchies deeper than 1000 levels and (without scenes) nodes on a cycle.
 Scene LoadGltf(const std::string& path);
 
 /// Writes the scene as glTF (binary when path ends in .glb, else .gltf with data: URIs; both
