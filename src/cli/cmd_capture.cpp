@@ -15,6 +15,7 @@
 #include "smoe/capture/capture.h"
 #include "smoe/capture/rig.h"
 #include "smoe/core/error.h"
+#include "smoe/core/fs.h"
 #include "smoe/core/parallel.h"
 #include "smoe/io/dataset.h"
 #include "smoe/scene/builtin.h"
@@ -75,7 +76,14 @@ void Run(const CaptureFlags& f) {
     const Bounds3f bounds = scene.Bounds();
     rig = MakeRig(*rigParams, bounds.Empty() ? std::nullopt : std::optional<Bounds3f>(bounds));
   }
-  const Dataset out = CaptureViews(scene, rig, params, f.out);
+  // Into a fresh folder swapped in whole at the end: an interrupted capture over an existing
+  // data set leaves it intact, and no stale view of an earlier capture survives.
+  const auto ours = [](const std::string& name, bool folder) {
+    return name[0] == '.' || (!folder && name == "transforms.json") ||
+           (folder && (name == "images" || name == "depth" || name == "ids"));
+  };
+  Dataset out;
+  BuildFolderAtomically(f.out, "data set", ours, [&](const std::string& tmp) { out = CaptureViews(scene, rig, params, tmp); });
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
   const Camera& cam0 = out.frames.front().camera;

@@ -6,6 +6,7 @@
 #include "commands.h"
 #include "options.h"
 #include "smoe/core/error.h"
+#include "smoe/core/fs.h"
 #include "smoe/core/memory.h"
 #include "smoe/core/parallel.h"
 #include "smoe/preprocess/preprocess.h"
@@ -70,7 +71,14 @@ void AddPreprocessCommand(CLI::App& app) {
     const bool depth = p.depth == DepthSource::Dataset;
     const Dataset ds = ReadDataset(o.dataset, DatasetFileChecks{true, depth, true, depth}, o.datasetOptions);
     const Scene proxy = LoadGltf(o.proxy);
-    const SamplesIndex index = Preprocess(ds, proxy, p, o.out);
+    // Into a fresh folder swapped in whole at the end: a failed or interrupted run leaves the
+    // previous SAMPLES intact.
+    const auto ours = [](const std::string& name, bool) {
+      return name == "index.json" || name[0] == '.' ||
+             (name.rfind("blocks-", 0) == 0 && name.size() > 4 && name.compare(name.size() - 4, 4, ".bin") == 0);
+    };
+    SamplesIndex index;
+    BuildFolderAtomically(o.out, "SAMPLES", ours, [&](const std::string& tmp) { index = Preprocess(ds, proxy, p, tmp); });
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     int64_t samples = 0;
     for (int64_t n : index.stats.samplesPerObject) samples += n;

@@ -42,6 +42,7 @@ struct Opts {
   int jpeg = 0;            // ulr/nearest: JPEG quality of the training images (0 = as stored)
   DatasetOptions datasetOptions;  // --downscale, --holdout-every (every data set read)
   int repeat = 1;          // smoe: renders per view, frame time = median
+  std::string shownOut;    // --out as given, while the views go to a temporary folder beside it
 };
 static Opts o;
 
@@ -126,22 +127,24 @@ void RenderSmoeViews(const Model& model, const std::vector<std::pair<std::string
   fmt::print("render: {} views ({}x{}, smoe, cull {}, {} threads): {:.1f} ms per frame (ray cast {:.1f} + shade {:.1f}), "
              "{:.1f} kernels per pixel -> {}\n",
              views.size(), views.front().second.width, views.front().second.height, CullModeName(rp.regression.cull),
-             MaxThreads(), (sumRay + sumShade) / n, sumRay / n, sumShade / n, sumKpp / n, o.out);
+             MaxThreads(), (sumRay + sumShade) / n, sumRay / n, sumShade / n, sumKpp / n, o.shownOut);
   if (total.exactPoints > 0)
     fmt::print("  {} pixels needed every kernel of their object (the culling bound did not hold)\n", total.exactPoints);
-  if (o.video) {
-    const std::string mp4 = fs::path(o.out).lexically_normal().string();
-    const std::string out = (mp4.back() == '/' ? mp4.substr(0, mp4.size() - 1) : mp4) + ".mp4";
-    if (std::system("command -v ffmpeg >/dev/null 2>&1") != 0) {
-      fmt::print("  ffmpeg is not installed: frames are in {}; encode them with\n"
-                 "  ffmpeg -framerate 30 -pattern_type glob -i '{}/*.png' -pix_fmt yuv420p {}\n", o.out, o.out, out);
-    } else {
-      const std::string cmd = fmt::format("ffmpeg -y -loglevel error -framerate 30 -pattern_type glob -i '{}/*.png' "
-                                          "-pix_fmt yuv420p -vf 'pad=ceil(iw/2)*2:ceil(ih/2)*2' '{}.tmp.mp4' && mv '{}.tmp.mp4' '{}'",
-                                          o.out, out, out, out);
-      if (std::system(cmd.c_str()) != 0) throw Error("ffmpeg failed to encode {}", out);
-      fmt::print("  video: {}\n", out);
-    }
+}
+
+// --video: RENDERS.mp4 beside the (complete) RENDERS folder, when ffmpeg is installed.
+void EncodeVideo() {
+  const std::string mp4 = fs::path(o.out).lexically_normal().string();
+  const std::string out = (mp4.back() == '/' ? mp4.substr(0, mp4.size() - 1) : mp4) + ".mp4";
+  if (std::system("command -v ffmpeg >/dev/null 2>&1") != 0) {
+    fmt::print("  ffmpeg is not installed: frames are in {}; encode them with\n"
+               "  ffmpeg -framerate 30 -pattern_type glob -i '{}/*.png' -pix_fmt yuv420p {}\n", o.out, o.out, out);
+  } else {
+    const std::string cmd = fmt::format("ffmpeg -y -loglevel error -framerate 30 -pattern_type glob -i '{}/*.png' "
+                                        "-pix_fmt yuv420p -vf 'pad=ceil(iw/2)*2:ceil(ih/2)*2' '{}.tmp.mp4' && mv '{}.tmp.mp4' '{}'",
+                                        o.out, out, out, out);
+    if (std::system(cmd.c_str()) != 0) throw Error("ffmpeg failed to encode {}", out);
+    fmt::print("  video: {}\n", out);
   }
 }
 
@@ -241,7 +244,70 @@ void RenderBaselineViews(const std::vector<std::pair<std::string, Camera>>& view
              views.size(), views.front().second.width, views.front().second.height, o.method,
              oracle ? " with the depth ORACLE (the views' own depth maps, no proxy)" : "", train.size(),
              o.jpeg > 0 ? jpegBytes : pngBytes, o.jpeg > 0 ? fmt::format("JPEG of quality {}", o.jpeg) : fileKind, rawBytes,
-             (sumRay + sumShade) / n, o.out);
+             (sumRay + sumShade) / n, o.shownOut);
+}
+
+// Renders the samples as points (the point viewer), with the default angle from the rig.
+void RenderPointsViews(const std::vector<std::pair<std::string, Camera>>& views, const SamplesIndex& index, PointsParams pp,
+                       std::chrono::steady_clock::time_point t0) {
+  if (o.angle == 0) {
+    // A sample is drawn when its direction is within the angle of the direction to the viewer:
+    // the angle must reach the training camera nearest to each rendered one, or a held-out
+    // view between training cameras stays empty.
+    Bounds3f b;
+    for (const BlockInfo& bi : index.blocks) b.Extend(bi.bounds);
+    std::vector<Vec3d> train;
+    if (!o.dataset.empty()) {
+      const Dataset ds = ReadDataset(o.dataset, /*requireImages=*/false, o.datasetOptions);
+      for (int f : ds.Split("train")) train.push_back(ds.frames[size_t(f)].camera.Center());
+    }
+    double widest = 0;
+    const Vec3d c = b.Empty() ? Vec3d(Vec3d::Zero()) : Vec3d(b.Center().cast<double>());
+    for (const auto& [name, cam] : views) {
+      double nearest = kPi;
+      const Vec3d a = (cam.Center() - c).normalized();
+      for (const Vec3d& t : train) nearest = std::min(nearest, std::acos(std::clamp(a.dot((t - c).normalized()), -1.0, 1.0)));
+      widest = std::max(widest, nearest);
+    }
+    pp.angleDeg = train.empty() ? 4.0 : std::clamp(1.25 * widest * 180 / kPi, 2.0, 30.0);
+    fmt::print("render: points drawn within {:.1f} degrees of the direction to the viewer{}\n", pp.angleDeg,
+               train.empty() ? "" : " (1.25 x the widest gap between a rendered and a training camera)");
+  }
+  pp.Validate();
+  const PointCloud cloud = LoadPointCloud(o.input, index, pp);
+  const double loadMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  MakeDirectories(o.out);
+  nlohmann::json timing = {{"views", nlohmann::json::array()}, {"threads", MaxThreads()}, {"method", "points"},
+                           {"cull", "frustum"}, {"load_ms", loadMs}, {"build_ms", 0.0}};
+  int64_t blockBytes = 0;
+  for (const auto& e : fs::directory_iterator(o.input))
+    if (e.is_regular_file() && e.path().extension() == ".bin") blockBytes += int64_t(e.file_size());
+  timing["size"] = SizeJson("SAMPLES blocks", blockBytes, index.stats.trainingPixels);
+  double writeMs = 0, sumMs = 0;
+  Progress progress("render", int64_t(views.size()));
+  for (const auto& [name, cam] : views) {
+    const PointsImage img = RenderPoints(cloud, cam, pp);
+    if (img.pointsDrawn == 0)
+      Warn("view '{}': no sample lies within {:.1f} degrees of its viewing direction: the image is background only "
+           "(a larger --angle draws more)", name, pp.angleDeg);
+    const auto w0 = std::chrono::steady_clock::now();
+    WritePng8((fs::path(o.out) / (name + ".png")).string(), img.width, img.height, 3, img.rgb);
+    writeMs += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - w0).count();
+    sumMs += img.splatMs;
+    timing["views"].push_back({{"name", name}, {"raycast_ms", 0.0}, {"shade_ms", img.splatMs},
+                               {"total_ms", img.splatMs}, {"kernels_per_pixel", 0.0},
+                               {"points_drawn", img.pointsDrawn}, {"blocks_culled", img.blocksCulled}});
+    progress.Add();
+  }
+  progress.Done();
+  const double mean = sumMs / double(views.size());
+  timing["mean"] = {{"raycast_ms", 0.0}, {"shade_ms", mean}, {"total_ms", mean}, {"kernels_per_pixel", 0.0}};
+  timing["width"] = views.front().second.width;
+  timing["height"] = views.front().second.height;
+  timing["write_ms"] = writeMs;
+  WriteFileAtomically((fs::path(o.out) / "timing.json").string(), timing.dump(2) + "\n");
+  fmt::print("render: {} views ({}x{}, points) in {:.1f} ms per view -> {}\n", views.size(), views.front().second.width,
+             views.front().second.height, mean, o.shownOut);
 }
 
 // --out must not be a folder of the inputs: renders named like the views would overwrite a data
@@ -382,72 +448,30 @@ void AddRenderCommand(CLI::App& app) {
     }
     if (declared) pp.background = *declared;
     ThreadLimit limit(o.threads);
-    if (o.method == "smoe") {
-      RenderSmoeViews(model, views, pp.background, t0);
-      return;
-    }
-    if (baseline) {
-      RenderBaselineViews(views, declared, t0);
-      return;
-    }
-    if (o.angle == 0) {
-      // A sample is drawn when its direction is within the angle of the direction to the viewer:
-      // the angle must reach the training camera nearest to each rendered one, or a held-out
-      // view between training cameras stays empty.
-      Bounds3f b;
-      for (const BlockInfo& bi : index.blocks) b.Extend(bi.bounds);
-      std::vector<Vec3d> train;
-      if (!o.dataset.empty()) {
-        const Dataset ds = ReadDataset(o.dataset, /*requireImages=*/false, o.datasetOptions);
-        for (int f : ds.Split("train")) train.push_back(ds.frames[size_t(f)].camera.Center());
+    // Into a fresh folder swapped in whole at the end: an interrupted or failed render leaves the
+    // previous RENDERS as it was, never a mix of old and new views.
+    const std::string out = o.out;
+    const auto ours = [](const std::string& name, bool folder) {
+      return !folder && (name == "timing.json" || name[0] == '.' ||
+                         (name.size() > 4 && name.compare(name.size() - 4, 4, ".png") == 0));
+    };
+    BuildFolderAtomically(out, "RENDERS", ours, [&](const std::string& tmp) {
+      o.out = tmp;
+      o.shownOut = out;
+      try {
+        if (o.method == "smoe")
+          RenderSmoeViews(model, views, pp.background, t0);
+        else if (baseline)
+          RenderBaselineViews(views, declared, t0);
+        else
+          RenderPointsViews(views, index, pp, t0);
+      } catch (...) {
+        o.out = out;
+        throw;
       }
-      double widest = 0;
-      const Vec3d c = b.Empty() ? Vec3d(Vec3d::Zero()) : Vec3d(b.Center().cast<double>());
-      for (const auto& [name, cam] : views) {
-        double nearest = kPi;
-        const Vec3d a = (cam.Center() - c).normalized();
-        for (const Vec3d& t : train) nearest = std::min(nearest, std::acos(std::clamp(a.dot((t - c).normalized()), -1.0, 1.0)));
-        widest = std::max(widest, nearest);
-      }
-      pp.angleDeg = train.empty() ? 4.0 : std::clamp(1.25 * widest * 180 / kPi, 2.0, 30.0);
-      fmt::print("render: points drawn within {:.1f} degrees of the direction to the viewer{}\n", pp.angleDeg,
-                 train.empty() ? "" : " (1.25 x the widest gap between a rendered and a training camera)");
-    }
-    pp.Validate();
-    const PointCloud cloud = LoadPointCloud(o.input, index, pp);
-    const double loadMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    MakeDirectories(o.out);
-    nlohmann::json timing = {{"views", nlohmann::json::array()}, {"threads", MaxThreads()}, {"method", "points"},
-                             {"cull", "frustum"}, {"load_ms", loadMs}, {"build_ms", 0.0}};
-    int64_t blockBytes = 0;
-    for (const auto& e : fs::directory_iterator(o.input))
-      if (e.is_regular_file() && e.path().extension() == ".bin") blockBytes += int64_t(e.file_size());
-    timing["size"] = SizeJson("SAMPLES blocks", blockBytes, index.stats.trainingPixels);
-    double writeMs = 0, sumMs = 0;
-    Progress progress("render", int64_t(views.size()));
-    for (const auto& [name, cam] : views) {
-      const PointsImage img = RenderPoints(cloud, cam, pp);
-      if (img.pointsDrawn == 0)
-        Warn("view '{}': no sample lies within {:.1f} degrees of its viewing direction: the image is background only "
-             "(a larger --angle draws more)", name, pp.angleDeg);
-      const auto w0 = std::chrono::steady_clock::now();
-      WritePng8((fs::path(o.out) / (name + ".png")).string(), img.width, img.height, 3, img.rgb);
-      writeMs += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - w0).count();
-      sumMs += img.splatMs;
-      timing["views"].push_back({{"name", name}, {"raycast_ms", 0.0}, {"shade_ms", img.splatMs},
-                                 {"total_ms", img.splatMs}, {"kernels_per_pixel", 0.0},
-                                 {"points_drawn", img.pointsDrawn}, {"blocks_culled", img.blocksCulled}});
-      progress.Add();
-    }
-    progress.Done();
-    const double mean = sumMs / double(views.size());
-    timing["mean"] = {{"raycast_ms", 0.0}, {"shade_ms", mean}, {"total_ms", mean}, {"kernels_per_pixel", 0.0}};
-    timing["width"] = views.front().second.width;
-    timing["height"] = views.front().second.height;
-    timing["write_ms"] = writeMs;
-    WriteFileAtomically((fs::path(o.out) / "timing.json").string(), timing.dump(2) + "\n");
-    fmt::print("render: {} views ({}x{}, points) in {:.1f} ms per view -> {}\n", views.size(), views.front().second.width,
-               views.front().second.height, mean, o.out);
+      o.out = out;
+    });
+    if (o.video) EncodeVideo();
   });
 }
 

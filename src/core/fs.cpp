@@ -44,6 +44,56 @@ void WriteAtomically(const std::string& path, const std::function<void(const std
   }
 }
 
+void BuildFolderAtomically(const std::string& path, const std::string& what,
+                           const std::function<bool(const std::string&, bool)>& ours,
+                           const std::function<void(const std::string&)>& build) {
+  static std::atomic<uint64_t> counter{0};
+  std::string norm = fs::path(path).lexically_normal().string();
+  while (norm.size() > 1 && norm.back() == '/') norm.pop_back();
+  const fs::path target(norm);
+  std::error_code ec;
+  if (target.filename() == "." || target.filename() == ".." || target.filename().empty())
+    throw Error("{} {}: name a folder of its own (not . or ..)", what, path);
+  if (fs::exists(target, ec)) {
+    if (!fs::is_directory(target, ec)) throw Error("{} {} exists and is not a folder", what, path);
+    for (const auto& e : fs::directory_iterator(target, ec)) {
+      const std::string name = e.path().filename().string();
+      if (!ours(name, e.is_directory(ec)))
+        throw Error("{} {} exists and holds '{}', which smoe did not write there: choose a new or empty folder (nothing "
+                    "was changed)",
+                    what, path, name);
+    }
+  }
+  if (target.has_parent_path()) MakeDirectories(target.parent_path().string());
+  const std::string tag = fmt::format("{}-{}", getpid(), counter++);
+  const fs::path tmp = target.parent_path() / fmt::format(".{}.tmp{}", target.filename().string(), tag);
+  const fs::path old = target.parent_path() / fmt::format(".{}.old{}", target.filename().string(), tag);
+  fs::remove_all(tmp, ec);
+  MakeDirectories(tmp.string());
+  try {
+    build(tmp.string());
+  } catch (...) {
+    fs::remove_all(tmp, ec);
+    throw;
+  }
+  const bool had = fs::exists(target, ec);
+  if (had) {
+    fs::rename(target, old, ec);
+    if (ec) {
+      fs::remove_all(tmp, ec);
+      throw Error("cannot replace {} {}: {}", what, path, ec.message());
+    }
+  }
+  fs::rename(tmp, target, ec);
+  if (ec) {
+    const std::string why = ec.message();
+    if (had) fs::rename(old, target, ec);  // put the old one back
+    fs::remove_all(tmp, ec);
+    throw Error("cannot move the new {} into {}: {}", what, path, why);
+  }
+  if (had) fs::remove_all(old, ec);
+}
+
 void WriteFileAtomically(const std::string& path, const std::string& bytes) {
   WriteAtomically(path, [&](const std::string& tmp) {
     std::ofstream out(tmp, std::ios::binary);

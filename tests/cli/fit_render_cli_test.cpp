@@ -237,6 +237,42 @@ TEST(FitRenderCli, OutOverTheInputsIsRefused) {
   EXPECT_FALSE(fs::exists(p.dir + "/samples/timing.json"));
 }
 
+// Outputs are built beside and swapped in whole: a render with fewer views leaves no stale
+// view, a folder holding files smoe did not write is refused untouched, and a preprocess that
+// fails half-way leaves the previous SAMPLES as they were.
+TEST(FitRenderCli, OutputsAreReplacedWholeOrNotAtAll) {
+  const Pipeline& p = TinyPipeline();
+  ASSERT_EQ(p.status, 0) << p.log;
+  const std::string s = test::SmoeBinary(), out = p.dir + "/swap";
+  std::string log;
+  const std::string ulr = s + " render --method ulr --proxy " + p.dir + "/proxy.glb --training " + p.dir + "/ds --dataset " +
+                          p.dir + "/ds --out " + out + " --split ";
+  ASSERT_EQ(test::Run(ulr + "train", &log), 0) << log;
+  ASSERT_EQ(test::Run(ulr + "test", &log), 0) << log;
+  size_t pngs = 0;
+  for (const auto& e : fs::directory_iterator(out)) pngs += e.path().extension() == ".png";
+  EXPECT_EQ(pngs, 3u);  // the 3 test views, none of the 24 training views
+  std::ofstream(out + "/notes.txt") << "mine";
+  EXPECT_NE(test::Run(ulr + "test", &log), 0);
+  EXPECT_NE(log.find("holds 'notes.txt', which smoe did not write there"), std::string::npos) << log;
+  EXPECT_TRUE(fs::exists(out + "/notes.txt"));
+
+  // A copy of the data set with a truncated image: preprocess fails while reprojecting.
+  const std::string bad = p.dir + "/bad-ds";
+  fs::copy(p.dir + "/ds", bad, fs::copy_options::recursive);
+  const std::string image = bad + "/images/0005.png";
+  const std::string bytes = ReadFile(image);
+  std::ofstream(image, std::ios::binary | std::ios::trunc) << bytes.substr(0, bytes.size() / 2);
+  const std::string samples = p.dir + "/samples-copy";
+  ASSERT_EQ(test::Run(s + " preprocess " + p.dir + "/ds --proxy " + p.dir + "/proxy.glb --out " + samples, &log), 0) << log;
+  const std::string index = ReadFile(samples + "/index.json");
+  EXPECT_NE(test::Run(s + " preprocess " + bad + " --proxy " + p.dir + "/proxy.glb --out " + samples, &log), 0);
+  EXPECT_NE(log.find("0005.png"), std::string::npos) << log;
+  EXPECT_EQ(ReadFile(samples + "/index.json"), index);
+  for (const auto& e : fs::directory_iterator(p.dir))
+    EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
+}
+
 TEST(FitRenderCli, DepthOracleIsLabelledAndNeedsDepth) {
   const Pipeline& p = TinyPipeline();
   ASSERT_EQ(p.status, 0) << p.log;

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <vector>
 
+#include "smoe/core/fs.h"
 #include "test_util.h"
 
 namespace smoe {
@@ -11,24 +12,30 @@ namespace {
 namespace fs = std::filesystem;
 
 // A real SIGINT to a running capture: it stops at its next tile, says why, exits with the
-// shell's status for SIGINT (130) and leaves no temporary file. The signal is sent once the
-// output folder exists, so the handler (installed before parsing) is in place; `timeout` only
-// bounds the test if the interruption did not work (status 137).
+// shell's status for SIGINT (130) and leaves no temporary file, and the data set it was
+// replacing stays as it was. The signal is sent once the capture's temporary folder has its
+// images/ folder, so the handler (installed before parsing) is in place; `timeout` only bounds
+// the test if the interruption did not work (status 137).
 TEST(MainCli, SigintStopsARunCleanly) {
-  const std::string dir = test::TempDir() + "/set";
+  const std::string parent = test::TempDir();
+  const std::string dir = parent + "/set";
+  std::string out;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " capture tiny --rig sphere --inward --count 3 --res 32x32 --spp 1 --out " + dir, &out),
+            0)
+      << out;
+  const std::string before = ReadFile(dir + "/transforms.json");
   // GNU timeout passes the SIGINT on to smoe and returns smoe's status (--foreground: to smoe
   // alone, not to its process group as well).
   const std::string script = "sh -c 'timeout --foreground -s KILL 120 " + test::SmoeBinary() +
                              " capture still-life --rig sphere --count 4 --res 1024x1024 --spp 64 --out " + dir +
-                             " & pid=$!; i=0; while [ ! -d " + dir +
-                             "/images ] && [ $i -lt 1200 ]; do sleep 0.05; i=$((i+1)); done; "
+                             " & pid=$!; i=0; while [ -z \"$(ls -d " + parent +
+                             "/.set.tmp*/images 2>/dev/null)\" ] && [ $i -lt 1200 ]; do sleep 0.05; i=$((i+1)); done; "
                              "sleep 0.2; kill -INT $pid; wait $pid; echo status=$?'";
-  std::string out;
   ASSERT_EQ(test::Run(script, &out), 0) << out;
   EXPECT_NE(out.find("status=130"), std::string::npos) << out;
   EXPECT_NE(out.find("smoe: interrupted by SIGINT"), std::string::npos) << out;
-  ASSERT_TRUE(fs::is_directory(dir)) << out;
-  for (const auto& e : fs::recursive_directory_iterator(dir))
+  EXPECT_EQ(ReadFile(dir + "/transforms.json"), before);
+  for (const auto& e : fs::recursive_directory_iterator(parent))
     EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
 }
 
