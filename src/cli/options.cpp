@@ -27,6 +27,8 @@ int64_t ParseBytes(const std::string& text, const std::string& flag) {
   else if (!suffix.empty()) throw Error("{} '{}': unknown size suffix (use K, M or G)", flag, text);
   if (end == text.c_str() || !std::isfinite(v) || v <= 0)
     throw Error("{} '{}' is not a positive size", flag, text);
+  // 2^62 bytes (4 EiB): beyond it the product would overflow int64; no machine has that much.
+  if (v * mult > 4.6e18) throw Error("{} '{}' is beyond any memory or disk (at most 4 EiB)", flag, text);
   return int64_t(v * mult);
 }
 

@@ -89,6 +89,12 @@ RigParams ToRigParams(const RigFlags& f, const std::string& type, const std::str
   RigParams p;
   p.type = ParseRigType(type);
   p.count = f.count;
+  // 0 is the library's "not given" (an icosphere for spheres, the default count otherwise): a
+  // user who types --count 0 means none, which is no rig.
+  for (const CLI::Option* o : f.options)
+    if (o->get_name() == "--count" && o->count() > 0 && f.count <= 0)
+      throw Error("--count {} must be a positive number of cameras (a sphere without --count is an icosphere, --subdiv L)",
+                  f.count);
   if (!f.grid.empty()) std::tie(p.gridX, p.gridY) = ParseGrid(f.grid);
   p.rings = f.rings;
   p.perRing = f.perRing;

@@ -72,8 +72,15 @@ CameraModel ParseCameraModel(const std::string& name) {
 
 void Camera::Validate(const std::string& what) const {
   if (width <= 0 || height <= 0) throw Error("{}: image size {}x{} must be positive", what, width, height);
+  // 2^28 pixels (16384 x 16384): larger images are not decoded into memory (3 floats a pixel).
+  if (int64_t(width) * int64_t(height) > (int64_t(1) << 28))
+    throw Error("{}: image size {}x{} exceeds 2^28 pixels (16384 x 16384)", what, width, height);
   if (!(std::isfinite(fx) && std::isfinite(fy) && fx > 0 && fy > 0))
     throw Error("{}: focal lengths fl_x={} fl_y={} must be positive and finite", what, fx, fy);
+  // A focal length below a millionth of the image size sees everything in one pixel's width:
+  // no ray of a pixel centre would meet anything (the cause of "0 samples" with fl_x = 1e-300).
+  if (std::min(fx, fy) < 1e-6 * std::max(width, height))
+    throw Error("{}: focal lengths fl_x={} fl_y={} are implausibly small for {}x{} pixels", what, fx, fy, width, height);
   if (!(std::isfinite(cx) && std::isfinite(cy))) throw Error("{}: principal point ({}, {}) is not finite", what, cx, cy);
   for (double v : k)
     if (!std::isfinite(v)) throw Error("{}: distortion coefficient is not finite", what);

@@ -39,8 +39,10 @@ void WriteAtomically(const std::string& path, const std::function<void(const std
   std::error_code ec;
   fs::rename(tmp, target, ec);
   if (ec) {
+    // The reason first: removing the temporary file reuses ec.
+    const std::string why = fs::is_directory(target) ? "a folder of that name exists" : ec.message();
     fs::remove(tmp, ec);
-    throw Error("cannot write '{}': {}", path, ec.message());
+    throw Error("cannot write '{}': {}", path, why);
   }
 }
 

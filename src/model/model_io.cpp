@@ -341,6 +341,12 @@ Parsed ParseContainer(const std::string& in, const std::string& origin) {
     if (p.payloadBytes != expect)
       throw Error("{}: size {} bytes does not match the header ({} kernels, {} payload bytes): truncated or corrupt",
                   origin, in.size(), p.count, expect);
+    // A zstd block yields at most 128 KiB from at least 4 bytes (RFC 8878, "Blocks": an RLE block
+    // is a 3-byte header and one byte), so a payload holds at most 32768 times its size; a larger
+    // kernel_count is corrupt, and is refused before anything of its size is allocated.
+    if (p.quantised && double(p.count) * kColumns * 4 > double(p.payloadBytes) * 32768 + 65536)
+      throw Error("{}: kernel_count {} is more than {} payload bytes can hold: corrupt header", origin, p.count,
+                  p.payloadBytes);
   } catch (const nlohmann::json::exception& e) {
     throw Error("{}: header field missing or of the wrong type ({})", origin, e.what());
   }
@@ -385,6 +391,7 @@ Model DecodeModel(const std::string& in, const std::string& origin) {
     m.bounds = BoundsFrom(h.at("bounds"));
     for (int i = 0; i < 3; ++i) m.background[i] = h.at("background").at(i).get<float>();
     m.trainingPixels = h.at("training_pixels").get<int64_t>();
+    if (m.trainingPixels < 0) throw Error("{}: training_pixels {} is negative", origin, m.trainingPixels);
     m.fitParams = h.at("fit");
     if (p.quantised) steps = KernelCodecSteps::FromJson(h.at("steps"), origin);
   } catch (const nlohmann::json::exception& e) {

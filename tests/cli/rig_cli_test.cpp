@@ -139,6 +139,9 @@ TEST(RigCli, BadFlagsFailNamingTheFlag) {
            {"sphere --center 1,2", "--center"},
            {"donut", "donut"},
            {"orbit --count 4 --holdout 9", "--holdout"},
+           // 0 used to mean the default silently (42 cameras for a sphere).
+           {"sphere --count 0", "--count 0 must be a positive number of cameras"},
+           {"random --count -2", "--count -2 must be a positive number of cameras"},
        }) {
     std::string log;
     const std::string out = dir + "/bad.json";

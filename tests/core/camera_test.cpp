@@ -158,6 +158,22 @@ TEST(Camera, ValidateNamesTheProblem) {
   c.k = {-0.5, 0, 0, 0};  // folds over before 90 degrees
   EXPECT_THROW(c.Validate("x"), Error);
   EXPECT_THROW(ParseCameraModel("SIMPLE_RADIAL"), Error);
+  // Sizes no image of memory holds, and focal lengths no pixel ray could use (fl_x = 1e-300
+  // once gave "0 samples" without a word).
+  const auto message = [](const Camera& cam) {
+    try {
+      cam.Validate("frame 7");
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no error)");
+  };
+  c = MakeCamera(CameraModel::Pinhole);
+  c.width = c.height = 100000;
+  EXPECT_NE(message(c).find("frame 7: image size 100000x100000 exceeds 2^28 pixels"), std::string::npos) << message(c);
+  c = MakeCamera(CameraModel::Pinhole);
+  c.fx = 1e-300;
+  EXPECT_NE(message(c).find("implausibly small"), std::string::npos) << message(c);
 }
 
 TEST(Camera, RescaledKeepsRays) {

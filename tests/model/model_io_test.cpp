@@ -5,6 +5,7 @@
 #include <Eigen/Cholesky>
 #include <cmath>
 #include <cstring>
+#include <functional>
 
 #include "smoe/core/error.h"
 #include "smoe/core/fs.h"
@@ -265,6 +266,33 @@ TEST(ModelIo, RejectsInconsistentHeader) {
         << e;
   }
   EXPECT_THROW(ReadModel(test::TempDir() + "/missing.smoe"), Error);
+}
+
+// The container with its JSON header edited (length updated; the checksum still to reseal).
+std::string WithHeader(const std::string& b, const std::function<void(nlohmann::json&)>& edit) {
+  uint64_t n = 0;
+  std::memcpy(&n, &b[16], 8);
+  nlohmann::json h = nlohmann::json::parse(b.substr(24, n));
+  edit(h);
+  const std::string header = h.dump();
+  std::string out = b.substr(0, 16);
+  const uint64_t m = header.size();
+  out.append(reinterpret_cast<const char*>(&m), 8);
+  return out + header + b.substr(24 + n);
+}
+
+// Counts no payload could hold fail with a message before anything of their size is allocated
+// (kernel_count + 2^62 used to fail in std::vector with no file name); negative pixel counts too.
+TEST(ModelIo, RejectsImpossibleCountsByName) {
+  const std::string b = EncodeModel(SmallModel());
+  std::string e = ErrorOf(Reseal(WithHeader(b, [](nlohmann::json& h) {
+    h["kernel_count"] = int64_t(1) << 40;
+    h["objects"][0]["count"] = (int64_t(1) << 40) - 6;
+  })));
+  EXPECT_NE(e.find("kernel_count 1099511627776 is more than"), std::string::npos) << e;
+  EXPECT_NE(e.find("m.smoe"), std::string::npos) << e;
+  e = ErrorOf(Reseal(WithHeader(b, [](nlohmann::json& h) { h["training_pixels"] = -5; })));
+  EXPECT_NE(e.find("training_pixels -5 is negative"), std::string::npos) << e;
 }
 
 // Version 1 files (float32 kernels, one layer, FNV-1a checksum) are still read.
