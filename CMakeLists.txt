@@ -73,7 +73,8 @@ target_include_directories(smoe_oiio PRIVATE ${CMAKE_SOURCE_DIR}/include)
 target_link_libraries(smoe_oiio PRIVATE OpenImageIO::OpenImageIO fmt::fmt)
 set_target_properties(smoe_oiio PROPERTIES OUTPUT_NAME smoe_oiio PREFIX lib CXX_VISIBILITY_PRESET hidden)
 target_compile_definitions(smoe_io PRIVATE SMOE_OIIO_MODULE_DIR="$<TARGET_FILE_DIR:smoe_oiio>")
-smoe_stage(scene DEPS smoe_core smoe_io PRIVATE_DEPS TinyGLTF::TinyGLTF embree)
+# OpenMesh's IO reads OBJ, PLY, STL and OFF meshes as scenes and proxies (src/scene/mesh_io.cpp).
+smoe_stage(scene DEPS smoe_core smoe_io PRIVATE_DEPS TinyGLTF::TinyGLTF embree OpenMeshCore)
 smoe_stage(capture DEPS smoe_scene smoe_io smoe_core)
 # The sample encoder (OctEncodeArrays) is cloned for AVX-512, AVX2 and baseline x86-64 and must
 # give the same bytes in each: no fused multiply-adds (the AVX-512 clone could contract, the

@@ -20,6 +20,7 @@
 #include "smoe/preprocess/samples.h"
 #include "smoe/scene/builtin.h"
 #include "smoe/scene/gltf.h"
+#include "smoe/scene/mesh_io.h"
 
 namespace smoe::cli {
 namespace fs = std::filesystem;
@@ -38,7 +39,7 @@ std::string Lower(std::string s) {
 
 bool IsGltfPath(const std::string& path) {
   const std::string ext = Lower(fs::path(path).extension().string());
-  return ext == ".gltf" || ext == ".glb";
+  return ext == ".gltf" || ext == ".glb" || IsMeshFile(path);
 }
 
 // "1.23 MiB" style size.
@@ -227,7 +228,7 @@ void RunInfo(const InfoArgs& a) {
 void AddInfoCommand(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "info",
-      "Summarise a scene or proxy (.gltf/.glb or a built-in scene name), a rig (RIG.json), a data set, a "
+      "Summarise a scene or proxy (.gltf/.glb, a mesh .obj/.ply/.stl/.off, or a built-in scene name), a rig (RIG.json), a data set, a "
       "SAMPLES folder or a MODEL.smoe: smoe info FILE [--original SCENE]");
   auto args = std::make_shared<InfoArgs>();
   cmd->add_option("FILE", args->path,

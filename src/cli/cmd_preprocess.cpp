@@ -10,6 +10,7 @@
 #include "smoe/core/memory.h"
 #include "smoe/core/parallel.h"
 #include "smoe/preprocess/preprocess.h"
+#include "smoe/scene/builtin.h"
 #include "smoe/scene/gltf.h"
 
 namespace smoe::cli {
@@ -70,7 +71,7 @@ void AddPreprocessCommand(CLI::App& app) {
     // Depth maps and object IDs are read only with --depth dataset.
     const bool depth = p.depth == DepthSource::Dataset;
     const Dataset ds = ReadDataset(o.dataset, DatasetFileChecks{true, depth, true, depth}, o.datasetOptions);
-    const Scene proxy = LoadGltf(o.proxy);
+    const Scene proxy = LoadSceneArgument(o.proxy);
     // Into a fresh folder swapped in whole at the end: a failed or interrupted run leaves the
     // previous SAMPLES intact.
     const auto ours = [](const std::string& name, bool) {

@@ -22,6 +22,7 @@
 #include "smoe/preprocess/visual_hull.h"
 #include "smoe/scene/builtin.h"
 #include "smoe/scene/gltf.h"
+#include "smoe/scene/mesh_io.h"
 
 namespace smoe::cli {
 namespace {
@@ -105,7 +106,8 @@ void RunProxy(const ProxyArgs& args) {
   // SCENE is a glTF file or a built-in scene name (smoe scene list), as in `smoe capture`.
   if (fs::is_regular_file(args.scene)) {
     const std::string inExt = LowerExtension(args.scene);
-    if (inExt != ".glb" && inExt != ".gltf") throw Error("{}: a scene must be a .glb or .gltf file", args.scene);
+    if (inExt != ".glb" && inExt != ".gltf" && !IsMeshFile(args.scene))
+      throw Error("{}: a scene must be a .glb, .gltf, .obj, .ply, .stl or .off file", args.scene);
   } else if (!IsBuiltinScene(args.scene)) {
     throw Error("{}: no such scene file, nor a built-in scene (smoe scene list)", args.scene);
   }
@@ -134,7 +136,7 @@ void AddProxyCommand(CLI::App& app) {
   auto args = std::make_shared<ProxyArgs>();
   auto* cmd = app.add_subcommand(
       "proxy", "approximate geometry (decimated, boxed, noisy) that keeps every object's path, written as glTF");
-  cmd->add_option("SCENE", args->scene, "input scene (.glb or .gltf) or built-in scene name (smoe scene list)");
+  cmd->add_option("SCENE", args->scene, "input scene (.glb, .gltf, or a mesh: .obj, .ply, .stl, .off) or built-in scene name (smoe scene list)");
   cmd->add_option("--ratio", args->params.ratio,
                   "fraction of each object's faces kept by quadric decimation, in (0, 1]; 1 = none")
       ->capture_default_str();

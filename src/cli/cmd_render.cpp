@@ -23,6 +23,7 @@
 #include "smoe/render/points.h"
 #include "smoe/render/smoe_render.h"
 #include "smoe/render/ulr.h"
+#include "smoe/scene/builtin.h"
 #include "smoe/scene/gltf.h"
 #include "smoe/scene/raycast.h"
 
@@ -64,7 +65,7 @@ double MsSince(std::chrono::steady_clock::time_point t) {
 // Renders every view with the SMoE renderer and writes PNGs + timing.json (PIPELINE.md).
 void RenderSmoeViews(const Model& model, const std::vector<std::pair<std::string, Camera>>& views,
                      const Vec3f& background, std::chrono::steady_clock::time_point t0) {
-  const Scene proxy = LoadGltf(o.proxy);
+  const Scene proxy = LoadSceneArgument(o.proxy);
   SmoeRenderParams rp;
   rp.regression.cull = ParseCullMode(o.cull);
   rp.regression.lambertianFallback = !o.noLambertian;
@@ -190,7 +191,7 @@ void RenderBaselineViews(const std::vector<std::pair<std::string, Camera>>& view
     if (fs::exists(fr.imagePath)) pngBytes += int64_t(fs::file_size(fr.imagePath));
     rawBytes += int64_t(fr.camera.width) * fr.camera.height * 3;
   }
-  const Scene proxy = o.proxy.empty() ? Scene{} : LoadGltf(o.proxy);
+  const Scene proxy = o.proxy.empty() ? Scene{} : LoadSceneArgument(o.proxy);
   const double loadMs = MsSince(t0);
   const auto b0 = std::chrono::steady_clock::now();
   const RayCaster caster(proxy);

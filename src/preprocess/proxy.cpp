@@ -18,7 +18,7 @@
 // Hausdorff distances sample both surfaces uniformly by area (Osada, Funkhouser, Chazelle and
 // Dobkin 2002, "Shape Distributions", eq. 1) and find exact nearest points on the other mesh's
 // triangles (Ericson 2005, "Real-Time Collision Detection", 5.1.5) through a median-split BVH.
-// This is the only file that includes OpenMesh.
+// This is the only file that includes OpenMesh's mesh processing (its IO: scene/mesh_io.cpp).
 #include "smoe/preprocess/proxy.h"
 
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>

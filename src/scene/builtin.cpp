@@ -21,6 +21,7 @@
 #include "smoe/core/error.h"
 #include "smoe/core/rng.h"
 #include "smoe/scene/gltf.h"
+#include "smoe/scene/mesh_io.h"
 #include "smoe/scene/mesh_gen.h"
 
 namespace smoe {
@@ -423,9 +424,10 @@ Scene MakeBuiltinScene(const std::string& name) {
 
 Scene LoadSceneArgument(const std::string& fileOrName) {
   std::error_code ec;
-  if (std::filesystem::is_regular_file(fileOrName, ec)) return LoadGltf(fileOrName);
+  if (std::filesystem::is_regular_file(fileOrName, ec)) return IsMeshFile(fileOrName) ? LoadMeshFile(fileOrName) : LoadGltf(fileOrName);
   if (IsBuiltinScene(fileOrName)) return MakeBuiltinScene(fileOrName);
-  throw Error("scene '{}' is neither a glTF file nor a built-in scene (built-in: {})", fileOrName, ValidNames());
+  throw Error("scene '{}' is neither a glTF (or OBJ, PLY, STL, OFF) file nor a built-in scene (built-in: {})", fileOrName,
+              ValidNames());
 }
 
 }  // namespace smoe

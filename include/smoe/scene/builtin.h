@@ -44,7 +44,7 @@ bool IsBuiltinScene(const std::string& name);
 Scene MakeBuiltinScene(const std::string& name);
 
 /// Resolves a SCENE argument of the command line: an existing regular file is loaded with
-/// LoadGltf, else a built-in scene name is generated, else throws smoe::Error naming the argument
+/// LoadMeshFile when it is OBJ, PLY, STL or OFF, else with LoadGltf; else a built-in scene name is generated, else throws smoe::Error naming the argument
 /// and listing the built-in scenes.
 Scene LoadSceneArgument(const std::string& fileOrName);
 
