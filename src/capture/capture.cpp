@@ -27,6 +27,7 @@
 #include <array>
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <set>
 
 #include "smoe/core/error.h"
@@ -647,9 +648,11 @@ Dataset CaptureViews(const Scene& scene, const Dataset& rig, const CaptureParams
     const std::string what = fmt::format("{} frame {} ('{}')", rigName, i, f.filePath);
     f.camera.Validate(what);
     (f.camera.model == CameraModel::Pinhole ? anyPinhole : anyFisheye) = true;
-    const fs::path image = fs::path(f.filePath).lexically_normal();
-    if (!SafeRelative(image) || !HasExtension(f.filePath, ".png"))
-      throw Error("capture: {}: file_path must be a relative .png path inside the data set", what);
+    // The rig's own image name, as PNG (a rig read from photographs names JPEGs, NeRF-synthetic
+    // names no extension): images_8/DSC_0007.JPG is captured as images_8/DSC_0007.png.
+    fs::path image = fs::path(f.filePath).lexically_normal();
+    if (!SafeRelative(image)) throw Error("capture: {}: file_path must be a relative path inside the data set", what);
+    if (!HasExtension(f.filePath, ".png")) image.replace_extension(".png");
     const std::string stem = image.stem().string();
     imageRel[i] = image.generic_string();
     depthRel[i] = OutputRelative(f.depthPath, rig.root, ".exr", "depth/" + stem + ".exr");
@@ -659,6 +662,15 @@ Dataset CaptureViews(const Scene& scene, const Dataset& rig, const CaptureParams
   }
   if (anyPinhole && anyFisheye)
     throw Error("capture: {} mixes pinhole and fisheye cameras; a data set has one depth_type", rigName);
+  // The frames and the split lists name the PNGs written (the rig's names may be JPEGs).
+  std::map<std::string, std::string> renamed;
+  for (size_t i = 0; i < rig.frames.size(); ++i) {
+    renamed[rig.frames[i].filePath] = imageRel[i];
+    out.frames[i].filePath = imageRel[i];
+  }
+  for (std::vector<std::string>* list : {&out.trainFiles, &out.valFiles, &out.testFiles})
+    for (std::string& name : *list)
+      if (const auto it = renamed.find(name); it != renamed.end()) name = it->second;
   out.depthType = anyFisheye ? DepthType::Euclidean : DepthType::Planar;
   if (out.trainFiles.empty() && out.valFiles.empty() && out.testFiles.empty())
     for (const Frame& f : rig.frames) out.trainFiles.push_back(f.filePath);

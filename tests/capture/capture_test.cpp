@@ -572,8 +572,9 @@ TEST(Capture, CaptureViewsRejectsBadRigsBeforeRendering) {
   bad.frames = {f};
   bad.frames[0].filePath = "../escape.png";
   expectError(bad, "file_path");
-  bad.frames[0].filePath = "images/0000.jpg";
-  expectError(bad, "file_path");
+  bad.frames = {f, f};
+  bad.frames[1].filePath = "images/0000.JPG";  // captured as images/0000.png, like frame 0
+  expectError(bad, "written by another frame");
   bad.frames = {f, f};
   bad.frames[1].filePath = "images/0001.png";
   bad.frames[1].camera = Fisheye(Vec3d(0, 1, 3), Vec3d(0, 0, 0), 8, kPi);
@@ -581,6 +582,30 @@ TEST(Capture, CaptureViewsRejectsBadRigsBeforeRendering) {
   bad.frames = {f};
   bad.frames[0].camera.width = 0;
   expectError(bad, "frame 0");
+}
+
+// A rig read from photographs names JPEGs (LLFF: images_8/DSC_0007.JPG), NeRF-synthetic no
+// extension: the capture writes PNGs of the same names, and the frames and splits name them.
+TEST(Capture, RigImageNamesBecomePngs) {
+  const Scene scene = TwoObjects();
+  Dataset rig;
+  for (int i = 0; i < 3; ++i) {
+    Frame f;
+    f.filePath = i == 2 ? "train/r_2" : fmt::format("images_8/DSC_000{}.JPG", i);
+    f.camera = LookAtCamera(Vec3d(i, 1, 3), Vec3d(0, 0, 0), Vec3d(0, 1, 0), 1.0, 8, 8);
+    rig.frames.push_back(f);
+  }
+  rig.trainFiles = {"images_8/DSC_0000.JPG", "train/r_2"};
+  rig.testFiles = {"images_8/DSC_0001.JPG"};
+  const std::string dir = test::TempDir();
+  const Dataset out = CaptureViews(scene, rig, Quick(), dir);
+  const Dataset back = ReadDataset(dir);
+  ASSERT_EQ(back.frames.size(), 3u);
+  EXPECT_EQ(back.frames[0].filePath, "images_8/DSC_0000.png");
+  EXPECT_EQ(back.frames[2].filePath, "train/r_2.png");
+  EXPECT_TRUE(std::filesystem::exists(dir + "/images_8/DSC_0001.png"));
+  EXPECT_EQ(back.Split("train"), (std::vector<int>{0, 2}));
+  EXPECT_EQ(back.Split("test"), (std::vector<int>{1}));
 }
 
 }  // namespace
