@@ -313,8 +313,16 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
     }
   } else {
     const int perObjectBase = p.kernelsPerObject > 0 ? std::max(1, int(std::lround(p.kernelsPerObject * baseShare))) : 0;
-    const std::vector<int64_t> share =
-        ShareKernels(perObject, std::max<int64_t>(1, std::llround(double(p.kernels) * baseShare)), perObjectBase);
+    const int64_t baseBudget = std::max<int64_t>(1, std::llround(double(p.kernels) * baseShare));
+    const std::vector<int64_t> share = ShareKernels(perObject, baseBudget, perObjectBase);
+    // An object gets at most one kernel per 8 of its samples: say so when that caps the budget.
+    if (p.kernelsPerObject <= 0) {
+      const int64_t got = std::accumulate(share.begin(), share.end(), int64_t(0));
+      if (got < baseBudget)
+        Warn("the base layer gets {} of the {} kernels asked for: an object gets at most one kernel per 8 of its "
+             "training samples ({} in all)",
+             got, baseBudget, std::accumulate(perObject.begin(), perObject.end(), int64_t(0)));
+    }
     ParallelForEach(static_cast<int64_t>(objs.size()), [&](int64_t i) {
       Initialise(objs[size_t(i)], static_cast<int>(share[objs[size_t(i)].id]), src, p, 0);
     });

@@ -273,6 +273,20 @@ TEST(FitRenderCli, OutputsAreReplacedWholeOrNotAtAll) {
     EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
 }
 
+// --kernels beyond one per 8 samples is capped, and the fit says so (it used to be silent).
+TEST(FitRenderCli, CappedKernelBudgetIsWarned) {
+  const Pipeline& p = TinyPipeline();
+  ASSERT_EQ(p.status, 0) << p.log;
+  std::string log;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " fit " + p.dir + "/samples --kernels 1000000 --max-iters 1 --out " + p.dir +
+                          "/capped.smoe",
+                      &log),
+            0)
+      << log;
+  EXPECT_NE(log.find("warning: the base layer gets"), std::string::npos) << log;
+  EXPECT_NE(log.find("of the 750000 kernels asked for"), std::string::npos) << log;
+}
+
 TEST(FitRenderCli, DepthOracleIsLabelledAndNeedsDepth) {
   const Pipeline& p = TinyPipeline();
   ASSERT_EQ(p.status, 0) << p.log;
