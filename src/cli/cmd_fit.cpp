@@ -8,6 +8,7 @@
 #include "commands.h"
 #include "options.h"
 #include "smoe/core/error.h"
+#include "smoe/core/hash.h"
 #include "smoe/core/fs.h"
 #include "smoe/fit/fit.h"
 #include "smoe/model/model_io.h"
@@ -87,8 +88,13 @@ void AddFitCommand(CLI::App& app) {
       std::fflush(stderr);
     });
     if (tty && !o.quiet) std::fprintf(stderr, "\n");
-    WriteModel(o.out, r.model, p.storage);
-    WriteFileAtomically(o.out + ".fit.json", FitLogJson(r, p).dump(2) + "\n");
+    // The log names the model it belongs to by the checksum of its bytes: two fits racing for
+    // one --out can leave one's model beside the other's log, and `smoe info` then says so.
+    const std::string bytes = EncodeModel(r.model, p.storage);
+    WriteFileAtomically(o.out, bytes);
+    nlohmann::json log = FitLogJson(r, p);
+    log["model_checksum"] = fmt::format("{:016x}", FastChecksum64(bytes.data(), bytes.size()));
+    WriteFileAtomically(o.out + ".fit.json", log.dump(2) + "\n");
     const double final = r.psnr;
     if (p.refine > 0 && !o.quiet)
       fmt::print("  refine: {} epochs, training MSE {:.3g} -> {:.3g}, validation PSNR {:.2f} -> {:.2f} dB\n", p.refine,

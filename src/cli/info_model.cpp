@@ -3,7 +3,12 @@
 
 #include <fmt/format.h>
 
+#include <nlohmann/json.hpp>
+
 #include "commands.h"
+#include "smoe/core/error.h"
+#include "smoe/core/fs.h"
+#include "smoe/core/hash.h"
 #include "smoe/model/model_io.h"
 
 namespace smoe::cli {
@@ -30,6 +35,22 @@ void PrintModelInfo(const std::string& path) {
   for (size_t o = 0; o < m.objects.size(); ++o)
     fmt::print("  object {:3d} {:8d} kernels + {:6d} residual {:10d} samples  {}\n", o, m.objects[o].kernels.size(),
                m.objects[o].residual.size(), m.objects[o].samples, m.objects[o].name);
+  // The fit log beside the model belongs to it when it names the model's checksum.
+  const std::string logPath = path + ".fit.json";
+  if (std::filesystem::is_regular_file(logPath)) {
+    const nlohmann::json log = nlohmann::json::parse(ReadFile(logPath), nullptr, false);
+    const std::string bytes = ReadFile(path);
+    const std::string sum = fmt::format("{:016x}", FastChecksum64(bytes.data(), bytes.size()));
+    if (log.is_discarded() || !log.is_object())
+      Warn("{}: not valid JSON; it is not this model's fit log", logPath);
+    else if (!log.contains("model_checksum"))
+      fmt::print("  fit log: {} (written before logs named their model)\n", logPath);
+    else if (log["model_checksum"] != sum)
+      Warn("{} belongs to another fit (model checksum {}, this model {}): two fits wrote to one --out", logPath,
+           log["model_checksum"].dump(), sum);
+    else
+      fmt::print("  fit log: {} (this model's)\n", logPath);
+  }
 }
 
 }  // namespace smoe::cli

@@ -326,6 +326,14 @@ TEST(FitRenderCli, InfoDescribesAModel) {
   EXPECT_NE(out.find("kernels"), std::string::npos) << out;
   EXPECT_NE(out.find("bits per training pixel"), std::string::npos) << out;
   EXPECT_NE(out.find("ball"), std::string::npos) << out;
+  EXPECT_NE(out.find("fit log: " + p.dir + "/m.smoe.fit.json (this model's)"), std::string::npos) << out;
+  // The log of another fit beside a model (two fits raced for one --out) is named as such.
+  const std::string other = p.dir + "/other.smoe";
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " fit " + p.dir + "/samples --kernels 40 --max-iters 2 --out " + other, &out), 0)
+      << out;
+  fs::copy_file(p.dir + "/m.smoe.fit.json", other + ".fit.json", fs::copy_options::overwrite_existing);
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " info " + other, &out), 0) << out;
+  EXPECT_NE(out.find("belongs to another fit"), std::string::npos) << out;
 }
 
 }  // namespace
