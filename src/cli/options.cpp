@@ -58,10 +58,6 @@ std::pair<int, int> ParseResolution(const std::string& text, const std::string& 
   return {int(w), int(h)};
 }
 
-}  // namespace smoe::cli
-
-namespace smoe::cli {
-
 void AddDatasetOptions(CLI::App* cmd, DatasetOptions& options) {
   cmd->add_option("--downscale", options.downscale,
                   "LLFF: read images_N/ and masks_N/ (default: images/ when present, else the smallest images_N/)");

@@ -56,8 +56,7 @@ std::string HeaderField(const std::string& header, const std::string& key, const
 }
 
 bool ImageExtension(const fs::path& p) {
-  std::string e = p.extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  const std::string e = LowerExtension(p.string());
   return e == ".png" || e == ".jpg" || e == ".jpeg" || e == ".exr" || e == ".tif" || e == ".tiff";
 }
 

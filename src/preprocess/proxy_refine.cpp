@@ -29,6 +29,7 @@ struct View {
   std::vector<float> t;          // fused distance (0: none): refined, else t0
   std::vector<float> weight;     // fusion weight of t
   std::vector<int> neighbours;   // indices into the view list
+  Vec3d focus = Vec3d::Zero();   // the mean of its proxy points
 };
 
 // Unit world directions through every pixel centre (zero outside a fisheye's circle).
@@ -242,11 +243,14 @@ TriangleMesh FuseObject(const std::vector<View>& views, int object, const Fusion
   // The voxels near a measured point: marked, then dilated by the truncation.
   std::vector<uint8_t> near(g.Size(), 0);
   for (const View& v : views) {
-    const std::vector<Vec3d> dirs = PixelDirections(v.cam);
     const Vec3d c = v.cam.Center();
+    const Mat3d rot = v.cam.worldFromCamera.topLeftCorner<3, 3>();
     for (size_t i = 0; i < v.t.size(); ++i) {
       if (v.object[i] != object || v.t[i] <= 0) continue;
-      const Vec3d q = (c + double(v.t[i]) * dirs[i] - g.origin) / g.voxel;
+      // The direction of this object's pixels alone: over all objects, one per pixel.
+      const auto d = CameraDirection(v.cam, Vec2d(double(i % size_t(v.w)) + 0.5, double(i / size_t(v.w)) + 0.5));
+      if (!d) continue;
+      const Vec3d q = (c + double(v.t[i]) * (rot * *d) - g.origin) / g.voxel;
       const int x = int(std::lround(q.x())), y = int(std::lround(q.y())), z = int(std::lround(q.z()));
       if (x >= 0 && y >= 0 && z >= 0 && x < g.nx && y < g.ny && z < g.nz) near[g.Index(x, y, z)] = 1;
     }
@@ -355,22 +359,21 @@ ProxyRefineResult RefineProxy(const Scene& coarse, const Dataset& ds, const Prox
       v.t0.assign(n, 0.f);
       v.object.assign(n, -1);
       caster.IntersectFromOrigin(v.cam.Center(), dirs.data(), n, v.t0.data(), v.object.data());
-      for (size_t q = 0; q < n; ++q)
-        if (v.object[q] < 0 || !std::isfinite(v.t0[q]) || dirs[q].squaredNorm() == 0) v.t0[q] = 0, v.object[q] = -1;
+      Vec3d sum = Vec3d::Zero();
+      int64_t m = 0;
+      for (size_t q = 0; q < n; ++q) {
+        if (v.object[q] < 0 || !std::isfinite(v.t0[q]) || dirs[q].squaredNorm() == 0) {
+          v.t0[q] = 0, v.object[q] = -1;
+          continue;
+        }
+        sum += v.cam.Center() + double(v.t0[q]) * dirs[q], ++m;
+      }
+      v.focus = m > 0 ? Vec3d(sum / double(m)) : all.Center().cast<double>();
       progress.Add();
     });
   }
   // Each view's neighbours, around the mean of its proxy points.
-  for (size_t r = 0; r < views.size(); ++r) {
-    const View& v = views[r];
-    const std::vector<Vec3d> dirs = PixelDirections(v.cam);
-    Vec3d sum = Vec3d::Zero();
-    int64_t m = 0;
-    for (size_t q = 0; q < v.t0.size(); ++q)
-      if (v.t0[q] > 0) sum += v.cam.Center() + double(v.t0[q]) * dirs[q], ++m;
-    const Vec3d focus = m > 0 ? Vec3d(sum / double(m)) : all.Center().cast<double>();
-    views[r].neighbours = ChooseNeighbours(views, r, focus, p.neighbours);
-  }
+  for (size_t r = 0; r < views.size(); ++r) views[r].neighbours = ChooseNeighbours(views, r, views[r].focus, p.neighbours);
 
   // Step 1, per view, with per-view counts summed in view order afterwards.
   std::vector<std::vector<ProxyRefineObject>> counts(views.size(), res.objects);
