@@ -32,7 +32,7 @@ struct ProxyArgs {
   std::string scene;
   std::string out;
   ProxyParams params;
-  std::string fromMasks;
+  std::string fromMasks, fromBox;
   VisualHullParams hull;
   std::string refine;
   ProxyRefineParams refineParams;
@@ -98,11 +98,23 @@ void RunProxy(const ProxyArgs& args) {
   const std::string outExt = LowerExtension(args.out);
   if (outExt != ".glb" && outExt != ".gltf")
     throw Error("smoe proxy: --out '{}' must end in .glb (binary) or .gltf", args.out);
-  if (!args.fromMasks.empty()) {
-    if (!args.scene.empty()) throw Error("smoe proxy: give a SCENE or --from-masks DATASET, not both");
-    return RunHull(args);
+  if (int(!args.scene.empty()) + int(!args.fromMasks.empty()) + int(!args.fromBox.empty()) > 1)
+    throw Error("smoe proxy: give one of a SCENE, --from-masks DATASET and --from-box DATASET, not both");
+  if (!args.fromMasks.empty()) return RunHull(args);
+  if (!args.fromBox.empty()) {
+    args.dataset.Validate();
+    const Dataset ds = ReadDataset(args.fromBox, false, args.dataset);
+    const Scene box = BoxFromViews(ds, args.hull.split);
+    const Bounds3f b = box.Bounds();
+    fmt::print("proxy: the box every {} view of {} sees: ({:.3g}, {:.3g}, {:.3g}) - ({:.3g}, {:.3g}, {:.3g}), {} faces\n",
+               args.hull.split, args.fromBox, b.min.x(), b.min.y(), b.min.z(), b.max.x(), b.max.y(), b.max.z(),
+               box.TriangleCount());
+    SaveGltf(args.refine.empty() ? box : Refine(args, box), args.out);
+    fmt::print("wrote {}\n", args.out);
+    return;
   }
-  if (args.scene.empty()) throw Error("smoe proxy: give a SCENE (glTF or built-in name) or --from-masks DATASET");
+  if (args.scene.empty())
+    throw Error("smoe proxy: give a SCENE (glTF, mesh or built-in name), --from-masks DATASET or --from-box DATASET");
   // SCENE is a glTF file or a built-in scene name (smoe scene list), as in `smoe capture`.
   if (fs::is_regular_file(args.scene)) {
     const std::string inExt = LowerExtension(args.scene);
@@ -148,6 +160,8 @@ void AddProxyCommand(CLI::App& app) {
   cmd->add_option("--seed", args->params.seed, "seed of the noise")->capture_default_str();
   cmd->add_option("--from-masks", args->fromMasks,
                   "instead of a SCENE: the visual hull of this data set's foreground masks (masks, object IDs or alpha)");
+  cmd->add_option("--from-box", args->fromBox,
+                  "instead of a SCENE: the box around the region every view of this data set sees (shape it with --refine)");
   cmd->add_option("--resolution", args->hull.resolution, "--from-masks: voxels along the longest side of the carved box")
       ->capture_default_str();
   cmd->add_option("--tolerance", args->hull.tolerance,
@@ -175,7 +189,7 @@ void AddProxyCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--original", args->original,
                   "--refine: also report each object's Hausdorff distance to this scene (glTF or built-in name)");
-  cmd->add_option("--split", args->hull.split, "--from-masks, --refine: the frames whose masks carve or whose views are matched")
+  cmd->add_option("--split", args->hull.split, "--from-masks, --from-box, --refine: the frames whose masks carve, whose cameras bound the box, or whose views are matched")
       ->check(CLI::IsMember({"train", "val", "test", "all"}))
       ->capture_default_str();
   AddDatasetOptions(cmd, args->dataset);

@@ -13,6 +13,7 @@
 #include "smoe/io/image.h"
 #include "smoe/preprocess/proxy.h"
 #include "smoe/preprocess/surface_nets.h"
+#include "smoe/scene/mesh_gen.h"
 
 namespace smoe {
 namespace {
@@ -102,6 +103,70 @@ void VisualHullParams::Validate() const {
     throw Error("object name '{}' must be non-empty without '/'", objectName);
 }
 
+namespace {
+
+// Step 1 of visual_hull.h: the cameras' centres and the point nearest to all optical axes
+// (least squares: sum_i (I - a_i a_i^T) (p - c_i) = 0), with a cube around it of the cameras'
+// median distance.
+Bounds3f SearchBox(const std::vector<Camera>& cameras) {
+  Bounds3f box;
+  Mat3d A = Mat3d::Zero();
+  Vec3d rhs = Vec3d::Zero();
+  for (const Camera& cam : cameras) {
+    const Vec3d c = cam.Center(), a = cam.Forward();
+    const Mat3d P = Mat3d::Identity() - a * a.transpose();
+    A += P, rhs += P * c;
+    box.Extend(Vec3f(c.cast<float>()));
+  }
+  const Eigen::JacobiSVD<Mat3d> svd(A, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Vec3d centre = box.Center().cast<double>();
+  if (svd.singularValues()[2] > 1e-6 * svd.singularValues()[0]) centre = svd.solve(rhs);
+  std::vector<double> dist;
+  for (const Camera& cam : cameras) dist.push_back((cam.Center() - centre).norm());
+  std::nth_element(dist.begin(), dist.begin() + long(dist.size() / 2), dist.end());
+  const float r = float(std::max(dist[dist.size() / 2], 1e-9));
+  box.Extend(Vec3f((centre - Vec3d::Constant(r)).cast<float>()));
+  box.Extend(Vec3f((centre + Vec3d::Constant(r)).cast<float>()));
+  return box;
+}
+
+}  // namespace
+
+Scene BoxFromViews(const Dataset& ds, const std::string& split) {
+  const std::vector<int> frames = ds.Split(split);
+  if (frames.size() < 2) throw Error("{}: the {} split has {} views; a box needs at least 2", ds.sourceFile, split, frames.size());
+  std::vector<Camera> cams;
+  for (int f : frames) cams.push_back(ds.frames[size_t(f)].camera);
+  const VoxelGrid g = GridOver(SearchBox(cams), 96);
+  // The voxel centres inside every view's image (and in front of it).
+  std::vector<uint8_t> seen(g.Size(), 0);
+  ParallelFor(g.nz, 1, [&](int64_t k0, int64_t k1) {
+    for (int64_t k = k0; k < k1; ++k)
+      for (int j = 0; j < g.ny; ++j)
+        for (int i = 0; i < g.nx; ++i) {
+          const Vec3d x = g.Centre(i, j, int(k));
+          bool all = true;
+          for (const Camera& c : cams) {
+            const auto px = Project(c, x);
+            all = px && (*px)[0] >= 0 && (*px)[1] >= 0 && (*px)[0] < c.width && (*px)[1] < c.height;
+            if (!all) break;
+          }
+          seen[g.Index(i, j, int(k))] = all;
+        }
+  });
+  const Bounds3f box = KeptBox(seen, g, 1);
+  if (box.Empty())
+    throw Error("{}: no point is seen by all {} {} views: they share no region (make a proxy from masks or a mesh)",
+                ds.sourceFile, cams.size(), split);
+  Object o;
+  o.path = "object";
+  o.mesh = MakeBox(box.max - box.min, 8);
+  TransformMesh(o.mesh, TranslationMatrix(box.Center().cast<double>()));
+  Scene s;
+  s.objects.push_back(std::move(o));
+  return s;
+}
+
 VisualHullResult VisualHullFromMasks(const Dataset& ds, const VisualHullParams& p) {
   p.Validate();
   const std::vector<int> frames = ds.Split(p.split);
@@ -114,27 +179,10 @@ VisualHullResult VisualHullFromMasks(const Dataset& ds, const VisualHullParams& 
   });
   progress.Done();
 
-  // Step 1: the cameras' centres and the point nearest to all optical axes (least squares:
-  // sum_i (I - a_i a_i^T) (p - c_i) = 0), with a cube around it of the cameras' median distance.
-  Bounds3f box;
-  Mat3d A = Mat3d::Zero();
-  Vec3d rhs = Vec3d::Zero();
-  for (const MaskView& v : views) {
-    const Vec3d c = v.camera.Center(), a = v.camera.Forward();
-    const Mat3d P = Mat3d::Identity() - a * a.transpose();
-    A += P, rhs += P * c;
-    box.Extend(Vec3f(c.cast<float>()));
-  }
-  const Eigen::JacobiSVD<Mat3d> svd(A, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Vec3d centre = box.Center().cast<double>();
-  if (svd.singularValues()[2] > 1e-6 * svd.singularValues()[0]) centre = svd.solve(rhs);
-  std::vector<double> dist;
-  for (const MaskView& v : views) dist.push_back((v.camera.Center() - centre).norm());
-  std::nth_element(dist.begin(), dist.begin() + long(dist.size() / 2), dist.end());
-  const float r = float(std::max(dist[dist.size() / 2], 1e-9));
-  box.Extend(Vec3f((centre - Vec3d::Constant(r)).cast<float>()));
-  box.Extend(Vec3f((centre + Vec3d::Constant(r)).cast<float>()));
-
+  // Step 1.
+  std::vector<Camera> cams;
+  for (const MaskView& v : views) cams.push_back(v.camera);
+  const Bounds3f box = SearchBox(cams);
   const VoxelGrid coarse = GridOver(box, 48);
   const Bounds3f kept = KeptBox(Carve(views, coarse, p.tolerance), coarse, 2);
   if (kept.Empty())

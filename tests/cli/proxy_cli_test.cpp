@@ -151,6 +151,15 @@ TEST(ProxyCli, VisualHullFromTheMasksOfACapture) {
   EXPECT_TRUE(((box.min.array() <= scene.min.array() + pad) && (box.max.array() >= scene.max.array() - pad)).all())
       << box.min.transpose() << " / " << box.max.transpose() << " vs " << scene.min.transpose() << " / "
       << scene.max.transpose();
+  // --from-box: the box every view sees, around the scene's centre, as 768 triangles.
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " proxy --from-box " + dir + "/set --out " + dir + "/box.glb", &log), 0) << log;
+  const Scene boxed = LoadGltf(dir + "/box.glb");
+  ASSERT_EQ(boxed.objects.size(), 1u);
+  EXPECT_EQ(boxed.objects[0].mesh.TriangleCount(), 768u);
+  const Bounds3f b = boxed.Bounds();
+  const Vec3f c = scene.Center();
+  EXPECT_TRUE((b.min.array() < c.array()).all() && (b.max.array() > c.array()).all()) << b.min.transpose() << " / "
+                                                                                       << b.max.transpose();
   // A SCENE and --from-masks together, and neither, are refused.
   EXPECT_NE(test::Run(test::SmoeBinary() + " proxy tiny --from-masks " + dir + "/set --out " + dir + "/x.glb", &log), 0);
   EXPECT_TRUE(Contains(log, "not both")) << log;

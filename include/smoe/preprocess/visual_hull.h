@@ -44,6 +44,12 @@ struct VisualHullResult {
   int views = 0;
 };
 
+/// A proxy from the cameras alone (`smoe proxy --from-box DATASET`): the box around the voxel
+/// centres (a 96-voxel grid over the box of step 1) that every view of the split sees, padded by
+/// a voxel, as one object "object" of 768 triangles (8 x 8 quads a face), for --refine to shape.
+/// Throws smoe::Error naming the data set when the views share no region.
+Scene BoxFromViews(const Dataset& dataset, const std::string& split = "train");
+
 /// Throws smoe::Error naming the data set and frame when a frame has no mask (nor IDs nor
 /// alpha), a mask's size differs from its camera, or nothing survives the carving.
 VisualHullResult VisualHullFromMasks(const Dataset& dataset, const VisualHullParams& params);
