@@ -14,8 +14,10 @@
 namespace smoe::cli {
 
 void PrintModelInfo(const std::string& path) {
-  const Model m = ReadModel(path);
-  const ModelFileInfo info = ReadModelFileInfo(path);
+  // The file is read once: the model, its header summary and its checksum come from the bytes.
+  const std::string file = ReadFile(path);
+  const Model m = DecodeModel(file, path);
+  const ModelFileInfo info = DecodeModelFileInfo(file, path);
   const int64_t bytes = info.bytes;
   fmt::print("model {} (format version {}, {} kernels)\n", path, info.version, info.encoding);
   fmt::print("  kernels: {} in {} objects ({} base, {} residual), {} bytes ({:.1f} KiB, {:.1f} bytes per kernel), {} "
@@ -39,8 +41,7 @@ void PrintModelInfo(const std::string& path) {
   const std::string logPath = path + ".fit.json";
   if (std::filesystem::is_regular_file(logPath)) {
     const nlohmann::json log = nlohmann::json::parse(ReadFile(logPath), nullptr, false);
-    const std::string bytes = ReadFile(path);
-    const std::string sum = fmt::format("{:016x}", FastChecksum64(bytes.data(), bytes.size()));
+    const std::string sum = fmt::format("{:016x}", FastChecksum64(file.data(), file.size()));
     if (log.is_discarded() || !log.is_object())
       Warn("{}: not valid JSON; it is not this model's fit log", logPath);
     else if (!log.contains("model_checksum"))

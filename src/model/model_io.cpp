@@ -467,8 +467,9 @@ Model RoundTrip(const Model& model, const ModelWriteParams& params) {
   return DecodeModel(EncodeModel(model, params), "model");
 }
 
-ModelFileInfo ReadModelFileInfo(const std::string& path) {
-  const std::string in = ReadFile(path);
+ModelFileInfo ReadModelFileInfo(const std::string& path) { return DecodeModelFileInfo(ReadFile(path), path); }
+
+ModelFileInfo DecodeModelFileInfo(const std::string& in, const std::string& path) {
   const Parsed p = ParseContainer(in, path);
   ModelFileInfo info;
   info.version = int(p.version);

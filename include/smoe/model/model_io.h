@@ -94,5 +94,7 @@ struct ModelFileInfo {
 };
 /// Reads only the header (after the same checks as ReadModel of magic, version and sizes).
 ModelFileInfo ReadModelFileInfo(const std::string& path);
+/// The same for a model's bytes already in memory (origin names them in messages).
+ModelFileInfo DecodeModelFileInfo(const std::string& bytes, const std::string& origin);
 
 }  // namespace smoe
