@@ -13,6 +13,9 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 option(SMOE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(SMOE_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SMOE_BUILD_BENCH "Build the Google Benchmark micro benchmarks" ON)
+# libFuzzer targets of every reader (tests/fuzz/README.md, `make fuzz`): clang only, and the
+# whole library is then instrumented for coverage and built with ASan + UBSan.
+option(SMOE_FUZZ "Build tests/fuzz as libFuzzer targets (clang; make fuzz)" OFF)
 set(SMOE_ASSETS_DIR "${CMAKE_SOURCE_DIR}/../shared/assets" CACHE PATH "Real glTF models and data sets used by asset tests")
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
@@ -22,6 +25,14 @@ add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 add_compile_options(-fno-math-errno)
 if(SMOE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+if(SMOE_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "smoe: SMOE_FUZZ needs clang (libFuzzer): configure with CXX=clang++ (make fuzz does)")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -137,6 +148,30 @@ if(SMOE_BUILD_TESTS)
         gtest_discover_tests(smoe_${stage}_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-*Asset*" PROPERTIES TIMEOUT 600)
       endif()
     endif()
+  endforeach()
+endif()
+
+# Fuzz targets (tests/fuzz/*_fuzz.cpp, one reader each). Ordinary builds link each with
+# replay_main.cpp and ctest replays its corpus (seeds and the reproducers of fixed findings);
+# SMOE_FUZZ builds link libFuzzer instead (make fuzz runs them).
+if(SMOE_BUILD_TESTS OR SMOE_FUZZ)
+  file(GLOB fuzz_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/fuzz/*_fuzz.cpp)
+  add_custom_target(smoe_fuzz_targets)
+  foreach(f ${fuzz_srcs})
+    get_filename_component(fn ${f} NAME_WE)
+    string(REGEX REPLACE "_fuzz$" "" fname ${fn})
+    if(SMOE_FUZZ)
+      add_executable(fuzz_${fname} ${f} ${CMAKE_SOURCE_DIR}/tests/fuzz/fuzz_util.cpp)
+      target_link_options(fuzz_${fname} PRIVATE -fsanitize=fuzzer)
+    else()
+      add_executable(fuzz_${fname} ${f} ${CMAKE_SOURCE_DIR}/tests/fuzz/fuzz_util.cpp ${CMAKE_SOURCE_DIR}/tests/fuzz/replay_main.cpp)
+      add_test(NAME fuzz_replay.${fname} COMMAND fuzz_${fname} ${CMAKE_SOURCE_DIR}/tests/fuzz/corpus/${fname})
+      set_tests_properties(fuzz_replay.${fname} PROPERTIES TIMEOUT 300)
+    endif()
+    # png_fuzz compares the two decoders of src/io/png.h, private to the io stage.
+    target_include_directories(fuzz_${fname} PRIVATE ${CMAKE_SOURCE_DIR}/src ${CMAKE_SOURCE_DIR}/tests/fuzz)
+    target_link_libraries(fuzz_${fname} PRIVATE smoe_model smoe_preprocess smoe_scene smoe_io smoe_core)
+    add_dependencies(smoe_fuzz_targets fuzz_${fname})
   endforeach()
 endif()
 

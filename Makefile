@@ -2,9 +2,11 @@
 JOBS ?= $(shell nproc)
 BUILD ?= build
 SAN_BUILD ?= build-sanitize
+FUZZ_BUILD ?= build-fuzz
+FUZZ_SECONDS ?= 60
 CMAKE_ARGS ?=
 
-.PHONY: all deps build test check-sanitize demo bench clean format
+.PHONY: all deps build test check-sanitize fuzz demo bench clean format
 
 all: build
 
@@ -36,6 +38,16 @@ check-sanitize: deps
 	@ASAN_OPTIONS=detect_leaks=1:abort_on_error=0 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  ctest --test-dir $(SAN_BUILD) --output-on-failure -j $(JOBS) --repeat until-pass:2
 
+# Every reader's libFuzzer target (tests/fuzz/README.md) for FUZZ_SECONDS each under ASan + UBSan,
+# built with clang; fails on any finding and writes $(FUZZ_BUILD)/fuzz-report.md.
+fuzz:
+	@bash scripts/install-deps.sh fuzz
+	@mkdir -p $(FUZZ_BUILD) && CXX=clang++ CC=clang cmake -S . -B $(FUZZ_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DSMOE_FUZZ=ON -DSMOE_BUILD_TESTS=OFF -DSMOE_BUILD_BENCH=OFF $(CMAKE_ARGS) \
+	  >$(FUZZ_BUILD)/configure.log || { cat $(FUZZ_BUILD)/configure.log; exit 1; }
+	@cmake --build $(FUZZ_BUILD) -j $(JOBS) --target smoe_fuzz_targets smoe_oiio
+	@bash scripts/fuzz.sh $(FUZZ_BUILD) $(FUZZ_SECONDS)
+
 demo: build
 	@$(BUILD)/smoe demo --out demo
 
@@ -46,4 +58,4 @@ format:
 	@clang-format -i $$(git ls-files '*.h' '*.cpp')
 
 clean:
-	rm -rf $(BUILD) $(SAN_BUILD)
+	rm -rf $(BUILD) $(SAN_BUILD) $(FUZZ_BUILD)

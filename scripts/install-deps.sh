@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages smoe builds against, only those missing.
-# Run by `make test` and `make demo`; safe to run again (does nothing when all are present).
+# Run by `make test`, `make demo` and (with the argument fuzz) `make fuzz`; safe to run again (does nothing when all are present).
 set -euo pipefail
 PKGS=(build-essential cmake pkg-config
       libembree-dev libopenmesh-dev libeigen3-dev libopenimageio-dev openimageio-tools
       libtbb-dev libtinygltf-dev nlohmann-json3-dev libcli11-dev libfmt-dev
       libgtest-dev libgmock-dev libbenchmark-dev libxxhash-dev libpng-dev libdeflate-dev libzstd-dev
       time)  # GNU /usr/bin/time: bench/run.sh measures preprocessing's peak resident memory with `time -v`
+# `make fuzz` (scripts/install-deps.sh fuzz) also needs clang and its libFuzzer runtime.
+[ "${1:-}" = fuzz ] && PKGS+=(clang libclang-rt-14-dev)
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -1,6 +1,7 @@
 #include "smoe/core/fs.h"
 
-#include <fcntl.h>
+#include <fcntl.h>  // AT_FDCWD
+#include <stdio.h>  // renameat2, RENAME_EXCHANGE (glibc with _GNU_SOURCE, which g++ defines)
 #include <unistd.h>
 
 #include <atomic>
@@ -79,6 +80,14 @@ void BuildFolderAtomically(const std::string& path, const std::string& what,
     throw;
   }
   const bool had = fs::exists(target, ec);
+  // Swap the new folder in with one system call (renameat2 RENAME_EXCHANGE, Linux 3.15, glibc
+  // 2.28; rename(2)): a SIGKILL at any instant leaves the old folder or the new one under the
+  // name, never neither. Where the file system cannot exchange (EINVAL), the old folder is moved
+  // aside first, which leaves a window of microseconds without either.
+  if (had && renameat2(AT_FDCWD, tmp.c_str(), AT_FDCWD, target.c_str(), RENAME_EXCHANGE) == 0) {
+    fs::remove_all(tmp, ec);  // the old folder, now under the temporary name
+    return;
+  }
   if (had) {
     fs::rename(target, old, ec);
     if (ec) {

@@ -123,6 +123,10 @@ struct PngDecoder {
   Header header;
 };
 
+uint32_t Be32(const uint8_t* p) {
+  return (uint32_t(p[0]) << 24) | (uint32_t(p[1]) << 16) | (uint32_t(p[2]) << 8) | uint32_t(p[3]);
+}
+
 // Reads the file (or its first maxBytes) and its chunks up to the image data, or throws naming
 // the file.
 void Start(const std::string& path, PngDecoder& d, std::vector<uint8_t>&& bytes) {
@@ -136,12 +140,21 @@ void Start(const std::string& path, PngDecoder& d, std::vector<uint8_t>&& bytes)
   d.reader.info = png_create_info_struct(d.reader.png);
   if (!d.reader.info) throw Error("cannot read image '{}': libpng could not start", path);
   png_set_read_fn(d.reader.png, &d.src, ReadBytes);
+  // libpng 1.6.39 allocates (and clears) a text chunk's declared length before reading it: a
+  // 665-byte file whose tEXt declares 1.9 GB took 1.9 GB and 18 s to reject (found by
+  // tests/fuzz/png_fuzz.cpp). Every chunk up to the image data must fit in the bytes there are;
+  // ReadPngHeader then reads the whole file when only its prefix was too short.
+  for (size_t pos = 8; pos + 8 <= d.bytes.size();) {
+    const uint32_t length = Be32(d.bytes.data() + pos);
+    const std::string type(reinterpret_cast<const char*>(d.bytes.data()) + pos + 4, 4);
+    if (type == "IDAT" || type == "IEND") break;
+    if (length > 0x7fffffffu || pos + 12 + uint64_t(length) > d.bytes.size())
+      throw Error("cannot read image '{}': file is truncated (chunk at byte {} declares {} bytes)", path, pos, length);
+    pos += 12 + size_t(length);
+  }
   if (!ReadHeader(d.reader.png, d.reader.info, &d.header)) throw Error("cannot read image '{}': {}", path, d.src.error);
 }
 
-uint32_t Be32(const uint8_t* p) {
-  return (uint32_t(p[0]) << 24) | (uint32_t(p[1]) << 16) | (uint32_t(p[2]) << 8) | uint32_t(p[3]);
-}
 
 // libpng's default limits on a side (png_set_user_limits): past them libpng refuses the file.
 constexpr uint32_t kLibpngMaxSide = 1000000;

@@ -80,6 +80,17 @@ struct Scratch {
   std::vector<LeafBound> leafBounds;  // pass A's leaves and their kernels' bounds
 };
 
+// GCC clones the kernel loops per instruction set (AVX-512, AVX2, baseline). Clang, which only
+// the fuzz build uses (`make fuzz`), cannot clone function templates (clang 14), so there they
+// compile once for the baseline; the shuffles are spelled in each compiler's vector extension.
+#if defined(__clang__)
+#define SMOE_KERNEL_CLONES
+#define SMOE_SHUFFLE(v, ...) __builtin_shufflevector(v, v, __VA_ARGS__)
+#else
+#define SMOE_KERNEL_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#define SMOE_SHUFFLE(v, ...) __builtin_shuffle(v, BlockIdx{__VA_ARGS__})
+#endif
+
 Scratch& ThreadScratch() {
   thread_local Scratch s;
   return s;
@@ -87,7 +98,7 @@ Scratch& ThreadScratch() {
 
 // Log weights of kernels [0, m) at all n points (rows of ld floats). The body is written so that
 // the loop over points vectorises; target_clones lets it use AVX2 where the CPU has it.
-__attribute__((target_clones("avx512f", "avx2", "default")))
+SMOE_KERNEL_CLONES
 void LogWeights(const KernelEval* ks, int m, const float* __restrict u, int n, int stride, float logOffset,
                 float* __restrict lw, float* __restrict lwx, int ld) {
   const float* __restrict u0 = u;
@@ -124,7 +135,7 @@ void LogWeights(const KernelEval* ks, int m, const float* __restrict u, int n, i
 }
 
 // One kernel's contribution to the 6-D accumulators: gate weight times clamped expert.
-__attribute__((target_clones("avx512f", "avx2", "default")))
+SMOE_KERNEL_CLONES
 void ExpertRow(const KernelEval& k, int n, const float* __restrict row, const float* __restrict maxLw,
                const float* __restrict u0, const float* __restrict u1, const float* __restrict u2,
                const float* __restrict u3, const float* __restrict u4, const float* __restrict u5,
@@ -152,7 +163,7 @@ void ExpertRow(const KernelEval& k, int n, const float* __restrict row, const fl
 // One kernel's contribution to the position-marginal accumulators: the weight sum always, the
 // direction-marginalised colour only when Colours (a function of its own so GCC vectorises it).
 template <bool Colours>
-__attribute__((target_clones("avx512f", "avx2", "default")))
+SMOE_KERNEL_CLONES
 void LambertianRow(const KernelEval& k, int n, const float* __restrict rowx, const float* __restrict maxLx,
                    const float* __restrict u0, const float* __restrict u1, const float* __restrict u2,
                    float* __restrict sumWx, float* __restrict rx, float* __restrict gx, float* __restrict bx) {
@@ -206,13 +217,13 @@ __attribute__((always_inline)) inline float BlockMax(const float* row, const flo
                                                      const float* mx, bool lamb) {
   BlockVec t = LoadVec<BlockVec>(row) - LoadVec<BlockVec>(mw);
   if (lamb) t = MaxVec(t, LoadVec<BlockVec>(rowx) - LoadVec<BlockVec>(mx));
-  t = MaxVec(t, __builtin_shuffle(t, BlockIdx{8, 9, 10, 11, 12, 13, 14, 15, 0, 1, 2, 3, 4, 5, 6, 7}));
-  t = MaxVec(t, __builtin_shuffle(t, BlockIdx{4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3}));
-  t = MaxVec(t, __builtin_shuffle(t, BlockIdx{2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1}));
-  t = MaxVec(t, __builtin_shuffle(t, BlockIdx{1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0}));
+  t = MaxVec(t, SMOE_SHUFFLE(t, 8, 9, 10, 11, 12, 13, 14, 15, 0, 1, 2, 3, 4, 5, 6, 7));
+  t = MaxVec(t, SMOE_SHUFFLE(t, 4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3));
+  t = MaxVec(t, SMOE_SHUFFLE(t, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1));
+  t = MaxVec(t, SMOE_SHUFFLE(t, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0));
   return t[0];
 }
-__attribute__((target_clones("avx512f", "avx2", "default")))
+SMOE_KERNEL_CLONES
 int AccumulateBlock(const KernelEval* ks, int m, int i0, int ld, const float* __restrict lw, const float* __restrict lwx,
                     bool lamb, float negligible, const float* __restrict u0, const float* __restrict u1,
                     const float* __restrict u2, const float* __restrict u3, const float* __restrict u4,
@@ -272,7 +283,7 @@ int AccumulateBlock(const KernelEval* ks, int m, int i0, int ld, const float* __
 // Adds rows of log weights into the accumulators (rescaling where a new maximum appears).
 // Raw __restrict pointers tell the compiler that rows and accumulators never alias, so the
 // loops over points vectorise.
-__attribute__((target_clones("avx512f", "avx2", "default")))
+SMOE_KERNEL_CLONES
 // mode 0: 6-D only; 1: also the position-marginal weights (direction support); 2: also the
 // direction-marginalised colours.
 // Returns the kernel-block pairs AccumulateBlock skipped as negligible.
@@ -490,7 +501,7 @@ typedef float LeafVec __attribute__((vector_size(kLanes * sizeof(float))));
 __attribute__((always_inline)) inline LeafVec Splat(float x) { return LeafVec{} + x; }
 }  // namespace
 
-__attribute__((target_clones("avx512f", "avx2", "default")))
+SMOE_KERNEL_CLONES
 bool LeafLogWeightBounds(const PreparedObject::LeafBounds& bs, const float* __restrict c, const float* __restrict h,
                          float* __restrict b, float* __restrict bx, float enough, float enoughX) {
   const LeafVec zero = Splat(0.f);
@@ -724,7 +735,7 @@ typedef float ScanVec __attribute__((vector_size(KernelBvhLeaves::kPad * sizeof(
 typedef int ScanInt __attribute__((vector_size(KernelBvhLeaves::kPad * sizeof(int))));
 __attribute__((always_inline)) inline ScanVec FastExpScan(ScanVec x) { return FastExpLanes<ScanVec, ScanInt>(x); }
 
-__attribute__((target_clones("avx512f", "avx2", "default")))
+SMOE_KERNEL_CLONES
 int LeafScan(const KernelBvhLeaves& L, int l0, int m, const Bounds3f& Q, const Bounds3f& R, float budget,
              float budgetX, float total, float totalX, bool lamb, int* __restrict reached, double* sums) {
   constexpr int B = KernelBvhLeaves::kPad;

@@ -575,7 +575,7 @@ SamplesIndex ReadSamplesIndex(const std::string& folder) {
   json j;
   try {
     j = json::parse(ReadFile(path));
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error, and out_of_range for numbers beyond double
     throw Error("{}: malformed JSON: {}", path, e.what());
   }
   if (!j.is_object()) throw Error("{}: not a JSON object", path);

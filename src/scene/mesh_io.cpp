@@ -5,20 +5,46 @@
 // GCC 12 reports -Wmaybe-uninitialized inside OpenMesh's property vectors (VectorT's
 // default constructor leaves its values unset by design); the warning is about OpenMesh, not
 // this file.
+#if !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 // OpenMesh's readers register themselves when MeshIO.hh is included before a mesh kernel.
 #include <OpenMesh/Core/IO/MeshIO.hh>
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 
 #include <cmath>
 #include <filesystem>
+#include <mutex>
 
 #include "smoe/core/error.h"
 #include "smoe/core/fs.h"
+#include "mesh_check.h"
 
 namespace smoe {
 namespace {
 using OmMesh = OpenMesh::TriMesh_ArrayKernelT<>;
+
+// OpenMesh reports parse problems on its global omerr/omlog streams (to std::cerr), a line per
+// problem and sometimes thousands; smoe's one-line error replaces them, so the streams are
+// silenced while a mesh is read (disable(), not disconnect(): OpenMesh 9.0 leaks a target it
+// disconnects). They are global, so reads are serialised.
+class QuietOpenMesh {
+ public:
+  QuietOpenMesh() : lock_(Mutex()) {
+    for (auto* s : {&omerr(), &omlog(), &omout()}) s->disable();
+  }
+  ~QuietOpenMesh() {
+    for (auto* s : {&omerr(), &omlog(), &omout()}) s->enable();
+  }
+
+ private:
+  static std::mutex& Mutex() {
+    static std::mutex m;
+    return m;
+  }
+  std::lock_guard<std::mutex> lock_;
+};
+
 }  // namespace
 
 bool IsMeshFile(const std::string& path) {
@@ -31,12 +57,21 @@ Scene LoadMeshFile(const std::string& path) {
   RequireRegularFile(path);
   OmMesh om;
   om.request_vertex_normals();
+  // OpenMesh's readers abort or hang on some malformed files: each is checked first.
+  const std::string ext = LowerExtension(path);
+  if (ext == ".obj") mesh_check::CheckObj(path);
+  if (ext == ".ply") mesh_check::CheckPly(path);
+  if (ext == ".stl") mesh_check::CheckStl(path);
+  if (ext == ".off") mesh_check::CheckOff(path);
   OpenMesh::IO::Options opt = OpenMesh::IO::Options::VertexNormal;
   bool ok = false;
-  try {
-    ok = OpenMesh::IO::read_mesh(om, path, opt);
-  } catch (const std::exception& e) {
-    throw Error("{}: cannot read the mesh: {}", path, e.what());
+  {
+    QuietOpenMesh quiet;
+    try {
+      ok = OpenMesh::IO::read_mesh(om, path, opt);
+    } catch (const std::exception& e) {
+      throw Error("{}: cannot read the mesh: {}", path, e.what());
+    }
   }
   if (!ok) throw Error("{}: cannot read the mesh (OpenMesh could not parse it as {})", path, LowerExtension(path).substr(1));
   if (om.n_faces() == 0) throw Error("{}: the mesh has no faces", path);

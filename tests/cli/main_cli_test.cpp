@@ -40,7 +40,8 @@ TEST(MainCli, SigintStopsARunCleanly) {
 }
 
 // Past a file-size limit (ulimit -f, in KiB) every writer fails with a message and status 1,
-// never SIGXFSZ (status 153, no word), and leaves neither the final file nor a temporary one.
+// never SIGXFSZ (status 153, no word), and leaves neither the final file nor a temporary one:
+// every writer (scene export, capture, proxy, rig, preprocess, fit, render).
 TEST(MainCli, FileSizeLimitIsAnErrorLikeAFullDisk) {
   const std::string dir = test::TempDir();
   const std::string s = test::SmoeBinary();
@@ -48,15 +49,30 @@ TEST(MainCli, FileSizeLimitIsAnErrorLikeAFullDisk) {
   ASSERT_EQ(test::Run(s + " capture tiny --rig sphere --inward --count 6 --res 48x48 --spp 1 --out " + dir + "/ds", &log), 0)
       << log;
   ASSERT_EQ(test::Run(s + " proxy tiny --ratio 0.5 --out " + dir + "/proxy.glb", &log), 0) << log;
+  ASSERT_EQ(test::Run(s + " preprocess " + dir + "/ds --proxy " + dir + "/proxy.glb --out " + dir + "/s0", &log), 0) << log;
+  ASSERT_EQ(test::Run(s + " fit " + dir + "/s0 --kernels 16 --max-iters 2 --final-iters 0 --out " + dir + "/m0.smoe", &log), 0)
+      << log;
   struct Case {
     std::string command, output;
+    int kib;  // the limit
   };
-  for (const Case& c : std::vector<Case>{{" scene export still-life " + dir + "/big.glb", dir + "/big.glb"},
-                                         {" preprocess " + dir + "/ds --proxy " + dir + "/proxy.glb --out " + dir + "/s",
-                                          dir + "/s/index.json"}}) {
-    const int status = test::Run("ulimit -f 16 && " + s + c.command, &log);
+  // Every writer: each output is larger than its limit.
+  for (const Case& c : std::vector<Case>{
+           {" scene export still-life " + dir + "/big.glb", dir + "/big.glb", 16},
+           {" preprocess " + dir + "/ds --proxy " + dir + "/proxy.glb --out " + dir + "/s", dir + "/s/index.json", 16},
+           {" capture tiny --rig sphere --inward --count 4 --res 48x48 --spp 1 --out " + dir + "/ds2", dir + "/ds2", 1},
+           {" proxy tiny --ratio 0.5 --out " + dir + "/p2.glb", dir + "/p2.glb", 1},
+           {" rig sphere --out " + dir + "/rig.json", dir + "/rig.json", 1},
+           {" fit " + dir + "/s0 --kernels 16 --max-iters 2 --final-iters 0 --out " + dir + "/m.smoe", dir + "/m.smoe", 1},
+           {" render " + dir + "/m0.smoe --proxy " + dir + "/proxy.glb --dataset " + dir + "/ds --split train --out " + dir + "/r",
+            dir + "/r", 1},
+       }) {
+    const int status = test::Run("ulimit -f " + std::to_string(c.kib) + " && " + s + c.command, &log);
     EXPECT_EQ(status, 1) << c.command << ": " << log;
-    EXPECT_NE(log.find("write failed"), std::string::npos) << log;
+    // The writers' messages: "write failed for 'X' (disk full, or a file-size limit?)", or the
+    // system's reason (PNG: "cannot write image 'X': File too large (disk full?)").
+    EXPECT_TRUE(log.find("write failed") != std::string::npos || log.find("File too large") != std::string::npos)
+        << c.command << ": " << log;
     EXPECT_FALSE(fs::exists(c.output)) << c.output;
   }
   for (const auto& e : fs::recursive_directory_iterator(dir))

@@ -60,7 +60,7 @@ TEST(MeshIo, EveryFormatGivesTheSquare) {
 TEST(MeshIo, BadFilesNameTheFile) {
   const std::string dir = test::TempDir();
   std::ofstream(dir + "/junk.ply") << "not a ply file";
-  EXPECT_NE(test::ErrorOf([&] { LoadMeshFile(dir + "/junk.ply"); }).find("junk.ply: cannot read the mesh"), std::string::npos);
+  EXPECT_NE(test::ErrorOf([&] { LoadMeshFile(dir + "/junk.ply"); }).find("junk.ply: not a PLY file"), std::string::npos);
   std::ofstream(dir + "/points.obj") << "v 0 0 0\nv 1 0 0\n";
   EXPECT_NE(test::ErrorOf([&] { LoadMeshFile(dir + "/points.obj"); }).find("points.obj: the mesh has no faces"),
             std::string::npos);
@@ -71,6 +71,44 @@ TEST(MeshIo, BadFilesNameTheFile) {
   ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
   EXPECT_NE(test::ErrorOf([&] { LoadMeshFile(fifo); }).find("not a regular file"), std::string::npos);
   EXPECT_NE(test::ErrorOf([&] { LoadMeshFile(dir + "/x.txt"); }).find("not an OBJ, PLY, STL or OFF file"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace smoe
+
+namespace smoe {
+namespace {
+
+// Malformed files that made OpenMesh 9.0 abort, loop forever or run out of memory (the
+// reproducers are in tests/fuzz/corpus/mesh/found-*): each is refused before OpenMesh reads it,
+// with the file, the line and what is wrong.
+TEST(MeshIo, MalformedFilesAreRefusedBeforeOpenMeshReadsThem) {
+  const std::string dir = test::TempDir();
+  const std::string plyHead = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n";
+  struct Bad {
+    std::string name, text, expected;
+  };
+  for (const Bad& b : std::vector<Bad>{
+           {"a.ply", plyHead + "element face 1\nproper0\nend_header\n", "line 8: unknown keyword 'proper0'"},
+           {"b.ply", plyHead + "element face 1\nproperty list uchar intx vertex_indices\nend_header\n", "line 8: 'property TYPE NAME'"},
+           {"c.ply", "ply\nformat binary_little_endian z.0\nelement vertex 1\nproperty float x\nend_header\n", "1.0"},
+           {"d.ply", "ply\nformat ascii 1.0\nproperty float x\nend_header\n", "a property before any element"},
+           {"e.ply", plyHead + "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n",
+            "index 7 names no vertex"},
+           {"f.ply", plyHead + "end_header\n0 0 0\n1 0\n", "the PLY data ends in vertex 1"},
+           {"g.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf /1/1 2 3\n", "line 4: '/1/1' is not a vertex reference"},
+           {"h.obj", "v 0 0 0\nv 1 0 0\nf 1 2 3\n", "line 3: reference '3' names vertex 3 of 2"},
+           {"i.obj", "v 0 0 nan\n", "line 1: 'nan' is not a finite number"},
+           {"j.off", "OFF 0 0\v0 1 0\n", "control character 11"},
+           {"k.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n", "face 0: '3' is not a vertex index below 3"},
+           {"l.stl", "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nendloop\n", "'endloop' out of place"},
+       }) {
+    const std::string path = dir + "/" + b.name;
+    std::ofstream(path, std::ios::binary) << b.text;
+    const std::string e = test::ErrorOf([&] { LoadMeshFile(path); });
+    EXPECT_NE(e.find(path), std::string::npos) << b.name << ": " << e;
+    EXPECT_NE(e.find(b.expected), std::string::npos) << b.name << ": " << e;
+  }
 }
 
 }  // namespace

@@ -25,8 +25,8 @@ void RequireRegularFile(const std::string& path);
 /// Builds an output folder so that an existing one stays intact until the new one is complete:
 /// checks that path is absent or a folder whose every entry `ours` accepts (else throws
 /// smoe::Error naming the first foreign entry, so no user file is ever replaced), calls
-/// build(tmp) with a fresh hidden folder beside path, then moves the old folder aside, moves
-/// tmp to path and removes the old one. When build throws (an error, Ctrl-C), tmp is removed
+/// build(tmp) with a fresh hidden folder beside path, then exchanges tmp and path in one step
+/// (renameat2; elsewhere: moves the old folder aside, moves tmp to path) and removes the old one. When build throws (an error, Ctrl-C), tmp is removed
 /// and path is untouched. `what` names the output in messages ("RENDERS", "SAMPLES").
 void BuildFolderAtomically(const std::string& path, const std::string& what,
                            const std::function<bool(const std::string& name, bool isFolder)>& ours,
