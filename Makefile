@@ -6,7 +6,7 @@ FUZZ_BUILD ?= build-fuzz
 FUZZ_SECONDS ?= 60
 CMAKE_ARGS ?=
 
-.PHONY: all deps build test check-sanitize fuzz demo bench clean format
+.PHONY: all deps build test check-sanitize fuzz fuzz-build demo bench clean format
 
 all: build
 
@@ -40,13 +40,15 @@ check-sanitize: deps
 
 # Every reader's libFuzzer target (tests/fuzz/README.md) for FUZZ_SECONDS each under ASan + UBSan,
 # built with clang; fails on any finding and writes $(FUZZ_BUILD)/fuzz-report.md.
-fuzz:
+fuzz: fuzz-build
+	@bash scripts/fuzz.sh $(FUZZ_BUILD) $(FUZZ_SECONDS)
+
+fuzz-build:
 	@bash scripts/install-deps.sh fuzz
 	@mkdir -p $(FUZZ_BUILD) && CXX=clang++ CC=clang cmake -S . -B $(FUZZ_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo \
 	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DSMOE_FUZZ=ON -DSMOE_BUILD_TESTS=OFF -DSMOE_BUILD_BENCH=OFF $(CMAKE_ARGS) \
 	  >$(FUZZ_BUILD)/configure.log || { cat $(FUZZ_BUILD)/configure.log; exit 1; }
 	@cmake --build $(FUZZ_BUILD) -j $(JOBS) --target smoe_fuzz_targets smoe_oiio
-	@bash scripts/fuzz.sh $(FUZZ_BUILD) $(FUZZ_SECONDS)
 
 demo: build
 	@$(BUILD)/smoe demo --out demo

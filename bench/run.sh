@@ -9,7 +9,9 @@
 #                 proxy sweep (bench/proxy.sh, ~4 min).
 #   BENCH_FIDELITY=0 skips the fidelity tables (bench/fidelity.sh, ~20 min: mixer_cycles and smoe's
 #                 own captures, SMoE at four budgets against ULR on PNG and JPEG-coded views).
-#   BENCH_SECTIONS="fidelity preprocess partition samples image fit rd proxy" (any of them) re-measures only
+#   BENCH_FUZZ=1  also runs the fuzz targets (bench/fuzz.sh: a clang build and ~11 min); else a
+#                 "Fuzzing" section already in BENCHMARKS.md is kept as it is.
+#   BENCH_SECTIONS="fidelity preprocess partition samples image fit rd proxy fuzz" (any of them) re-measures only
 #                 those sections (fit: bench/fit_render.sh's three) and replaces them in the
 #                 existing BENCHMARKS.md.
 #   TMPDIR        where the temporary data sets and SAMPLES go (removed at exit).
@@ -224,7 +226,8 @@ if [ -n "${BENCH_SECTIONS:-}" ]; then
       rd) bash bench/rd.sh "$BUILD" "$TMP/rd" >"$TMP/section-$s.md" ;;
       fidelity) bash bench/fidelity.sh "$BUILD" "$TMP/fidelity" >"$TMP/section-$s.md" ;;
       proxy) bash bench/proxy.sh "$BUILD" "$TMP/proxy" >"$TMP/section-$s.md" ;;
-      *) echo "bench/run.sh: unknown section '$s' in BENCH_SECTIONS (fidelity, preprocess, partition, samples, image, fit, rd, proxy)" >&2; exit 1 ;;
+      fuzz) bash bench/fuzz.sh >"$TMP/section-$s.md" ;;
+      *) echo "bench/run.sh: unknown section '$s' in BENCH_SECTIONS (fidelity, preprocess, partition, samples, image, fit, rd, proxy, fuzz)" >&2; exit 1 ;;
     esac
   done
   python3 - "$OUT" "$TMP"/section-*.md <<'PY'
@@ -316,6 +319,14 @@ for b in json.load(sys.stdin)['benchmarks']:
   # Evaluation (issue 6): rate-distortion with the baselines, and the proxy sweep.
   [ "${BENCH_RD:-1}" = 1 ] && bash bench/rd.sh "$BUILD" "$TMP/rd"
   [ "${BENCH_PROXY:-1}" = 1 ] && bash bench/proxy.sh "$BUILD" "$TMP/proxy"
+  # Fuzzing (issue 26): measured with BENCH_FUZZ=1, else the section already there is kept.
+  if [ "${BENCH_FUZZ:-0}" = 1 ]; then
+    echo
+    bash bench/fuzz.sh
+  elif [ -f "$OUT" ] && grep -q '^## Fuzzing' "$OUT"; then
+    echo
+    awk '/^## /{keep = ($0 ~ /^## Fuzzing/)} keep' "$OUT"
+  fi
   true
 } > "$TMP/out.md"
 mv "$TMP/out.md" "$OUT"

@@ -9,7 +9,7 @@ ROOT=$(cd "$(dirname "$0")/.." && pwd)
 C="$ROOT/tests/fuzz/corpus"
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
-for t in gltf mesh transforms lightfield rig llff samples model png; do
+for t in gltf mesh transforms lightfield rig llff colmap samples model png; do
   mkdir -p "$C/$t"
   rm -f "$C/$t"/seed-*
 done
@@ -91,6 +91,20 @@ npy() {  # npy FILE ROWS VALUES... (perl-base is part of every Debian system)
 row() { echo 0 1 0 "$1" 6   1 0 0 0 8   0 0 -1 2 6   0.5 4; }
 npy "$C/llff/seed-three.npy" 3 $(row 0) $(row 0.2) $(row 0.4)
 npy "$C/llff/seed-one.npy" 1 $(row 0)
+
+# COLMAP: [selector byte: 0 text, 1 binary][u16 LE cameras length][cameras][images]
+# (colmap_fuzz.cpp) over fuzz_util's images/view0..2.png (8x6); binary files packed with perl.
+colmap() {  # colmap OUT SELECTOR CAMERAS_FILE IMAGES_FILE
+  local n; n=$(stat -c %s "$3")
+  { printf "\\x$(printf %02x "$2")\\x$(printf %02x $((n % 256)))\\x$(printf %02x $((n / 256)))"; cat "$3" "$4"; } >"$1"
+}
+printf '1 PINHOLE 8 6 6 6 4 3\n2 OPENCV_FISHEYE 8 6 3 3 4 3 0.01 0 0 0\n3 SIMPLE_PINHOLE 8 6 5 4 3\n' >"$T/cameras.txt"
+printf '1 1 0 0 0 0 0 2 1 view0.png\n\n2 0.99500416527802582 0 0.099833416646828155 0 0.1 0 2 2 view1.png\n1 1 -1\n3 1 0 0 0 0.2 0 2 3 view2.png\n\n' >"$T/images.txt"
+colmap "$C/colmap/seed-text" 0 "$T/cameras.txt" "$T/images.txt"
+perl -e 'print pack("Q<", 2), pack("l<l<Q<Q<d<4", 1, 1, 8, 6, 6, 6, 4, 3), pack("l<l<Q<Q<d<8", 2, 5, 8, 6, 3, 3, 4, 3, 0.01, 0, 0, 0)' >"$T/cameras.bin"
+perl -e 'print pack("Q<", 2), pack("l<d<7l<", 1, 1, 0, 0, 0, 0, 0, 2, 1), "view0.png\0", pack("Q<", 0),
+               pack("l<d<7l<", 2, 1, 0, 0, 0, 0.1, 0, 2, 2), "view1.png\0", pack("Q<d<d<q<", 1, 1, 1, -1)' >"$T/images.bin"
+colmap "$C/colmap/seed-binary" 1 "$T/cameras.bin" "$T/images.bin"
 
 # SAMPLES and MODEL.smoe from a tiny pipeline run (12 views of 12x12, 16 kernels).
 "$SMOE" capture tiny --rig sphere --inward --subdiv 0 --res 12x12 --spp 1 --out "$T/ds" >/dev/null 2>&1

@@ -485,7 +485,7 @@ void RenderTile(const Context& c, const Camera& cam, uint64_t viewSeed, int x0, 
   const int n = int(std::ceil(std::sqrt(double(c.params.spp)) - 1e-9));
   const int tw = x1 - x0, nPix = tw * (y1 - y0);
   const Vec3d forward = cam.Forward();
-  const bool planar = cam.model == CameraModel::Pinhole;
+  const bool planar = !IsFisheye(cam.model);
 
   // Depth and object ID from the ray through the pixel centre.
   std::vector<Ray> rays;
@@ -647,7 +647,7 @@ Dataset CaptureViews(const Scene& scene, const Dataset& rig, const CaptureParams
     const Frame& f = rig.frames[i];
     const std::string what = fmt::format("{} frame {} ('{}')", rigName, i, f.filePath);
     f.camera.Validate(what);
-    (f.camera.model == CameraModel::Pinhole ? anyPinhole : anyFisheye) = true;
+    (!IsFisheye(f.camera.model) ? anyPinhole : anyFisheye) = true;
     // The rig's own image name, as PNG (a rig read from photographs names JPEGs, NeRF-synthetic
     // names no extension): images_8/DSC_0007.JPG is captured as images_8/DSC_0007.png.
     fs::path image = fs::path(f.filePath).lexically_normal();

@@ -80,6 +80,7 @@ struct LocalView {
 std::string CameraFlagName(CameraModel m) {
   switch (m) {
     case CameraModel::Pinhole: return "pinhole";
+    case CameraModel::OpenCv: return "opencv";
     case CameraModel::Equidistant: return "equidistant";
     case CameraModel::Equisolid: return "equisolid";
   }

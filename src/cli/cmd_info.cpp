@@ -108,6 +108,7 @@ void PrintDataset(const std::string& path) {
   const char* format = d.format == DatasetFormat::Lightfield      ? "lightfield.json (IDLab Blender add-on)"
                        : d.format == DatasetFormat::NerfSynthetic ? "NeRF-synthetic"
                        : d.format == DatasetFormat::Llff          ? "LLFF poses_bounds.npy"
+                       : d.format == DatasetFormat::Colmap        ? "COLMAP sparse model"
                                                                   : "transforms.json";
   fmt::print("{} {} ({})\n", kind, d.sourceFile.empty() ? path : d.sourceFile, format);
   fmt::print("  views: {} ({} with images), train {}, val {}, test {}\n", d.frames.size(), present,
@@ -115,7 +116,9 @@ void PrintDataset(const std::string& path) {
   if (!d.frames.empty()) {
     const Camera& c = d.frames.front().camera;
     fmt::print("  resolution: {}x{}, camera model: {}", c.width, c.height, CameraModelName(c.model));
-    if (c.model != CameraModel::Pinhole) fmt::print(", fisheye fov {:.1f} deg", c.fisheyeFov * 180 / kPi);
+    if (IsFisheye(c.model)) fmt::print(", fisheye fov {:.1f} deg", c.fisheyeFov * 180 / kPi);
+    if (c.model == CameraModel::OpenCv)
+      fmt::print(", k1 {:.4g} k2 {:.4g} k3 {:.4g} p1 {:.4g} p2 {:.4g}", c.k[0], c.k[1], c.k[2], c.p[0], c.p[1]);
     fmt::print(", fl_x {:.2f} fl_y {:.2f}\n", c.fx, c.fy);
   }
   fmt::print("  depth: {}, unit {} m\n", d.depthType == DepthType::Planar ? "planar" : "euclidean", d.depthUnit);
@@ -123,6 +126,7 @@ void PrintDataset(const std::string& path) {
     fmt::print("  background: ({:.3f}, {:.3f}, {:.3f})\n", d.background->x(), d.background->y(), d.background->z());
   if (!d.scene.empty()) fmt::print("  scene: {}\n", d.scene);
   fmt::print("  objects: {}\n", d.objects.size());
+  if (!d.sparsePoints.empty()) fmt::print("  sparse points: {}\n", d.sparsePoints.size());
   for (size_t i = 0; i < d.objects.size(); ++i) fmt::print("    {:3d} {}\n", i + 1, d.objects[i]);
 }
 

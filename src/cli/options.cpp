@@ -60,9 +60,9 @@ std::pair<int, int> ParseResolution(const std::string& text, const std::string& 
 
 void AddDatasetOptions(CLI::App* cmd, DatasetOptions& options) {
   cmd->add_option("--downscale", options.downscale,
-                  "LLFF: read images_N/ and masks_N/ (default: images/ when present, else the smallest images_N/)");
+                  "LLFF, COLMAP: read images_N/ and masks_N/ (default: images/; LLFF without it: the smallest images_N/)");
   cmd->add_option("--holdout-every", options.holdoutEvery,
-                  "a data set without a test split: frames 0, N, 2N, ... become it (LLFF: 8 unless given; 0 = none)");
+                  "a data set without a test split: frames 0, N, 2N, ... become it (LLFF, COLMAP: 8 unless given; 0 = none)");
 }
 
 }  // namespace smoe::cli

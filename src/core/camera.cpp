@@ -1,10 +1,13 @@
-// Camera models of PIPELINE.md "Data sets": pinhole, OPENCV_FISHEYE (equidistant with k1..k4,
+// Camera models of PIPELINE.md "Data sets": pinhole, OPENCV (pinhole with Brown-Conrady radial
+// and tangential distortion, Brown 1966 "Decentering distortion of lenses", as OpenCV's calib3d
+// defines it), OPENCV_FISHEYE (equidistant with k1..k4,
 // Kannala & Brandt 2006 "A generic camera model and calibration method for conventional,
 // wide-angle, and fish-eye lenses", eq. 6 as used by OpenCV's fisheye module) and equisolid
 // (r = 2 f sin(theta/2)). Ray generation and projection are exact inverses: the distortion
 // polynomial is inverted by Newton's method to machine precision.
 #include "smoe/core/camera.h"
 
+#include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
 
@@ -52,11 +55,47 @@ std::optional<double> ThetaOfRadius(const Camera& cam, double r) {
   return t;
 }
 
+// OpenCv: the distorted normalised point of (x, y) (OpenCV axes) and, when asked, its Jacobian.
+Vec2d DistortOpenCv(const Camera& cam, double x, double y, Eigen::Matrix2d* jacobian = nullptr) {
+  const auto& k = cam.k;
+  const double p1 = cam.p[0], p2 = cam.p[1];
+  const double r2 = x * x + y * y;
+  const double radial = 1 + r2 * (k[0] + r2 * (k[1] + r2 * k[2]));
+  if (jacobian) {
+    const double dRadial = k[0] + r2 * (2 * k[1] + r2 * 3 * k[2]);  // d radial / d r2
+    (*jacobian)(0, 0) = radial + 2 * x * x * dRadial + 2 * p1 * y + 6 * p2 * x;
+    (*jacobian)(0, 1) = 2 * x * y * dRadial + 2 * p1 * x + 2 * p2 * y;
+    (*jacobian)(1, 0) = 2 * x * y * dRadial + 2 * p1 * x + 2 * p2 * y;
+    (*jacobian)(1, 1) = radial + 2 * y * y * dRadial + 6 * p1 * y + 2 * p2 * x;
+  }
+  return Vec2d(x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x), y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y);
+}
+
+// Inverse of DistortOpenCv by Newton's method from the distorted point; nullopt when it does
+// not converge (outside the region where the distortion is invertible).
+std::optional<Vec2d> UndistortOpenCv(const Camera& cam, const Vec2d& distorted) {
+  Vec2d u = distorted;
+  for (int i = 0; i < 50; ++i) {
+    Eigen::Matrix2d j;
+    const Vec2d f = DistortOpenCv(cam, u.x(), u.y(), &j) - distorted;
+    const double det = j.determinant();
+    if (!(det > 1e-12)) return std::nullopt;
+    const Vec2d step = j.inverse() * f;
+    u -= step;
+    if (!u.allFinite()) return std::nullopt;
+    if (step.norm() < 1e-15 * (1 + u.norm())) return u;
+  }
+  // Converged to rounding (steps of a few ulps) or not at all: accept only a tiny residual.
+  if ((DistortOpenCv(cam, u.x(), u.y()) - distorted).norm() < 1e-12 * (1 + distorted.norm())) return u;
+  return std::nullopt;
+}
+
 }  // namespace
 
 std::string CameraModelName(CameraModel m) {
   switch (m) {
     case CameraModel::Pinhole: return "PINHOLE";
+    case CameraModel::OpenCv: return "OPENCV";
     case CameraModel::Equidistant: return "OPENCV_FISHEYE";
     case CameraModel::Equisolid: return "FISHEYE_EQUISOLID";
   }
@@ -84,7 +123,25 @@ void Camera::Validate(const std::string& what) const {
   if (!(std::isfinite(cx) && std::isfinite(cy))) throw Error("{}: principal point ({}, {}) is not finite", what, cx, cy);
   for (double v : k)
     if (!std::isfinite(v)) throw Error("{}: distortion coefficient is not finite", what);
-  if (model != CameraModel::Pinhole) {
+  for (double v : p)
+    if (!std::isfinite(v)) throw Error("{}: distortion coefficient is not finite", what);
+  if (model != CameraModel::OpenCv && (p[0] != 0 || p[1] != 0))
+    throw Error("{}: tangential distortion p1, p2 belongs to the OPENCV model only", what);
+  if (model == CameraModel::OpenCv) {
+    // Rays and projections must be exact inverses over the whole image: every pixel of a 17 x 17
+    // grid over it (corners included) must undistort and distort back to itself.
+    if (k[3] != 0) throw Error("{}: OPENCV has radial k1 k2 k3 only; k4 = {} is not part of it", what, k[3]);
+    for (int j = 0; j <= 16; ++j)
+      for (int i = 0; i <= 16; ++i) {
+        const Vec2d px(width * i / 16.0, height * j / 16.0);
+        const auto d = CameraDirection(*this, px);
+        const auto back = d ? ProjectDirection(*this, *d) : std::nullopt;
+        if (!back || (*back - px).norm() > 1e-6)
+          throw Error("{}: OPENCV distortion (k1 {} k2 {} k3 {} p1 {} p2 {}) cannot be inverted at pixel ({}, {})", what, k[0],
+                      k[1], k[2], p[0], p[1], px.x(), px.y());
+      }
+  }
+  if (IsFisheye(model)) {
     if (!(fisheyeFov >= 0 && fisheyeFov <= 2 * kPi))
       throw Error("{}: fisheye_fov {} rad must be in (0, 2 pi]", what, fisheyeFov);
     if (model == CameraModel::Equisolid && HalfFov(*this) > kPi + 1e-12)
@@ -112,6 +169,12 @@ std::optional<Vec3d> CameraDirection(const Camera& cam, const Vec2d& pixel) {
   const double mx = (pixel.x() - cam.cx) / cam.fx;
   const double my = -(pixel.y() - cam.cy) / cam.fy;  // image y grows down, camera +Y is up
   if (cam.model == CameraModel::Pinhole) return Vec3d(mx, my, -1.0).normalized();
+  if (cam.model == CameraModel::OpenCv) {
+    // OpenCV's normalised point is (mx, -my) (its y grows downwards).
+    const auto u = UndistortOpenCv(cam, Vec2d(mx, -my));
+    if (!u) return std::nullopt;
+    return Vec3d(u->x(), -u->y(), -1.0).normalized();
+  }
   const double r = std::hypot(mx, my);
   if (r == 0) return Vec3d(0, 0, -1);
   const auto theta = ThetaOfRadius(cam, r);
@@ -168,6 +231,11 @@ std::optional<Vec2d> ProjectDirection(const Camera& cam, const Vec3d& dir) {
   if (cam.model == CameraModel::Pinhole) {
     if (!(dir.z() < 0)) return std::nullopt;
     return Vec2d(cam.cx + cam.fx * dir.x() / -dir.z(), cam.cy - cam.fy * dir.y() / -dir.z());
+  }
+  if (cam.model == CameraModel::OpenCv) {
+    if (!(dir.z() < 0)) return std::nullopt;
+    const Vec2d d = DistortOpenCv(cam, dir.x() / -dir.z(), -dir.y() / -dir.z());
+    return Vec2d(cam.cx + cam.fx * d.x(), cam.cy + cam.fy * d.y());
   }
   const double rho = std::hypot(dir.x(), dir.y());
   const double theta = std::atan2(rho, -dir.z());

@@ -222,20 +222,24 @@ Camera MakeCamera(const Intrinsics& in, const Mat4d& pose, const std::string& wh
   cam.cx = in.cx.value_or(0.5 * cam.width);
   cam.cy = in.cy.value_or(0.5 * cam.height);
 
-  // Distortion: only the equidistant fisheye models it (k1..k4); anything else must be zero,
-  // since images would silently disagree with the rays we cast.
+  // Distortion: the equidistant fisheye (k1..k4) and OPENCV (k1 k2 k3, p1 p2: a pinhole with
+  // non-zero distortion becomes CameraModel::OpenCv); rays are cast through the distortion, the
+  // images are never resampled.
   auto nonZero = [](const std::optional<double>& v) { return v && *v != 0; };
   const bool anyP = nonZero(in.p[0]) || nonZero(in.p[1]);
   const bool anyK = nonZero(in.k[0]) || nonZero(in.k[1]) || nonZero(in.k[2]) || nonZero(in.k[3]);
   if (cam.model == CameraModel::Equidistant) {
     if (anyP) throw Error("{}: OPENCV_FISHEYE has no tangential distortion, but p1/p2 are non-zero", where);
     for (int i = 0; i < 4; ++i) cam.k[size_t(i)] = in.k[i].value_or(0.0);
+  } else if (cam.model == CameraModel::Pinhole && (anyP || anyK)) {
+    if (nonZero(in.k[3])) throw Error("{}: OPENCV has radial k1 k2 k3 only; k4 must be zero", where);
+    cam.model = CameraModel::OpenCv;
+    for (int i = 0; i < 3; ++i) cam.k[size_t(i)] = in.k[i].value_or(0.0);
+    for (int i = 0; i < 2; ++i) cam.p[size_t(i)] = in.p[i].value_or(0.0);
   } else if (anyP || anyK) {
-    throw Error("{}: camera_model {} with non-zero distortion (k1..k4, p1, p2) is not supported; undistort the "
-                "images or use OPENCV_FISHEYE",
-                where, modelName);
+    throw Error("{}: camera_model {} with non-zero distortion (k1..k4, p1, p2) is not supported", where, modelName);
   }
-  if (cam.model != CameraModel::Pinhole) {
+  if (IsFisheye(cam.model)) {
     // 0 = not declared: the camera model then assumes a hemisphere.
     cam.fisheyeFov = in.fov.value_or(0.0);
   }
@@ -391,11 +395,11 @@ Dataset ReadTransforms(const std::string& file) {
   // Fisheye depth is necessarily a distance along the ray (planar z is undefined beyond 90
   // degrees), so the default follows the camera models.
   const bool anyFisheye = std::any_of(d.frames.begin(), d.frames.end(),
-                                      [](const Frame& f) { return f.camera.model != CameraModel::Pinhole; });
+                                      [](const Frame& f) { return IsFisheye(f.camera.model); });
   if (!j.contains("depth_type")) d.depthType = anyFisheye ? DepthType::Euclidean : DepthType::Planar;
   if (d.depthType == DepthType::Planar)
     for (size_t i = 0; i < d.frames.size(); ++i)
-      if (d.frames[i].camera.model != CameraModel::Pinhole)
+      if (IsFisheye(d.frames[i].camera.model))
         throw Error("{}: depth_type 'planar' is not allowed for fisheye cameras (use 'euclidean')",
                     FrameWhere(file, int(i), d.frames[i].filePath));
   return d;
@@ -483,18 +487,22 @@ void WriteIntrinsics(const Camera& c, json& out) {
   out["fl_y"] = c.fy;
   out["cx"] = c.cx;
   out["cy"] = c.cy;
-  if (c.model == CameraModel::Equidistant) {
+  if (c.model == CameraModel::Equidistant || c.model == CameraModel::OpenCv) {
     out["k1"] = c.k[0];
     out["k2"] = c.k[1];
     out["k3"] = c.k[2];
-    out["k4"] = c.k[3];
+    if (c.model == CameraModel::Equidistant) out["k4"] = c.k[3];
   }
-  if (c.model != CameraModel::Pinhole && c.fisheyeFov > 0) out["fisheye_fov"] = c.fisheyeFov;
+  if (c.model == CameraModel::OpenCv) {
+    out["p1"] = c.p[0];
+    out["p2"] = c.p[1];
+  }
+  if (IsFisheye(c.model) && c.fisheyeFov > 0) out["fisheye_fov"] = c.fisheyeFov;
 }
 
 bool SameIntrinsics(const Camera& a, const Camera& b) {
   return a.model == b.model && a.width == b.width && a.height == b.height && a.fx == b.fx && a.fy == b.fy &&
-         a.cx == b.cx && a.cy == b.cy && a.k == b.k && a.fisheyeFov == b.fisheyeFov;
+         a.cx == b.cx && a.cy == b.cy && a.k == b.k && a.p == b.p && a.fisheyeFov == b.fisheyeFov;
 }
 
 // Selected colour channels of an image: R, G, B (or grey) and alpha (-1 when none).
@@ -558,6 +566,16 @@ std::vector<int> Dataset::Split(const std::string& split) const {
   return out;
 }
 
+namespace io_detail {
+void HoldOutEvery(Dataset& d, int every) {
+  d.trainFiles.clear(), d.testFiles.clear();
+  const size_t n = d.frames.size();
+  for (size_t i = 0; i < n; ++i)
+    (every > 0 && i % size_t(every) == 0 && n > 1 ? d.testFiles : d.trainFiles).push_back(d.frames[i].filePath);
+  d.valFiles = d.testFiles;
+}
+}  // namespace io_detail
+
 void DatasetOptions::Validate() const {
   if (downscale < 0) throw Error("--downscale {} must be >= 1 (0: the folder's default)", downscale);
   if (holdoutEvery < -1 || holdoutEvery == 1)
@@ -583,9 +601,11 @@ Dataset ReadDataset(const std::string& path, const DatasetFileChecks& checks, co
       d = ParseLightfield(ReadJsonObject((dir / "lightfield.json").string()), (dir / "lightfield.json").string());
     else if (Exists((dir / "poses_bounds.npy").string()))
       d = ReadLlff(dir.string(), options);
+    else if (IsColmapFolder(dir.string()))
+      d = ReadColmap(dir.string(), options);
     else
       throw Error("cannot read data set '{}': the folder holds no transforms.json, transforms_train.json, "
-                  "lightfield.json or poses_bounds.npy",
+                  "lightfield.json, poses_bounds.npy or COLMAP model (sparse/0/)",
                   path);
   } else {
     const std::string name = fs::path(path).filename().string();
@@ -602,19 +622,14 @@ Dataset ReadDataset(const std::string& path, const DatasetFileChecks& checks, co
     }
   }
   if (d.frames.empty()) throw Error("data set '{}' has no frames", d.sourceFile);
-  if (options.downscale > 1 && d.format != DatasetFormat::Llff)
-    throw Error("{}: --downscale {} is read from LLFF images_N/ folders only; this data set is not LLFF",
+  if (options.downscale > 1 && d.format != DatasetFormat::Llff && d.format != DatasetFormat::Colmap)
+    throw Error("{}: --downscale {} is read from images_N/ folders of LLFF and COLMAP sets only; this data set is neither",
                 d.sourceFile, options.downscale);
   // --holdout-every for a set without an independent test split (none, or the training views
   // themselves, as the add-on's folders have); LLFF applies its rule itself.
   const bool noTest = d.testFiles.empty() || d.testFiles == d.trainFiles;
-  if (options.holdoutEvery > 0 && noTest && d.format != DatasetFormat::Llff) {
-    d.trainFiles.clear(), d.testFiles.clear();
-    for (size_t i = 0; i < d.frames.size(); ++i)
-      (i % size_t(options.holdoutEvery) == 0 && d.frames.size() > 1 ? d.testFiles : d.trainFiles)
-          .push_back(d.frames[i].filePath);
-    d.valFiles = d.testFiles;
-  }
+  if (options.holdoutEvery > 0 && noTest && d.format != DatasetFormat::Llff && d.format != DatasetFormat::Colmap)
+    HoldOutEvery(d, options.holdoutEvery);
   ValidateImages(d, checks);
   return d;
 }

@@ -31,6 +31,10 @@ Mat4d RigidPose(const Mat4d& m, const std::string& where, bool* scaled = nullptr
 /// "FILE frame I ('PATH')" for messages about one frame.
 std::string FrameWhere(const std::string& file, int index, const std::string& filePath);
 
+/// NeRF's and 3DGS's split for sets without one: frames 0, N, 2N, ... (in d.frames order) are
+/// the test split (and val), the others train; N = 0 (or a single frame) keeps all for training.
+void HoldOutEvery(Dataset& d, int every);
+
 /// Parses the IDLab Blender add-on's lightfield.json (already read as `j`) into a data set
 /// rooted at the file's folder; does not touch the images.
 Dataset ParseLightfield(const nlohmann::json& j, const std::string& file);
@@ -45,5 +49,11 @@ NpyArray ReadNpy(const std::string& path);
 
 /// Reads an LLFF folder (llff.cpp); does not read the images' pixels.
 Dataset ReadLlff(const std::string& folder, const DatasetOptions& options);
+
+/// True when the folder holds a COLMAP model (sparse/0/ or sparse/ with cameras.bin or .txt).
+bool IsColmapFolder(const std::string& folder);
+/// Reads a COLMAP folder (colmap.cpp): images/ beside sparse/0/; checks image sizes when the
+/// images are there (always with --downscale); does not read the pixels.
+Dataset ReadColmap(const std::string& folder, const DatasetOptions& options);
 
 }  // namespace smoe::io_detail

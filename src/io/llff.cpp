@@ -107,6 +107,7 @@ NpyArray ReadNpy(const std::string& path) {
     size_t q = p;
     while (q + 1 < shape.size() && std::isdigit(static_cast<unsigned char>(shape[q]))) ++q;
     if (q == p) throw Error("{}: .npy shape {} is malformed", path, shape);
+    if (q - p > 10) throw Error("{}: .npy dimension {} is too large", path, shape.substr(p, q - p));
     const uint64_t d = std::stoull(shape.substr(p, q - p));
     if (d > (uint64_t(1) << 31)) throw Error("{}: .npy dimension {} is too large", path, d);
     a.shape.push_back(int64_t(d));
@@ -155,7 +156,7 @@ Dataset ReadLlff(const std::string& folder, const DatasetOptions& options) {
       const std::string name = e.path().filename().string();
       if (!e.is_directory() || name.rfind("images_", 0) != 0) continue;
       const std::string digits = name.substr(7);
-      if (digits.empty() || !std::all_of(digits.begin(), digits.end(), [](unsigned char c) { return std::isdigit(c); }))
+      if (digits.empty() || digits.size() > 6 || !std::all_of(digits.begin(), digits.end(), [](unsigned char c) { return std::isdigit(c); }))
         continue;
       const int k = std::stoi(digits);
       if (k > 1 && (best == 0 || k < best)) best = k;
@@ -213,12 +214,7 @@ Dataset ReadLlff(const std::string& folder, const DatasetOptions& options) {
     d.frames.push_back(std::move(f));
   }
   // The LLFF rule: every holdoutEvery-th image (from the first) is a test view.
-  const int every = options.holdoutEvery < 0 ? 8 : options.holdoutEvery;
-  for (int64_t i = 0; i < n; ++i) {
-    const std::string& p = d.frames[size_t(i)].filePath;
-    (every > 0 && i % every == 0 && n > 1 ? d.testFiles : d.trainFiles).push_back(p);
-  }
-  d.valFiles = d.testFiles;
+  HoldOutEvery(d, options.holdoutEvery < 0 ? 8 : options.holdoutEvery);
   d.depthType = DepthType::Planar;
   return d;
 }

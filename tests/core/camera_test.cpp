@@ -8,6 +8,7 @@
 
 #include "smoe/core/error.h"
 #include "smoe/core/rng.h"
+#include "test_util.h"
 
 namespace smoe {
 namespace {
@@ -183,6 +184,80 @@ TEST(Camera, RescaledKeepsRays) {
   const auto b = GenerateRay(h, Vec2d(20, 40));
   ASSERT_TRUE(a && b);
   EXPECT_NEAR((a->direction - b->direction).norm(), 0, 1e-12);
+}
+
+}  // namespace
+}  // namespace smoe
+
+namespace smoe {
+namespace {
+
+// OPENCV (Brown-Conrady) as OpenCV's calib3d writes it, in OpenCV camera axes (y down, z ahead).
+Vec2d OpenCvPixel(const Camera& c, const Vec3d& xcv) {
+  const double x = xcv.x() / xcv.z(), y = xcv.y() / xcv.z(), r2 = x * x + y * y;
+  const double radial = 1 + c.k[0] * r2 + c.k[1] * r2 * r2 + c.k[2] * r2 * r2 * r2;
+  const double xd = x * radial + 2 * c.p[0] * x * y + c.p[1] * (r2 + 2 * x * x);
+  const double yd = y * radial + c.p[0] * (r2 + 2 * y * y) + 2 * c.p[1] * x * y;
+  return Vec2d(c.fx * xd + c.cx, c.fy * yd + c.cy);
+}
+
+Camera OpenCvCamera() {
+  Camera c;
+  c.model = CameraModel::OpenCv;
+  c.width = 640, c.height = 480;
+  c.fx = 500, c.fy = 510, c.cx = 322.5, c.cy = 238.0;
+  c.k = {-0.28, 0.09, -0.01, 0};
+  c.p = {0.0012, -0.0007};
+  c.worldFromCamera.topLeftCorner<3, 3>() = Eigen::AngleAxisd(0.4, Vec3d(1, 2, 0.5).normalized()).toRotationMatrix();
+  c.worldFromCamera.topRightCorner<3, 1>() = Vec3d(0.3, -1, 2);
+  return c;
+}
+
+TEST(CameraOpenCv, ProjectsAsOpenCvAndRaysAreItsInverse) {
+  const Camera c = OpenCvCamera();
+  ASSERT_NO_THROW(c.Validate("test"));
+  const Mat3d r = c.worldFromCamera.topLeftCorner<3, 3>();
+  for (int i = 0; i < 200; ++i) {
+    // Points in front of the camera across (and a little beyond) the image.
+    const Vec3d local(0.7 * std::sin(1.3 * i), 0.55 * std::cos(0.7 * i), -1.0 - 0.01 * i);
+    const Vec3d world = c.Center() + r * local;
+    const auto px = Project(c, world);
+    ASSERT_TRUE(px.has_value());
+    const Vec2d want = OpenCvPixel(c, Vec3d(local.x(), -local.y(), -local.z()));
+    EXPECT_NEAR(px->x(), want.x(), 1e-9);
+    EXPECT_NEAR(px->y(), want.y(), 1e-9);
+  }
+  // Every pixel's ray projects back onto the pixel; the row generator gives the same rays.
+  std::vector<Vec3d> dirs(640);
+  std::unique_ptr<bool[]> inside(new bool[640]);
+  for (int y = 0; y < 480; y += 37) {
+    GenerateRowDirections(c, y, 0, 640, dirs.data(), inside.get());
+    for (int x = 0; x < 640; x += 13) {
+      const auto ray = GenerateRay(c, Vec2d(x + 0.5, y + 0.5));
+      ASSERT_TRUE(ray.has_value());
+      ASSERT_TRUE(inside[size_t(x)]);
+      EXPECT_LT((dirs[size_t(x)] - ray->direction).norm(), 1e-12);
+      const auto back = Project(c, ray->origin + 3.0 * ray->direction);
+      ASSERT_TRUE(back.has_value());
+      EXPECT_LT((*back - Vec2d(x + 0.5, y + 0.5)).norm(), 1e-8) << x << "," << y;
+    }
+  }
+  // Rescaling keeps the distortion (it acts on normalised coordinates).
+  const Camera half = Rescaled(c, 320, 240);
+  const Vec3d world = c.Center() + r * Vec3d(0.2, -0.1, -1);
+  EXPECT_LT((*Project(half, world) * 2.0 - *Project(c, world)).norm(), 1e-9);
+}
+
+TEST(CameraOpenCv, NonInvertibleDistortionIsRefused) {
+  Camera c = OpenCvCamera();
+  c.k = {-2.0, 0, 0, 0};  // folds back on itself inside the image
+  EXPECT_NE(test::ErrorOf([&] { c.Validate("cam"); }).find("cannot be inverted"), std::string::npos);
+  c = OpenCvCamera();
+  c.k[3] = 0.1;
+  EXPECT_NE(test::ErrorOf([&] { c.Validate("cam"); }).find("k4"), std::string::npos);
+  Camera pin = OpenCvCamera();
+  pin.model = CameraModel::Pinhole;
+  EXPECT_NE(test::ErrorOf([&] { pin.Validate("cam"); }).find("OPENCV model only"), std::string::npos);
 }
 
 }  // namespace

@@ -41,6 +41,7 @@ void ExpectSameCamera(const Camera& a, const Camera& b, const std::string& what)
   EXPECT_NEAR(a.cx, b.cx, 1e-9);
   EXPECT_NEAR(a.cy, b.cy, 1e-9);
   for (int i = 0; i < 4; ++i) EXPECT_NEAR(a.k[size_t(i)], b.k[size_t(i)], 1e-9);
+  for (int i = 0; i < 2; ++i) EXPECT_NEAR(a.p[size_t(i)], b.p[size_t(i)], 1e-12);
   EXPECT_NEAR(a.fisheyeFov, b.fisheyeFov, 1e-9);
   EXPECT_LT((a.worldFromCamera - b.worldFromCamera).cwiseAbs().maxCoeff(), 1e-9);
 }
@@ -61,7 +62,8 @@ Dataset MakeDataset(CameraModel model, const std::string& root) {
     f.camera.cx = 4.25;
     f.camera.fy = f.camera.fx * 1.01;
     if (model == CameraModel::Equidistant) f.camera.k = {{0.02, -0.003, 0.0004, -0.00002}};
-    if (model != CameraModel::Pinhole) f.camera.fisheyeFov = model == CameraModel::Equidistant ? 3.0 : 2.5;
+    if (model == CameraModel::OpenCv) f.camera.k = {{-0.05, 0.01, -0.001, 0}}, f.camera.p = {{0.0005, -0.0003}};
+    if (IsFisheye(model)) f.camera.fisheyeFov = model == CameraModel::Equidistant ? 3.0 : 2.5;
     f.imagePath = (fs::path(root) / f.filePath).string();
     f.depthPath = (fs::path(root) / fmt::format("depth/{:04d}.exr", i)).string();
     f.objectIdPath = (fs::path(root) / fmt::format("ids/{:04d}.png", i)).string();
@@ -72,7 +74,7 @@ Dataset MakeDataset(CameraModel model, const std::string& root) {
   d.testFiles = {d.frames[1].filePath};
   d.valFiles = d.testFiles;
   d.background = Vec3f(0.25f, 0.5f, 1.0f);
-  d.depthType = model == CameraModel::Pinhole ? DepthType::Planar : DepthType::Euclidean;
+  d.depthType = !IsFisheye(model) ? DepthType::Planar : DepthType::Euclidean;
   d.depthUnit = 0.5;
   d.depthUnitGiven = true;
   d.objects = {"Duck/node2", "floor"};
@@ -136,6 +138,21 @@ TEST(Dataset, TransformsRoundTripPinhole) {
   int nFiles = 0;
   for (const auto& e : fs::directory_iterator(dir)) nFiles += e.is_regular_file();
   EXPECT_EQ(nFiles, 1);
+}
+
+// OPENCV with non-zero distortion (nerfstudio's k1 k2 k3 p1 p2) is read as CameraModel::OpenCv
+// and written back as OPENCV with the same coefficients.
+TEST(Dataset, OpenCvDistortionIsReadAndWritten) {
+  const std::string dir = test::TempDir();
+  const Dataset d = MakeDataset(CameraModel::OpenCv, dir);
+  WriteTransforms(d, dir + "/transforms.json");
+  const Dataset r = ReadDataset(dir, false);
+  ExpectRoundTrip(d, r);
+  EXPECT_EQ(r.frames[0].camera.model, CameraModel::OpenCv);
+  const json j = json::parse(ReadFile(dir + "/transforms.json"));
+  EXPECT_EQ(j["camera_model"], "OPENCV");
+  EXPECT_DOUBLE_EQ(j["p1"].get<double>(), 0.0005);
+  EXPECT_EQ(j["depth_type"], "planar");
 }
 
 TEST(Dataset, TransformsRoundTripFisheye) {
@@ -295,11 +312,12 @@ TEST(Dataset, BadTransformsNameFileAndFrame) {
     EXPECT_CONTAINS(e, "SIMPLE_RADIAL");
   }
   {
+    // OPENCV has radial k1 k2 k3 only (k1..k3, p1, p2 are read: OpenCvDistortionIsReadAndWritten).
     json j = MinimalTransforms();
-    j["k1"] = 0.1;
+    j["k4"] = 0.1;
     const std::string e = ReadError(dir, j);
     EXPECT_CONTAINS(e, "transforms.json");
-    EXPECT_CONTAINS(e, "distortion");
+    EXPECT_CONTAINS(e, "k4");
   }
   {
     json j = MinimalTransforms();

@@ -203,7 +203,7 @@ TEST(Llff, HoldoutEveryAppliesToSetsWithoutASplit) {
   // --downscale needs images_N/ folders, which only LLFF has.
   o = DatasetOptions();
   o.downscale = 2;
-  EXPECT_NE(ErrorOf([&] { ReadDataset(path, false, o); }).find("--downscale 2 is read from LLFF images_N/ folders only"),
+  EXPECT_NE(ErrorOf([&] { ReadDataset(path, false, o); }).find("--downscale 2 is read from images_N/ folders of LLFF and COLMAP sets only"),
             std::string::npos);
 }
 

@@ -12,14 +12,22 @@ namespace smoe {
 
 enum class CameraModel {
   Pinhole,      ///< PINHOLE / OPENCV with zero distortion.
+  /// OPENCV: pinhole with Brown-Conrady distortion (k1 k2 k3 radial, p1 p2 tangential) of the
+  /// normalised image point (x, y) = (X/Z, Y/Z) in OpenCV camera axes: x_d = x (1 + k1 r^2 +
+  /// k2 r^4 + k3 r^6) + 2 p1 x y + p2 (r^2 + 2 x^2), y_d = y (...) + p1 (r^2 + 2 y^2) + 2 p2 x y
+  /// (OpenCV calib3d "Camera Calibration"; COLMAP's OPENCV, RADIAL and SIMPLE_RADIAL).
+  OpenCv,
   Equidistant,  ///< OPENCV_FISHEYE: r = fl * theta_d, theta_d = theta (1 + k1 t^2 + k2 t^4 + k3 t^6 + k4 t^8).
   Equisolid,    ///< FISHEYE_EQUISOLID: r = 2 fl sin(theta / 2).
 };
 
-/// "PINHOLE" / "OPENCV_FISHEYE" / "FISHEYE_EQUISOLID".
+/// "PINHOLE" / "OPENCV" / "OPENCV_FISHEYE" / "FISHEYE_EQUISOLID".
 std::string CameraModelName(CameraModel m);
-/// Inverse of CameraModelName; also accepts "OPENCV" (pinhole). Throws smoe::Error otherwise.
+/// Inverse of CameraModelName, except that "OPENCV" gives Pinhole (a reader that finds non-zero
+/// distortion makes it OpenCv). Throws smoe::Error otherwise.
 CameraModel ParseCameraModel(const std::string& name);
+/// Equidistant and equisolid: an image circle, angles beyond 90 degrees, depth along the ray.
+inline bool IsFisheye(CameraModel m) { return m == CameraModel::Equidistant || m == CameraModel::Equisolid; }
 
 struct Ray {
   Vec3d origin;
@@ -30,7 +38,8 @@ struct Camera {
   CameraModel model = CameraModel::Pinhole;
   int width = 0, height = 0;
   double fx = 0, fy = 0, cx = 0, cy = 0;       ///< Pixels.
-  std::array<double, 4> k{{0, 0, 0, 0}};      ///< Equidistant distortion k1..k4.
+  std::array<double, 4> k{{0, 0, 0, 0}};      ///< Equidistant distortion k1..k4; OpenCv radial k1 k2 k3 (k[3] = 0).
+  std::array<double, 2> p{{0, 0}};            ///< OpenCv tangential distortion p1 p2.
   double fisheyeFov = 0;                      ///< Full field of view of the image circle (radians); fisheye only.
   Mat4d worldFromCamera = Mat4d::Identity();  ///< Camera-to-world, rigid (orthonormal rotation).
 

@@ -1,8 +1,9 @@
 #pragma once
 /// Data sets (PIPELINE.md "Data sets"): our transforms.json, nerfstudio transforms.json,
 /// NeRF-synthetic (transforms_{train,val,test}.json), the IDLab Blender add-on's lightfield.json
-/// + EXR, and LLFF folders (poses_bounds.npy + images/ or images_N/, src/io/llff.cpp). A RIG.json
-/// is a data set whose images do not exist yet.
+/// + EXR, LLFF folders (poses_bounds.npy + images/ or images_N/, src/io/llff.cpp) and COLMAP
+/// folders (images/ + sparse/0/, src/io/colmap.cpp). A RIG.json is a data set whose images do
+/// not exist yet. Paths inside a data set are read as written, also outside its folder.
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -15,7 +16,7 @@
 namespace smoe {
 
 enum class DepthType { Planar, Euclidean };
-enum class DatasetFormat { Transforms, NerfSynthetic, Lightfield, Llff };
+enum class DatasetFormat { Transforms, NerfSynthetic, Lightfield, Llff, Colmap };
 
 struct Frame {
   std::string filePath;        ///< As written in the data set (relative), e.g. "images/0007.png"; for
@@ -42,6 +43,7 @@ struct Dataset {
   std::vector<std::string> objects;  ///< Object-ID name table (ID i names objects[i]).
   std::string scene;                 ///< Path of the glTF it was rendered from ("" when unknown).
   nlohmann::json rig;                ///< Rig parameters (null when unknown).
+  std::vector<Vec3f> sparsePoints;   ///< Structure-from-motion points (COLMAP points3D), world space.
 
   /// Frames of a split: "train", "val", "test" or "all". A lightfield.json folder holds one
   /// split (every value selects all frames) unless --holdout-every made one. Throws
@@ -51,11 +53,11 @@ struct Dataset {
 
 /// How a data set is read (the commands' --downscale and --holdout-every).
 struct DatasetOptions {
-  int downscale = 0;      ///< LLFF: read images_N/ and masks_N/ (0: images/ when present, else the
-                          ///< smallest images_N/; 1: images/).
+  int downscale = 0;      ///< LLFF, COLMAP: read images_N/ and masks_N/ (0: images/ when present,
+                          ///< else, for LLFF, the smallest images_N/; 1: images/).
   /// A set without a test split gets one: frames 0, N, 2N, ... (in the data set's order) become
-  /// the test split (and val), the others train. -1: the format's rule (8 for LLFF, NeRF's and
-  /// 3DGS's; none otherwise); 0: none.
+  /// the test split (and val), the others train. -1: the format's rule (8 for LLFF and COLMAP,
+  /// NeRF's and 3DGS's; none otherwise); 0: none.
   int holdoutEvery = -1;
   void Validate() const;  ///< Throws smoe::Error naming the flag.
 };
