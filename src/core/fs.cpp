@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "smoe/core/error.h"
+#include "smoe/core/interrupt.h"
 
 namespace smoe {
 namespace fs = std::filesystem;
@@ -75,6 +76,15 @@ void BuildFolderAtomically(const std::string& path, const std::string& what,
   MakeDirectories(tmp.string());
   try {
     build(tmp.string());
+  } catch (const Interrupted&) {
+    fs::remove_all(tmp, ec);
+    throw;
+  } catch (const Error& e) {
+    // Messages name the output as the user gave it, not the hidden folder it was built in.
+    fs::remove_all(tmp, ec);
+    std::string msg = e.what();
+    for (size_t at; (at = msg.find(tmp.string())) != std::string::npos;) msg.replace(at, tmp.string().size(), target.string());
+    throw Error(msg);
   } catch (...) {
     fs::remove_all(tmp, ec);
     throw;

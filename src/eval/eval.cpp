@@ -2,6 +2,7 @@
 #include "smoe/eval/eval.h"
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <set>
 #include <nlohmann/json.hpp>
@@ -132,8 +133,16 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
       throw Error("{}: {}x{} but the reference {} is {}x{}", path, info.width, info.height, fr.imagePath,
                   fr.camera.width, fr.camera.height);
   }
-  MakeDirectories(out);
   EvalResult r;
+  // Into a fresh folder swapped in whole at the end (as RENDERS are): a failed or interrupted
+  // eval leaves the previous EVAL as it was, never error images of one run beside the summary of
+  // another.
+  const auto ours = [](const std::string& name, bool folder) {
+    const auto ends = [&](const char* t) { return name.size() >= std::strlen(t) && name.compare(name.size() - std::strlen(t), std::string::npos, t) == 0; };
+    return !folder && (name[0] == '.' || ends("-error.png") || name == "contact-sheet.png" || name == "eval.json" ||
+                       name == "eval.md");
+  };
+  BuildFolderAtomically(out, "EVAL", ours, [&](const std::string& dir) {
   r.split = p.split, r.dataset = datasetPath, r.renders = renders, r.out = out;
   r.render = ReadRenderInfo(renders);
   r.views.resize(frames.size());
@@ -187,7 +196,7 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
     v.hasFg = !fg.empty();
     if (v.hasFg) v.psnrFg = Psnr(a.data(), b.data(), w, h, fg.data());
     heats[i] = ErrorHeatMap(a.data(), b.data(), w, h);
-    WritePng8((fs::path(out) / (fr.name + "-error.png")).string(), w, h, 3, heats[i]);
+    WritePng8((fs::path(dir) / (fr.name + "-error.png")).string(), w, h, 3, heats[i]);
     gts[i] = std::move(a);
     rds[i] = std::move(b);
     progress.Add();
@@ -220,7 +229,7 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
     Blit(rds[i], c.width, c.height, sheet, sheetW, tw, static_cast<int>(y), tw, th[i]);
     Blit(heats[i], c.width, c.height, sheet, sheetW, 2 * tw, static_cast<int>(y), tw, th[i]);
   }
-  WritePng8((fs::path(out) / "contact-sheet.png").string(), sheetW, sheetH, 3, sheet);
+  WritePng8((fs::path(dir) / "contact-sheet.png").string(), sheetW, sheetH, 3, sheet);
   nlohmann::json j;
   j["split"] = r.split, j["dataset"] = r.dataset, j["renders"] = r.renders;
   j["mean"] = {{"psnr", r.psnr}, {"ssim", r.ssim}};
@@ -239,8 +248,9 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
     if (v.hasFg && std::isfinite(v.psnrFg)) jv["psnr_fg"] = v.psnrFg;
     j["views"].push_back(jv);
   }
-  WriteFileAtomically((fs::path(out) / "eval.json").string(), j.dump(2) + "\n");
-  WriteFileAtomically((fs::path(out) / "eval.md").string(), EvalMarkdown(r));
+  WriteFileAtomically((fs::path(dir) / "eval.json").string(), j.dump(2) + "\n");
+  WriteFileAtomically((fs::path(dir) / "eval.md").string(), EvalMarkdown(r));
+  });
   return r;
 }
 

@@ -41,7 +41,7 @@ TEST(MainCli, SigintStopsARunCleanly) {
 
 // Past a file-size limit (ulimit -f, in KiB) every writer fails with a message and status 1,
 // never SIGXFSZ (status 153, no word), and leaves neither the final file nor a temporary one:
-// every writer (scene export, capture, proxy, rig, preprocess, fit, render).
+// every writer (scene export, capture, proxy, rig, preprocess, fit, render, eval).
 TEST(MainCli, FileSizeLimitIsAnErrorLikeAFullDisk) {
   const std::string dir = test::TempDir();
   const std::string s = test::SmoeBinary();
@@ -51,6 +51,11 @@ TEST(MainCli, FileSizeLimitIsAnErrorLikeAFullDisk) {
   ASSERT_EQ(test::Run(s + " proxy tiny --ratio 0.5 --out " + dir + "/proxy.glb", &log), 0) << log;
   ASSERT_EQ(test::Run(s + " preprocess " + dir + "/ds --proxy " + dir + "/proxy.glb --out " + dir + "/s0", &log), 0) << log;
   ASSERT_EQ(test::Run(s + " fit " + dir + "/s0 --kernels 16 --max-iters 2 --final-iters 0 --out " + dir + "/m0.smoe", &log), 0)
+      << log;
+  ASSERT_EQ(test::Run(s + " render " + dir + "/m0.smoe --proxy " + dir + "/proxy.glb --dataset " + dir +
+                          "/ds --split train --out " + dir + "/r0",
+                      &log),
+            0)
       << log;
   struct Case {
     std::string command, output;
@@ -66,6 +71,7 @@ TEST(MainCli, FileSizeLimitIsAnErrorLikeAFullDisk) {
            {" fit " + dir + "/s0 --kernels 16 --max-iters 2 --final-iters 0 --out " + dir + "/m.smoe", dir + "/m.smoe", 1},
            {" render " + dir + "/m0.smoe --proxy " + dir + "/proxy.glb --dataset " + dir + "/ds --split train --out " + dir + "/r",
             dir + "/r", 1},
+           {" eval " + dir + "/r0 --dataset " + dir + "/ds --split train --out " + dir + "/ev", dir + "/ev", 1},
        }) {
     const int status = test::Run("ulimit -f " + std::to_string(c.kib) + " && " + s + c.command, &log);
     EXPECT_EQ(status, 1) << c.command << ": " << log;
