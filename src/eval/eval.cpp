@@ -138,68 +138,71 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
   // eval leaves the previous EVAL as it was, never error images of one run beside the summary of
   // another.
   const auto ours = [](const std::string& name, bool folder) {
-    const auto ends = [&](const char* t) { return name.size() >= std::strlen(t) && name.compare(name.size() - std::strlen(t), std::string::npos, t) == 0; };
+    const auto ends = [&](const char* t) {
+      const size_t n = std::strlen(t);
+      return name.size() >= n && name.compare(name.size() - n, n, t) == 0;
+    };
     return !folder && (name[0] == '.' || ends("-error.png") || name == "contact-sheet.png" || name == "eval.json" ||
                        name == "eval.md");
   };
   BuildFolderAtomically(out, "EVAL", ours, [&](const std::string& dir) {
-  r.split = p.split, r.dataset = datasetPath, r.renders = renders, r.out = out;
-  r.render = ReadRenderInfo(renders);
-  r.views.resize(frames.size());
-  std::vector<std::vector<uint8_t>> gts(frames.size()), rds(frames.size()), heats(frames.size());
-  Progress progress("eval", static_cast<int64_t>(frames.size()));
-  // One item per view; an error (or Ctrl-C, which Progress::Add raises) keeps its type.
-  ParallelForEach(static_cast<int64_t>(frames.size()), [&](int64_t i) {
-    const Frame& fr = ds.frames[frames[i]];
-    const FrameImages gt = LoadFrame(ds, frames[i], !fr.depthPath.empty(), !fr.objectIdPath.empty(), !fr.maskPath.empty());
-    const int w = gt.width, h = gt.height;
-    const ImageF ren = ReadImage((fs::path(renders) / (fr.name + ".png")).string());
-    if (ren.width != w || ren.height != h || ren.channels < 3)
-      throw Error("{}/{}.png: {}x{} with {} channels, the reference is {}x{} RGB", renders, fr.name, ren.width,
-                  ren.height, ren.channels, w, h);
-    std::vector<uint8_t> a = ToBytes(gt.rgb), b(static_cast<size_t>(w) * h * 3);
-    for (int64_t px = 0; px < int64_t(w) * h; ++px)
-      for (int c = 0; c < 3; ++c) b[3 * px + c] = ToByte(ren.pixels[px * ren.channels + c]);
-    // Ground-truth foreground: object IDs, else depth, else the foreground mask (a real
-    // capture's), else the image's alpha.
-    std::vector<uint8_t> fg;
-    if (!gt.objectIds.empty()) {
-      fg.resize(gt.objectIds.size());
-      for (size_t k = 0; k < fg.size(); ++k) fg[k] = gt.objectIds[k] > 0;
-    } else if (!gt.depthMeters.empty()) {
-      fg.resize(gt.depthMeters.size());
-      for (size_t k = 0; k < fg.size(); ++k) fg[k] = gt.depthMeters[k] > 0 && gt.depthMeters[k] < 1e9f;
-    } else if (!gt.mask.empty()) {
-      fg = gt.mask;
-    } else {
-      const ImageF raw = ReadImage(fr.imagePath);
-      if (raw.channels == 4) {
-        fg.resize(static_cast<size_t>(w) * h);
-        for (size_t k = 0; k < fg.size(); ++k) fg[k] = raw.pixels[4 * k + 3] > 0;
+    r.split = p.split, r.dataset = datasetPath, r.renders = renders, r.out = out;
+    r.render = ReadRenderInfo(renders);
+    r.views.resize(frames.size());
+    std::vector<std::vector<uint8_t>> gts(frames.size()), rds(frames.size()), heats(frames.size());
+    Progress progress("eval", static_cast<int64_t>(frames.size()));
+    // One item per view; an error (or Ctrl-C, which Progress::Add raises) keeps its type.
+    ParallelForEach(static_cast<int64_t>(frames.size()), [&](int64_t i) {
+      const Frame& fr = ds.frames[frames[i]];
+      const FrameImages gt = LoadFrame(ds, frames[i], !fr.depthPath.empty(), !fr.objectIdPath.empty(), !fr.maskPath.empty());
+      const int w = gt.width, h = gt.height;
+      const ImageF ren = ReadImage((fs::path(renders) / (fr.name + ".png")).string());
+      if (ren.width != w || ren.height != h || ren.channels < 3)
+        throw Error("{}/{}.png: {}x{} with {} channels, the reference is {}x{} RGB", renders, fr.name, ren.width,
+                    ren.height, ren.channels, w, h);
+      std::vector<uint8_t> a = ToBytes(gt.rgb), b(static_cast<size_t>(w) * h * 3);
+      for (int64_t px = 0; px < int64_t(w) * h; ++px)
+        for (int c = 0; c < 3; ++c) b[3 * px + c] = ToByte(ren.pixels[px * ren.channels + c]);
+      // Ground-truth foreground: object IDs, else depth, else the foreground mask (a real
+      // capture's), else the image's alpha.
+      std::vector<uint8_t> fg;
+      if (!gt.objectIds.empty()) {
+        fg.resize(gt.objectIds.size());
+        for (size_t k = 0; k < fg.size(); ++k) fg[k] = gt.objectIds[k] > 0;
+      } else if (!gt.depthMeters.empty()) {
+        fg.resize(gt.depthMeters.size());
+        for (size_t k = 0; k < fg.size(); ++k) fg[k] = gt.depthMeters[k] > 0 && gt.depthMeters[k] < 1e9f;
+      } else if (!gt.mask.empty()) {
+        fg = gt.mask;
+      } else {
+        const ImageF raw = ReadImage(fr.imagePath);
+        if (raw.channels == 4) {
+          fg.resize(static_cast<size_t>(w) * h);
+          for (size_t k = 0; k < fg.size(); ++k) fg[k] = raw.pixels[4 * k + 3] > 0;
+        }
       }
-    }
-    // Pixels outside a fisheye's image circle are outside the image (PIPELINE.md): no metric
-    // counts them. A pinhole camera sees every pixel (no mask).
-    std::vector<uint8_t> valid;
-    if (fr.camera.model != CameraModel::Pinhole) {
-      valid.resize(static_cast<size_t>(w) * h);
-      for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x)
-          valid[size_t(y) * size_t(w) + size_t(x)] = GenerateRay(fr.camera, Vec2d(x + 0.5, y + 0.5)).has_value();
-      for (size_t k = 0; k < fg.size(); ++k) fg[k] = fg[k] && valid[k];
-    }
-    const uint8_t* mask = valid.empty() ? nullptr : valid.data();
-    ViewMetrics& v = r.views[i];
-    v.name = fr.name;
-    v.psnr = Psnr(a.data(), b.data(), w, h, mask);
-    v.ssim = Ssim(a.data(), b.data(), w, h, mask);
-    v.hasFg = !fg.empty();
-    if (v.hasFg) v.psnrFg = Psnr(a.data(), b.data(), w, h, fg.data());
-    heats[i] = ErrorHeatMap(a.data(), b.data(), w, h);
-    WritePng8((fs::path(dir) / (fr.name + "-error.png")).string(), w, h, 3, heats[i]);
-    gts[i] = std::move(a);
-    rds[i] = std::move(b);
-    progress.Add();
+      // Pixels outside a fisheye's image circle are outside the image (PIPELINE.md): no metric
+      // counts them. A pinhole camera sees every pixel (no mask).
+      std::vector<uint8_t> valid;
+      if (fr.camera.model != CameraModel::Pinhole) {
+        valid.resize(static_cast<size_t>(w) * h);
+        for (int y = 0; y < h; ++y)
+          for (int x = 0; x < w; ++x)
+            valid[size_t(y) * size_t(w) + size_t(x)] = GenerateRay(fr.camera, Vec2d(x + 0.5, y + 0.5)).has_value();
+        for (size_t k = 0; k < fg.size(); ++k) fg[k] = fg[k] && valid[k];
+      }
+      const uint8_t* mask = valid.empty() ? nullptr : valid.data();
+      ViewMetrics& v = r.views[i];
+      v.name = fr.name;
+      v.psnr = Psnr(a.data(), b.data(), w, h, mask);
+      v.ssim = Ssim(a.data(), b.data(), w, h, mask);
+      v.hasFg = !fg.empty();
+      if (v.hasFg) v.psnrFg = Psnr(a.data(), b.data(), w, h, fg.data());
+      heats[i] = ErrorHeatMap(a.data(), b.data(), w, h);
+      WritePng8((fs::path(dir) / (fr.name + "-error.png")).string(), w, h, 3, heats[i]);
+      gts[i] = std::move(a);
+      rds[i] = std::move(b);
+      progress.Add();
   });
   progress.Done();
   r.hasFg = true;
