@@ -107,10 +107,11 @@ set_source_files_properties(${CMAKE_SOURCE_DIR}/src/model/regression.cpp PROPERT
 smoe_stage(fit DEPS smoe_model smoe_preprocess smoe_core)
 smoe_stage(render DEPS smoe_model smoe_preprocess smoe_scene smoe_io smoe_core)
 smoe_stage(eval DEPS smoe_io smoe_core)
+smoe_stage(export DEPS smoe_model smoe_preprocess smoe_core)
 
 file(GLOB cli_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/cli/*.cpp)
 add_executable(smoe ${cli_srcs})
-target_link_libraries(smoe PRIVATE smoe_eval smoe_render smoe_fit smoe_model smoe_preprocess smoe_capture smoe_scene smoe_io smoe_core CLI11::CLI11)
+target_link_libraries(smoe PRIVATE smoe_export smoe_eval smoe_render smoe_fit smoe_model smoe_preprocess smoe_capture smoe_scene smoe_io smoe_core CLI11::CLI11)
 add_dependencies(smoe smoe_oiio)
 
 if(SMOE_BUILD_TESTS)
@@ -125,12 +126,12 @@ if(SMOE_BUILD_TESTS)
     message(STATUS "smoe: SMOE_ASSETS_DIR (${SMOE_ASSETS_DIR}) not found: the asset tests are NOT registered")
   endif()
   # One test executable per stage folder under tests/.
-  foreach(stage core io scene capture preprocess model fit render eval cli)
+  foreach(stage core io scene capture preprocess model fit render eval export cli)
     file(GLOB tsrcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/${stage}/*_test.cpp)
     if(tsrcs)
       add_executable(smoe_${stage}_tests ${tsrcs} ${CMAKE_SOURCE_DIR}/tests/test_util.cpp)
       target_include_directories(smoe_${stage}_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests)
-      target_link_libraries(smoe_${stage}_tests PRIVATE smoe_eval smoe_render smoe_fit smoe_model smoe_preprocess smoe_capture smoe_scene smoe_io smoe_core GTest::gtest GTest::gtest_main)
+      target_link_libraries(smoe_${stage}_tests PRIVATE smoe_export smoe_eval smoe_render smoe_fit smoe_model smoe_preprocess smoe_capture smoe_scene smoe_io smoe_core GTest::gtest GTest::gtest_main)
       target_compile_definitions(smoe_${stage}_tests PRIVATE
         SMOE_ASSETS_DIR="${SMOE_ASSETS_DIR}" SMOE_HAVE_ASSETS=${SMOE_HAVE_ASSETS}
         SMOE_SOURCE_DIR="${CMAKE_SOURCE_DIR}" SMOE_BINARY="$<TARGET_FILE:smoe>")

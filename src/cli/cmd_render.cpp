@@ -19,6 +19,7 @@
 #include "smoe/core/progress.h"
 #include "smoe/io/dataset.h"
 #include "smoe/io/image.h"
+#include "smoe/io/video.h"
 #include "smoe/model/model_io.h"
 #include "smoe/render/points.h"
 #include "smoe/render/smoe_render.h"
@@ -133,20 +134,19 @@ void RenderSmoeViews(const Model& model, const std::vector<std::pair<std::string
     fmt::print("  {} pixels needed every kernel of their object (the culling bound did not hold)\n", total.exactPoints);
 }
 
-// --video: RENDERS.mp4 beside the (complete) RENDERS folder, when ffmpeg is installed.
-void EncodeVideo() {
-  const std::string mp4 = fs::path(o.out).lexically_normal().string();
-  const std::string out = (mp4.back() == '/' ? mp4.substr(0, mp4.size() - 1) : mp4) + ".mp4";
-  if (std::system("command -v ffmpeg >/dev/null 2>&1") != 0) {
-    fmt::print("  ffmpeg is not installed: frames are in {}; encode them with\n"
-               "  ffmpeg -framerate 30 -pattern_type glob -i '{}/*.png' -pix_fmt yuv420p {}\n", o.out, o.out, out);
-  } else {
-    const std::string cmd = fmt::format("ffmpeg -y -loglevel error -framerate 30 -pattern_type glob -i '{}/*.png' "
-                                        "-pix_fmt yuv420p -vf 'pad=ceil(iw/2)*2:ceil(ih/2)*2' '{}.tmp.mp4' && mv '{}.tmp.mp4' '{}'",
-                                        o.out, out, out, out);
-    if (std::system(cmd.c_str()) != 0) throw Error("ffmpeg failed to encode {}", out);
-    fmt::print("  video: {}\n", out);
+// --video: RENDERS.mp4 beside the (complete) RENDERS folder, the views in camera order.
+void EncodeVideo(const std::vector<std::pair<std::string, Camera>>& views) {
+  std::string folder = fs::path(o.out).lexically_normal().string();
+  while (folder.size() > 1 && folder.back() == '/') folder.pop_back();
+  const std::string mp4 = folder + ".mp4";
+  if (!HaveFfmpeg()) {
+    fmt::print("  ffmpeg is not installed (scripts/install-deps.sh installs it): the frames are in {}\n", o.out);
+    return;
   }
+  std::vector<std::string> frames;
+  for (const auto& [name, cam] : views) frames.push_back((fs::path(folder) / (name + ".png")).string());
+  EncodeMp4(frames, mp4);
+  fmt::print("  video: {} ({} frames at 30 per second, H.264)\n", mp4, frames.size());
 }
 
 // Renders the ULR / nearest-view baselines from the training views (same proxy and cameras).
@@ -472,7 +472,7 @@ void AddRenderCommand(CLI::App& app) {
       }
       o.out = out;
     });
-    if (o.video) EncodeVideo();
+    if (o.video) EncodeVideo(views);
   });
 }
 

@@ -14,6 +14,7 @@ void AddPreprocessCommand(CLI::App& app);
 void AddFitCommand(CLI::App& app);
 void AddRenderCommand(CLI::App& app);
 void AddEvalCommand(CLI::App& app);
+void AddExportCommand(CLI::App& app);
 void AddInfoCommand(CLI::App& app);
 void AddDemoCommand(CLI::App& app);
 /// smoe info MODEL.smoe (src/cli/info_model.cpp).

@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   smoe::cli::AddFitCommand(app);
   smoe::cli::AddRenderCommand(app);
   smoe::cli::AddEvalCommand(app);
+  smoe::cli::AddExportCommand(app);
   smoe::cli::AddInfoCommand(app);
   smoe::cli::AddDemoCommand(app);
   try {

@@ -44,6 +44,7 @@ std::vector<double> LinearTicks(double lo, double hi) {
 }  // namespace
 
 std::string RendersLabel(const EvalResult& r) {
+  if (!r.label.empty()) return r.label;
   std::string s = fs::path(r.renders).lexically_normal().string();
   while (s.size() > 1 && s.back() == '/') s.pop_back();
   return fs::path(s).filename().string();
@@ -60,7 +61,7 @@ std::vector<std::vector<std::string>> ComparisonCells(const std::vector<EvalResu
     if (ri.jpegQuality > 0) method += fmt::format(" (JPEG q{})", ri.jpegQuality);
     rows.push_back({RendersLabel(r), method, sized ? ri.what : "-", sized ? std::to_string(ri.bytes) : "-",
                     sized ? Num(ri.bitsPerPixel, 3) : "-", Num(r.psnr, 2), r.hasFg ? Num(r.psnrFg, 2) : "-", Num(r.ssim, 4),
-                    ri.present ? fmt::format("{:.1f} ({}x{}, {} threads)", ri.frameMs, ri.width, ri.height, ri.threads) : "-"});
+                    ri.present && ri.width > 0 ? fmt::format("{:.1f} ({}x{}, {} threads)", ri.frameMs, ri.width, ri.height, ri.threads) : "-"});
   }
   return rows;
 }

@@ -1,6 +1,7 @@
 // smoe eval: per-view PSNR (all pixels and ground-truth foreground) and SSIM, heat maps, contact sheet.
 #include "smoe/eval/eval.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -78,6 +79,57 @@ void EvalParams::Validate() const {
   if (split != "train" && split != "val" && split != "test" && split != "all")
     throw Error("--split '{}' must be train, val, test or all", split);
   if (thumbnail < 16 || thumbnail > 4096) throw Error("contact-sheet cell width {} must be in [16, 4096]", thumbnail);
+  if (match != "stem" && match != "order") throw Error("--match '{}' must be stem or order", match);
+  if (sizeBytes < 0) throw Error("--size-bytes must be >= 0 (0 = from RENDERS/timing.json), got {}", sizeBytes);
+  for (char c : label)
+    if (static_cast<unsigned char>(c) < 0x20 || c == '|')
+      throw Error("--label '{}' must not hold control characters or '|' (it becomes a table cell)", label);
+}
+
+namespace {
+bool IsImageName(const std::string& name) {
+  const std::string ext = LowerExtension(name);
+  return ext == ".png" || ext == ".jpg" || ext == ".jpeg";
+}
+// Natural order: runs of digits compare by value (then by length, so "02" and "2" stay apart),
+// everything else byte by byte.
+bool NaturalLess(const std::string& a, const std::string& b) {
+  size_t i = 0, j = 0;
+  const auto digit = [](char c) { return c >= '0' && c <= '9'; };
+  while (i < a.size() && j < b.size()) {
+    if (digit(a[i]) && digit(b[j])) {
+      size_t i2 = i, j2 = j;
+      while (i2 < a.size() && digit(a[i2])) ++i2;
+      while (j2 < b.size() && digit(b[j2])) ++j2;
+      size_t za = i, zb = j;  // skip leading zeros for the value comparison
+      while (za + 1 < i2 && a[za] == '0') ++za;
+      while (zb + 1 < j2 && b[zb] == '0') ++zb;
+      if (i2 - za != j2 - zb) return i2 - za < j2 - zb;
+      const int c = a.compare(za, i2 - za, b, zb, j2 - zb);
+      if (c != 0) return c < 0;
+      if (i2 - i != j2 - j) return i2 - i < j2 - j;
+      i = i2, j = j2;
+    } else {
+      if (a[i] != b[j]) return static_cast<unsigned char>(a[i]) < static_cast<unsigned char>(b[j]);
+      ++i, ++j;
+    }
+  }
+  return a.size() - i < b.size() - j;
+}
+}  // namespace
+
+std::vector<std::string> RenderImagesInOrder(const std::string& folder) {
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(folder)) {
+    const std::string name = e.path().filename().string();
+    const bool ours = name.size() >= 10 && name.compare(name.size() - 10, 10, "-error.png") == 0;
+    if (!e.is_regular_file() || name[0] == '.' || ours || name == "contact-sheet.png" || !IsImageName(name)) continue;
+    names.push_back(name);
+  }
+  std::sort(names.begin(), names.end(), NaturalLess);
+  std::vector<std::string> paths;
+  for (const std::string& n : names) paths.push_back((fs::path(folder) / n).string());
+  return paths;
 }
 
 std::string EvalMarkdown(const EvalResult& r) {
@@ -90,11 +142,12 @@ std::string EvalMarkdown(const EvalResult& r) {
                : fmt::format("| **mean** | **{}** | **{:.4f}** |\n", Fmt(r.psnr), r.ssim);
   const RenderInfo& ri = r.render;
   if (ri.present && ri.bytes > 0)
-    s += fmt::format("\nMethod {}: {} {} bytes, {:.3f} bits per training pixel ({} training pixels){}; {:.1f} ms per "
-                     "frame at {}x{}, {} threads.\n",
-                     ri.method, ri.what, ri.bytes, ri.bitsPerPixel, ri.trainingPixels,
-                     ri.proxyBytes > 0 ? fmt::format(", plus the proxy's {} bytes", ri.proxyBytes) : "", ri.frameMs,
-                     ri.width, ri.height, ri.threads);
+    s += fmt::format("\nMethod {}: {} {} bytes, {:.3f} bits per training pixel ({} training pixels){}{}.\n", ri.method,
+                     ri.what, ri.bytes, ri.bitsPerPixel, ri.trainingPixels,
+                     ri.proxyBytes > 0 ? fmt::format(", plus the proxy's {} bytes", ri.proxyBytes) : "",
+                     ri.width > 0 ? fmt::format("; {:.1f} ms per frame at {}x{}, {} threads", ri.frameMs, ri.width,
+                                                ri.height, ri.threads)
+                                  : "");
   return s;
 }
 
@@ -123,11 +176,29 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
            "holds out every N-th view)",
            datasetPath, seen, frames.size(), p.split);
   }
-  // Check every render before computing anything.
-  for (int f : frames) {
-    const Frame& fr = ds.frames[f];
-    const std::string path = (fs::path(renders) / (fr.name + ".png")).string();
-    if (!fs::exists(path)) throw Error("{}: no render of view '{}' (expected {})", renders, fr.name, path);
+  // Pair renders with views (EvalParams::match), then check every render before computing anything.
+  std::vector<std::string> renderPaths;
+  if (p.match == "order") {
+    renderPaths = RenderImagesInOrder(renders);
+    if (renderPaths.size() != frames.size())
+      throw Error("{}: {} images but the {} split of {} has {} views (--match order pairs them one to one)", renders,
+                  renderPaths.size(), p.split, datasetPath, frames.size());
+  } else {
+    for (int f : frames) {
+      const Frame& fr = ds.frames[f];
+      std::string path = (fs::path(renders) / (fr.name + ".png")).string();
+      for (const char* ext : {".jpg", ".jpeg"})
+        if (!fs::exists(path) && fs::exists(fs::path(renders) / (fr.name + ext)))
+          path = (fs::path(renders) / (fr.name + ext)).string();
+      if (!fs::exists(path))
+        throw Error("{}: no render of view '{}' (expected {}; renders named otherwise, like 00000.png, pair with "
+                    "--match order)", renders, fr.name, path);
+      renderPaths.push_back(path);
+    }
+  }
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const Frame& fr = ds.frames[frames[i]];
+    const std::string& path = renderPaths[i];
     const ImageInfo info = ReadImageInfo(path);
     if (info.width != fr.camera.width || info.height != fr.camera.height)
       throw Error("{}: {}x{} but the reference {} is {}x{}", path, info.width, info.height, fr.imagePath,
@@ -147,7 +218,21 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
   };
   BuildFolderAtomically(out, "EVAL", ours, [&](const std::string& dir) {
     r.split = p.split, r.dataset = datasetPath, r.renders = renders, r.out = out;
+    r.label = p.label;
     r.render = ReadRenderInfo(renders);
+    if (p.sizeBytes > 0) {
+      // Another tool's renders: the size the user gives, per training pixel of this data set.
+      RenderInfo& ri = r.render;
+      if (!ri.present) ri.method = p.label.empty() ? "external" : p.label;
+      ri.present = true;
+      ri.what = "given by --size-bytes";
+      ri.bytes = p.sizeBytes;
+      ri.proxyBytes = 0;
+      ri.trainingPixels = 0;
+      for (int f : ds.Split("train"))
+        ri.trainingPixels += int64_t(ds.frames[size_t(f)].camera.width) * ds.frames[size_t(f)].camera.height;
+      ri.bitsPerPixel = ri.trainingPixels > 0 ? 8.0 * double(ri.bytes) / double(ri.trainingPixels) : 0.0;
+    }
     r.views.resize(frames.size());
     std::vector<std::vector<uint8_t>> gts(frames.size()), rds(frames.size()), heats(frames.size());
     Progress progress("eval", static_cast<int64_t>(frames.size()));
@@ -156,9 +241,9 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
       const Frame& fr = ds.frames[frames[i]];
       const FrameImages gt = LoadFrame(ds, frames[i], !fr.depthPath.empty(), !fr.objectIdPath.empty(), !fr.maskPath.empty());
       const int w = gt.width, h = gt.height;
-      const ImageF ren = ReadImage((fs::path(renders) / (fr.name + ".png")).string());
+      const ImageF ren = ReadImage(renderPaths[size_t(i)]);
       if (ren.width != w || ren.height != h || ren.channels < 3)
-        throw Error("{}/{}.png: {}x{} with {} channels, the reference is {}x{} RGB", renders, fr.name, ren.width,
+        throw Error("{}: {}x{} with {} channels, the reference is {}x{} RGB", renderPaths[size_t(i)], ren.width,
                     ren.height, ren.channels, w, h);
       std::vector<uint8_t> a = ToBytes(gt.rgb), b(static_cast<size_t>(w) * h * 3);
       for (int64_t px = 0; px < int64_t(w) * h; ++px)
@@ -234,7 +319,8 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
   }
   WritePng8((fs::path(dir) / "contact-sheet.png").string(), sheetW, sheetH, 3, sheet);
   nlohmann::json j;
-  j["split"] = r.split, j["dataset"] = r.dataset, j["renders"] = r.renders;
+  j["split"] = r.split, j["dataset"] = r.dataset, j["renders"] = r.renders, j["match"] = p.match;
+  if (!r.label.empty()) j["label"] = r.label;
   j["mean"] = {{"psnr", r.psnr}, {"ssim", r.ssim}};
   if (r.hasFg) j["mean"]["psnr_fg"] = r.psnrFg;
   if (r.render.present) {
@@ -247,7 +333,8 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
   }
   j["views"] = nlohmann::json::array();
   for (const auto& v : r.views) {
-    nlohmann::json jv = {{"name", v.name}, {"psnr", v.psnr}, {"ssim", v.ssim}};
+    nlohmann::json jv = {{"name", v.name}, {"render", fs::path(renderPaths[size_t(&v - r.views.data())]).filename().string()},
+                         {"psnr", v.psnr}, {"ssim", v.ssim}};
     if (v.hasFg && std::isfinite(v.psnrFg)) jv["psnr_fg"] = v.psnrFg;
     j["views"].push_back(jv);
   }

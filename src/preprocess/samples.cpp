@@ -740,6 +740,7 @@ Block ReadBlock(const std::string& folder, const SamplesIndex& index, int block,
   Block out;
   out.objectId = info.objectId;
   out.bounds = info.bounds;
+  out.validation = info.validation;
   DecodeChecked(buf.data(), n, rb, 0, fmt::format("{}: block {}", fp, block), out.samples);
   for (const Sample& s : out.samples) out.paddingCount += s.repeat ? 1 : 0;
   if (full && out.paddingCount != info.paddingCount)

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "smoe/core/fs.h"
+#include "smoe/eval/eval.h"
 #include "smoe/io/dataset.h"
 #include "smoe/io/image.h"
 #include "test_util.h"
@@ -138,6 +139,57 @@ TEST(EvalCli, SeveralRendersNeedOutAndDistinctNames) {
   EXPECT_DOUBLE_EQ(j["rows"][0]["psnr"].get<double>(), 100.0);
   EXPECT_TRUE(fs::exists(s.dir + "/cmp/cmp-b/eval.json"));
   EXPECT_TRUE(fs::exists(s.dir + "/cmp/rd.svg"));
+}
+
+// Renders from another tool: named in their own order (2.png before 10.png), labelled, sized.
+TEST(EvalCli, OtherToolsRendersPairByOrderWithLabelAndSize) {
+  const Set& s = TinySet();
+  ASSERT_EQ(s.status, 0) << s.log;
+  const Dataset ds = ReadDataset(s.dir + "/ds");
+  const std::vector<int> test = ds.Split("test");
+  ASSERT_EQ(test.size(), 2u);
+  const std::string ext = s.dir + "/ext";
+  fs::create_directories(ext);
+  // Natural order pairs 2.png with the first view and 10.png with the second; byte order would
+  // swap them (and score two different views against each other).
+  fs::copy_file(ds.frames[size_t(test[0])].imagePath, ext + "/2.png", fs::copy_options::overwrite_existing);
+  fs::copy_file(ds.frames[size_t(test[1])].imagePath, ext + "/10.png", fs::copy_options::overwrite_existing);
+  const std::vector<std::string> order = RenderImagesInOrder(ext);
+  ASSERT_EQ(order.size(), 2u);
+  EXPECT_EQ(fs::path(order[0]).filename(), "2.png");
+  std::string out;
+  const std::string e = test::SmoeBinary() + " eval ";
+  EXPECT_NE(test::Run(e + ext + " --dataset " + s.dir + "/ds", &out), 0);
+  EXPECT_NE(out.find("--match order"), std::string::npos) << out;
+  ASSERT_EQ(test::Run(e + ext + " --dataset " + s.dir + "/ds --match order", &out), 0) << out;
+  EXPECT_NE(out.find("PSNR 100.00 dB"), std::string::npos) << out;
+  const auto one = nlohmann::json::parse(ReadFile(ext + ".eval/eval.json"));
+  EXPECT_EQ(one["views"][1]["render"], "10.png");
+  EXPECT_EQ(one["views"][1]["name"], ds.frames[size_t(test[1])].name);
+  // A third image: the counts differ, and eval says so.
+  fs::copy_file(ext + "/2.png", ext + "/11.png");
+  EXPECT_NE(test::Run(e + ext + " --dataset " + s.dir + "/ds --match order", &out), 0);
+  EXPECT_NE(out.find("3 images but the test split"), std::string::npos) << out;
+  fs::remove(ext + "/11.png");
+
+  // Labels and sizes, one per folder; bits per training pixel from the data set's training views.
+  const std::string ours = CopyRenders(s, "ours");
+  const std::string cmp = s.dir + "/cmp-ext";
+  EXPECT_NE(test::Run(e + ours + " " + ext + " --dataset " + s.dir + "/ds --match order --label a --out " + cmp, &out), 0);
+  EXPECT_NE(out.find("--label given 1 times for 2"), std::string::npos) << out;
+  ASSERT_EQ(test::Run(e + ours + " " + ext + " --dataset " + s.dir + "/ds --match order --label mine,3dgs --size-bytes 0,1000 --out " + cmp, &out), 0)
+      << out;
+  const auto j = nlohmann::json::parse(ReadFile(cmp + "/comparison.json"));
+  ASSERT_EQ(j["rows"].size(), 2u);
+  EXPECT_EQ(j["rows"][0]["label"], "mine");
+  EXPECT_EQ(j["rows"][1]["label"], "3dgs");
+  EXPECT_EQ(j["rows"][1]["method"], "3dgs");
+  int64_t pixels = 0;
+  for (int f : ds.Split("train")) pixels += int64_t(ds.frames[size_t(f)].camera.width) * ds.frames[size_t(f)].camera.height;
+  EXPECT_EQ(j["rows"][1]["size"]["bytes"], 1000);
+  EXPECT_DOUBLE_EQ(j["rows"][1]["size"]["bits_per_pixel"].get<double>(), 8000.0 / double(pixels));
+  EXPECT_TRUE(fs::exists(cmp + "/3dgs/eval.json"));
+  EXPECT_NE(ReadFile(cmp + "/comparison.md").find("| 3dgs | 3dgs | given by --size-bytes | 1000 |"), std::string::npos);
 }
 
 }  // namespace

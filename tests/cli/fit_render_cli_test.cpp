@@ -336,5 +336,36 @@ TEST(FitRenderCli, InfoDescribesAModel) {
   EXPECT_NE(out.find("belongs to another fit"), std::string::npos) << out;
 }
 
+// smoe export: the model's kernels and the samples as PLY; the checks of the file's contents are
+// in tests/export/ply_test.cpp, these check the command around them.
+TEST(ExportCli, ModelAndSamplesAsPly) {
+  const Pipeline& p = TinyPipeline();
+  ASSERT_EQ(p.status, 0) << p.log;
+  const std::string s = test::SmoeBinary(), out = test::TempDir();
+  std::string log;
+  ASSERT_EQ(test::Run(s + " export " + p.dir + "/m.smoe --ply " + out + "/k.ply --residual", &log), 0) << log;
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(log, m, std::regex(R"(: (\d+) kernels -> )"))) << log;
+  const std::string head = ReadFile(out + "/k.ply").substr(0, 400);
+  EXPECT_NE(head.find("element vertex " + m[1].str() + "\n"), std::string::npos) << head;
+  EXPECT_NE(head.find("base and residual"), std::string::npos) << head;
+
+  ASSERT_EQ(test::Run(s + " export " + p.dir + "/samples --ply " + out + "/s.ply --max-points 500", &log), 0) << log;
+  ASSERT_TRUE(std::regex_search(log, m, std::regex(R"(: (\d+) samples -> )"))) << log;
+  EXPECT_LE(std::stoi(m[1]), 500);
+  EXPECT_GT(std::stoi(m[1]), 400);
+
+  // Wrong combinations and names: one line, non-zero, nothing written.
+  EXPECT_NE(test::Run(s + " export " + p.dir + "/m.smoe --ply " + out + "/k.txt", &log), 0);
+  EXPECT_NE(log.find("must end in .ply"), std::string::npos) << log;
+  EXPECT_NE(test::Run(s + " export " + p.dir + "/samples --ply " + out + "/x.ply --residual", &log), 0);
+  EXPECT_NE(log.find("applies to a model"), std::string::npos) << log;
+  EXPECT_NE(test::Run(s + " export " + p.dir + "/m.smoe --ply " + out + "/x.ply --max-points 5", &log), 0);
+  EXPECT_NE(log.find("apply to SAMPLES"), std::string::npos) << log;
+  EXPECT_NE(test::Run(s + " export " + p.dir + "/ds/transforms.json --ply " + out + "/x.ply", &log), 0);
+  EXPECT_NE(log.find("transforms.json"), std::string::npos) << log;
+  EXPECT_FALSE(fs::exists(out + "/x.ply"));
+}
+
 }  // namespace
 }  // namespace smoe

@@ -15,6 +15,17 @@ struct EvalParams {
   std::string out;          ///< EVAL folder; empty = RENDERS + ".eval".
   int thumbnail = 192;      ///< Width of each contact-sheet cell (height keeps the aspect).
   DatasetOptions dataset;   ///< How the data set is read (--downscale, --holdout-every).
+  /// How renders are paired with the split's views: "stem", RENDERS/<view name>.png (or .jpg,
+  /// .jpeg), as smoe render names them; "order", the image files of RENDERS (.png, .jpg, .jpeg)
+  /// in natural order of their names (00002.png before 00010.png, 2.png before 10.png) paired
+  /// with the split's views in data-set order, as other tools (3DGS's 00000.png, ...) write them.
+  std::string match = "stem";
+  /// The row's name in comparison tables (default: the RENDERS folder's name).
+  std::string label;
+  /// The size of the representation that made the renders, for renders without smoe's
+  /// timing.json (another tool's): overrides its size; bits per training pixel then count the
+  /// data set's training views. 0: from timing.json.
+  int64_t sizeBytes = 0;
   void Validate() const;
 };
 
@@ -52,11 +63,18 @@ struct EvalResult {
   double psnr = 0, psnrFg = 0, ssim = 0;  ///< Means of the per-view values.
   bool hasFg = false;                     ///< The data set gives a foreground (IDs, depth or alpha).
   std::string split, dataset, renders, out;
+  std::string label;                      ///< EvalParams::label (empty: the folder's name).
 };
 
 /// Evaluates and writes the outputs; throws smoe::Error naming the file for a missing render,
-/// a size mismatch or an EVAL folder inside RENDERS.
+/// a size mismatch, a render count that differs from the split's (match "order") or an EVAL
+/// folder inside RENDERS.
 EvalResult Evaluate(const std::string& renders, const std::string& dataset, const EvalParams& params);
+
+/// The image files of a folder (.png, .jpg, .jpeg, any case) in natural order of their names
+/// (runs of digits compared as numbers), leaving out eval's own outputs (*-error.png,
+/// contact-sheet.png) and hidden files. Paths, not names.
+std::vector<std::string> RenderImagesInOrder(const std::string& folder);
 
 /// The eval.md table (also printed by the command).
 std::string EvalMarkdown(const EvalResult& r);
@@ -69,7 +87,7 @@ std::string ComparisonMarkdown(const std::vector<EvalResult>& results);
 /// The cells of that table (first row: the header), shared by the Markdown and the HTML report.
 std::vector<std::vector<std::string>> ComparisonCells(const std::vector<EvalResult>& results);
 
-/// A result's row label: the name of its RENDERS folder.
+/// A result's row label: its --label, else the name of its RENDERS folder.
 std::string RendersLabel(const EvalResult& r);
 
 /// The rate-distortion plot as a self-contained SVG: PSNR (the foreground PSNR when every row
