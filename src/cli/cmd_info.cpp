@@ -109,6 +109,7 @@ void PrintDataset(const std::string& path) {
                        : d.format == DatasetFormat::NerfSynthetic ? "NeRF-synthetic"
                        : d.format == DatasetFormat::Llff          ? "LLFF poses_bounds.npy"
                        : d.format == DatasetFormat::Colmap        ? "COLMAP sparse model"
+                       : d.format == DatasetFormat::CameraPath    ? "nerfstudio camera_path.json"
                                                                   : "transforms.json";
   fmt::print("{} {} ({})\n", kind, d.sourceFile.empty() ? path : d.sourceFile, format);
   fmt::print("  views: {} ({} with images), train {}, val {}, test {}\n", d.frames.size(), present,

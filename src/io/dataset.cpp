@@ -618,7 +618,10 @@ Dataset ReadDataset(const std::string& path, const DatasetFileChecks& checks, co
       // The add-on's file is recognised by its name or by its content (world_matrix poses).
       const bool lightfield = name == "lightfield.json" || (j.contains("lf_type") && j.contains("camera") &&
                                                            !j.contains("fl_x") && !j.contains("camera_angle_x"));
-      d = lightfield ? ParseLightfield(j, path) : ReadTransforms(path);
+      if (IsCameraPath(j))
+        d = ParseCameraPath(j, path);
+      else
+        d = lightfield ? ParseLightfield(j, path) : ReadTransforms(path);
     }
   }
   if (d.frames.empty()) throw Error("data set '{}' has no frames", d.sourceFile);

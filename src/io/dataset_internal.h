@@ -39,6 +39,12 @@ void HoldOutEvery(Dataset& d, int every);
 /// rooted at the file's folder; does not touch the images.
 Dataset ParseLightfield(const nlohmann::json& j, const std::string& file);
 
+/// True when a JSON object is a nerfstudio camera_path.json (camera_path.cpp): a camera_path
+/// list and no frames.
+bool IsCameraPath(const nlohmann::json& j);
+/// Parses a nerfstudio camera_path.json (already read as `j`) into a data set without images.
+Dataset ParseCameraPath(const nlohmann::json& j, const std::string& file);
+
 /// A numpy .npy array of floats (llff.cpp has the format): its shape and values in C order.
 struct NpyArray {
   std::vector<int64_t> shape;

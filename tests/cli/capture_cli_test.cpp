@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
+#include <fstream>
 
 #include "smoe/core/camera.h"
 #include "smoe/io/dataset.h"
@@ -88,6 +90,26 @@ TEST(CaptureCli, BadArgumentsFailBeforeAnyWork) {
   EXPECT_EQ(status, 0);
   EXPECT_NE(help.find("--rig"), std::string::npos);
   EXPECT_NE(help.find("--spp"), std::string::npos);
+}
+
+// nerfstudio's camera_path.json works as a RIG.json: the capture has its cameras, named as
+// ns-render names its frames.
+TEST(CaptureCli, NerfstudioCameraPathIsARig) {
+  const std::string dir = test::TempDir();
+  const std::string path = dir + "/camera_path.json";
+  std::ofstream(path) << R"({"camera_type": "perspective", "render_width": 40, "render_height": 30, "fps": 24,
+    "camera_path": [
+      {"camera_to_world": [1,0,0,0, 0,1,0,0, 0,0,1,2.5, 0,0,0,1], "fov": 50, "aspect": 1.333},
+      {"camera_to_world": [0,0,1,2.5, 0,1,0,0, -1,0,0,0, 0,0,0,1], "fov": 50, "aspect": 1.333}]})";
+  std::string log;
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " capture tiny --rig " + path + " --spp 1 --out " + dir + "/ds", &log), 0) << log;
+  const Dataset d = ReadDataset(dir + "/ds");
+  ASSERT_EQ(d.frames.size(), 2u);
+  EXPECT_EQ(d.frames[1].name, "00001");
+  EXPECT_TRUE(std::filesystem::exists(dir + "/ds/images/00001.png"));
+  EXPECT_EQ(d.frames[1].camera.width, 40);
+  EXPECT_LT((d.frames[1].camera.Center() - Vec3d(2.5, 0, 0)).norm(), 1e-9);
+  EXPECT_NEAR(d.frames[1].camera.fy, 15 / std::tan(25 * kPi / 180), 1e-6);
 }
 
 }  // namespace

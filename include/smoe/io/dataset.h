@@ -3,7 +3,7 @@
 /// NeRF-synthetic (transforms_{train,val,test}.json), the IDLab Blender add-on's lightfield.json
 /// + EXR, LLFF folders (poses_bounds.npy + images/ or images_N/, src/io/llff.cpp) and COLMAP
 /// folders (images/ + sparse/0/, src/io/colmap.cpp). A RIG.json is a data set whose images do
-/// not exist yet. Paths inside a data set are read as written, also outside its folder.
+/// not exist yet; so is nerfstudio's camera_path.json (src/io/camera_path.cpp). Paths inside a data set are read as written, also outside its folder.
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -16,7 +16,7 @@
 namespace smoe {
 
 enum class DepthType { Planar, Euclidean };
-enum class DatasetFormat { Transforms, NerfSynthetic, Lightfield, Llff, Colmap };
+enum class DatasetFormat { Transforms, NerfSynthetic, Lightfield, Llff, Colmap, CameraPath };
 
 struct Frame {
   std::string filePath;        ///< As written in the data set (relative), e.g. "images/0007.png"; for
