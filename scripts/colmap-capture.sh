@@ -20,13 +20,18 @@
 #                      put, so unmasked background features contradict the object's motion).
 # OUT_DIR must not already hold a database.db or sparse/ (delete them or pick another folder).
 #
-# Camera model: PINHOLE (fx fy cx cy), one camera for all images. 3DGS reads only PINHOLE and
-# SIMPLE_PINHOLE models (others need `colmap image_undistorter` first), and with few pixels per
-# image (e.g. 500x500 downscales) the distortion of an ordinary lens is well under a pixel, so
-# OPENCV's four extra parameters buy nothing measurable (on ethiopian_head/images_8 OPENCV and
-# PINHOLE register the same images with the same reprojection error) while being harder for
-# the mapper to pin down in early, small models. The principal point stays at the image centre
-# (COLMAP's default, --Mapper.ba_refine_principal_point 0).
+# Camera model: SIMPLE_PINHOLE (one focal f, principal point at the image centre), one camera for
+# all images. 3DGS and smoe read it as is (3DGS reads only PINHOLE and SIMPLE_PINHOLE; OPENCV
+# needs `colmap image_undistorter` first). PINHOLE and OPENCV refine fx and fy separately, and
+# with a narrow field of view and one ring of views (a turntable) the two drift apart: on
+# ethiopian_head/images_8 PINHOLE ended at fx/fy = 753/1128 (or 708/6829 in a split-off model)
+# and OPENCV at 757/949, with orientations 7-11 degrees off the data set's own poses, where
+# SIMPLE_PINHOLE gives 2.6 degrees at the same reprojection error. Distortion of an ordinary lens
+# is small at a few hundred pixels per side and the data barely constrain it.
+# Features: small images (e.g. 8x downscales) give few SIFT features, so the peak threshold is
+# lowered (0.004, default 0.0067) and DSP-SIFT (affine shape, domain-size pooling; CPU only) and
+# guided matching are used; without them the weakest links of a ring (shiny or featureless
+# sides) break and 5-22 of 66 images stay unregistered.
 set -euo pipefail
 
 die() { echo "colmap-capture: $*" >&2; exit 1; }
@@ -48,7 +53,7 @@ done
 [[ $THREADS =~ ^(-1|[1-9][0-9]*)$ ]] || die "--threads wants a positive integer, not '$THREADS'"
 
 command -v colmap >/dev/null ||
-  die "colmap is not installed: run scripts/install-deps.sh, or apt-get install colmap (Debian 12)"
+  die "colmap is not installed: apt-get install colmap (Debian 12; scripts/install-deps.sh does not list it)"
 [ -d "$IMAGES" ] || die "no images folder '$IMAGES'"
 [ -z "$MASKS" ] || [ -d "$MASKS" ] || die "no masks folder '$MASKS'"
 if [ -e "$OUT/database.db" ] || [ -e "$OUT/sparse" ]; then
@@ -93,11 +98,13 @@ step() {
 
 DB=$OUT/database.db
 step feature_extractor --database_path "$DB" --image_path "$OUT/images" \
-  --ImageReader.camera_model PINHOLE --ImageReader.single_camera 1 "${MASK_ARGS[@]}" \
+  --ImageReader.camera_model SIMPLE_PINHOLE --ImageReader.single_camera 1 "${MASK_ARGS[@]}" \
+  --SiftExtraction.peak_threshold 0.004 --SiftExtraction.estimate_affine_shape 1 \
+  --SiftExtraction.domain_size_pooling 1 \
   --SiftExtraction.use_gpu 0 --SiftExtraction.num_threads "$THREADS" ||
   die "feature extraction failed: see $OUT/logs/feature_extractor.log"
 step exhaustive_matcher --database_path "$DB" \
-  --SiftMatching.use_gpu 0 --SiftMatching.num_threads "$THREADS" ||
+  --SiftMatching.guided_matching 1 --SiftMatching.use_gpu 0 --SiftMatching.num_threads "$THREADS" ||
   die "matching failed: see $OUT/logs/exhaustive_matcher.log"
 # The mapper fails (or writes nothing) when no pair of images can start a model.
 if ! step mapper --database_path "$DB" --image_path "$OUT/images" --output_path "$OUT/sparse" \

@@ -35,6 +35,7 @@
 #include "smoe/core/progress.h"
 #include "smoe/core/rng.h"
 #include "smoe/io/image.h"
+#include "smoe/io/point_cloud.h"
 
 namespace smoe {
 
@@ -43,6 +44,8 @@ void CaptureParams::Validate() const {
   if (!(exposure > 0.f) || !std::isfinite(exposure)) throw Error("capture: exposure must be > 0, got {}", exposure);
   if (tileSize < 1) throw Error("capture: tileSize must be >= 1, got {}", tileSize);
   if (environmentSamples < 0) throw Error("capture: environmentSamples must be >= 0, got {}", environmentSamples);
+  if (plyPoints < 0 || plyPoints > 100000000)
+    throw Error("capture: --ply-points must be in [0, 1e8] (0 = no point cloud), got {}", plyPoints);
   for (int c = 0; c < 3; ++c) {
     if (!(background[c] >= 0.f && background[c] <= 1.f))
       throw Error("capture: background must be in [0,1], got {},{},{}", background[0], background[1], background[2]);
@@ -633,8 +636,9 @@ Dataset CaptureViews(const Scene& scene, const Dataset& rig, const CaptureParams
   out.sourceFile = Join(outDir, "transforms.json");
   out.format = DatasetFormat::Transforms;
   out.background = params.background;
+  // No depth_unit: the EXR is in metres and the PNG in millimetres, each by its extension.
   out.depthUnit = 1.0;
-  out.depthUnitGiven = true;
+  out.depthUnitGiven = false;
   out.objects = scene.ObjectNames();
   out.scene = scene.sourcePath;
   out.rig = rig.rig;
@@ -642,7 +646,8 @@ Dataset CaptureViews(const Scene& scene, const Dataset& rig, const CaptureParams
   // Plan every output before rendering, so bad paths fail before any work.
   std::set<std::string> used;
   bool anyPinhole = false, anyFisheye = false;
-  std::vector<std::string> imageRel(rig.frames.size()), depthRel(rig.frames.size()), idsRel(rig.frames.size());
+  std::vector<std::string> imageRel(rig.frames.size()), depthRel(rig.frames.size()), idsRel(rig.frames.size()),
+      depthPngRel(rig.frames.size());
   for (size_t i = 0; i < rig.frames.size(); ++i) {
     const Frame& f = rig.frames[i];
     const std::string what = fmt::format("{} frame {} ('{}')", rigName, i, f.filePath);
@@ -657,7 +662,8 @@ Dataset CaptureViews(const Scene& scene, const Dataset& rig, const CaptureParams
     imageRel[i] = image.generic_string();
     depthRel[i] = OutputRelative(f.depthPath, rig.root, ".exr", "depth/" + stem + ".exr");
     idsRel[i] = OutputRelative(f.objectIdPath, rig.root, ".png", "ids/" + stem + ".png");
-    for (const std::string* p : {&imageRel[i], &depthRel[i], &idsRel[i]})
+    depthPngRel[i] = (fs::path(depthRel[i]).replace_extension(".png")).generic_string();
+    for (const std::string* p : {&imageRel[i], &depthRel[i], &idsRel[i], &depthPngRel[i]})
       if (!used.insert(*p).second) throw Error("capture: {}: output '{}' is written by another frame", what, *p);
   }
   if (anyPinhole && anyFisheye)
@@ -684,6 +690,15 @@ Dataset CaptureViews(const Scene& scene, const Dataset& rig, const CaptureParams
   if (ec) throw Error("capture: cannot remove the old '{}': {}", out.sourceFile, ec.message());
   int64_t totalPixels = 0;
   for (const Frame& f : rig.frames) totalPixels += int64_t(f.camera.width) * f.camera.height;
+  const std::vector<int> train = out.Split("train");
+  const std::set<int> trainSet(train.begin(), train.end());
+  // The point cloud: a uniform random subset of the training views' pixels that see the scene
+  // (reservoir sampling, Vitter 1985 "Random sampling with a reservoir", algorithm R), seeded,
+  // in frame and pixel order, so the same capture gives the same points.
+  std::vector<Vec3f> points;
+  std::vector<std::array<uint8_t, 3>> pointColours;
+  Rng reservoirRng(params.seed, /*stream=*/0x706c79);
+  uint64_t seen = 0;
   Progress progress("capture", totalPixels);
   for (size_t i = 0; i < rig.frames.size(); ++i) {
     const Frame& f = rig.frames[i];
@@ -698,9 +713,54 @@ Dataset CaptureViews(const Scene& scene, const Dataset& rig, const CaptureParams
     o.maskPath.clear();
     WritePng8(o.imagePath, img.width, img.height, 3, bytes);
     WriteExr(o.depthPath, img.width, img.height, {"Z"}, img.depth);
+    // nerfstudio's depth: millimetres in 16 bits (its default depth_unit_scale_factor is 1e-3);
+    // 0 (no depth) where the ray missed or the depth does not fit.
+    o.depthPngPath = Join(outDir, depthPngRel[i]);
+    std::vector<uint16_t> mm(img.depth.size());
+    for (size_t k = 0; k < mm.size(); ++k) {
+      const double v = std::round(double(img.depth[k]) * 1000.0);
+      mm[k] = v >= 1 && v <= 65535 ? uint16_t(v) : 0;
+    }
+    WritePng16(o.depthPngPath, img.width, img.height, 1, mm);
     WritePng16(o.objectIdPath, img.width, img.height, 1, img.ids);
+    if (params.plyPoints > 0 && trainSet.count(int(i))) {
+      const Vec3d forward = f.camera.Forward();
+      for (int y = 0; y < img.height; ++y)
+        for (int x = 0; x < img.width; ++x) {
+          const size_t k = size_t(y) * size_t(img.width) + size_t(x);
+          if (!(img.depth[k] > 0) || img.ids[k] == 0) continue;
+          // Algorithm R: item `seen` replaces a random one with probability N / (seen + 1).
+          size_t slot = points.size();
+          if (seen >= uint64_t(params.plyPoints)) {
+            const uint64_t r = std::min<uint64_t>(uint64_t(reservoirRng.UniformDouble() * double(seen + 1)), seen);
+            slot = size_t(r);
+          }
+          ++seen;
+          if (slot >= size_t(params.plyPoints)) continue;
+          const auto ray = GenerateRay(f.camera, Vec2d(x + 0.5, y + 0.5));
+          if (!ray) continue;
+          // Planar depth (pinhole) is along the viewing axis, euclidean (fisheye) along the ray.
+          const double along = out.depthType == DepthType::Planar ? ray->direction.dot(forward) : 1.0;
+          if (!(along > 1e-9)) continue;
+          const Vec3f pos = (ray->origin + ray->direction * (double(img.depth[k]) / along)).cast<float>();
+          const std::array<uint8_t, 3> col = {bytes[3 * k], bytes[3 * k + 1], bytes[3 * k + 2]};
+          if (slot == points.size()) {
+            points.push_back(pos);
+            pointColours.push_back(col);
+          } else {
+            points[slot] = pos;
+            pointColours[slot] = col;
+          }
+        }
+    }
   }
   progress.Done();
+  if (!points.empty()) {
+    out.plyFilePath = Join(outDir, "sparse_pc.ply");
+    WritePointCloudPly(out.plyFilePath, points, pointColours,
+                       fmt::format("smoe capture: {} of the {} training-view pixels that see the scene, at their depth",
+                                   points.size(), seen));
+  }
   // Last, so an interrupted capture never has a transforms.json naming views that do not exist.
   WriteTransforms(out, out.sourceFile);
   return out;

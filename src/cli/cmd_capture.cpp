@@ -30,6 +30,7 @@ struct CaptureFlags {
   int spp = 16, threads = 0;
   uint64_t seed = 0;
   float exposure = 1.f;
+  int64_t plyPoints = CaptureParams{}.plyPoints;
   std::string background;
 };
 
@@ -38,6 +39,7 @@ CaptureParams ToCaptureParams(const CaptureFlags& f) {
   p.spp = f.spp;
   p.seed = f.seed;
   p.exposure = f.exposure;
+  p.plyPoints = f.plyPoints;
   if (!f.background.empty()) p.background = ParseVec3(f.background, "--background").cast<float>();
   return p;
 }
@@ -79,7 +81,7 @@ void Run(const CaptureFlags& f) {
   // Into a fresh folder swapped in whole at the end: an interrupted capture over an existing
   // data set leaves it intact, and no stale view of an earlier capture survives.
   const auto ours = [](const std::string& name, bool folder) {
-    return name[0] == '.' || (!folder && name == "transforms.json") ||
+    return name[0] == '.' || (!folder && (name == "transforms.json" || name == "sparse_pc.ply")) ||
            (folder && (name == "images" || name == "depth" || name == "ids"));
   };
   Dataset out;
@@ -111,6 +113,9 @@ void AddCaptureCommand(CLI::App& app) {
   cmd->add_option("--seed", f->seed, "Seed of the anti-aliasing / lighting samples and of random rigs (default 0)");
   cmd->add_option("--background", f->background, "Display sRGB r,g,b in [0,1] of pixels that see no geometry (default 0,0,0)");
   cmd->add_option("--exposure", f->exposure, "Multiplies linear radiance before the sRGB transfer (default 1)");
+  cmd->add_option("--ply-points", f->plyPoints,
+                  "Points of sparse_pc.ply (nerfstudio's ply_file_path): training pixels at their depth (0 = none)")
+      ->capture_default_str();
   cmd->add_option("--threads", f->threads, "Worker threads (default 0: all cores)");
   cmd->add_option("--res", f->res, "Image size WxH (default 256x256; with a RIG.json: rescales its cameras)");
   AddRigFlags(cmd, f->rigFlags);  // the rig flags of `smoe rig`

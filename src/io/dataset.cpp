@@ -159,7 +159,7 @@ auto InFrame(const std::string& where, F&& f) -> decltype(f()) {
 struct Intrinsics {
   std::optional<double> w, h, flX, flY, cx, cy, angleX, angleY, fov;
   std::optional<double> k[4], p[2];
-  std::optional<std::string> model;
+  std::optional<std::string> model, smoeModel;
 };
 
 void ReadIntrinsics(const json& obj, Intrinsics& in, const std::string& where) {
@@ -183,6 +183,10 @@ void ReadIntrinsics(const json& obj, Intrinsics& in, const std::string& where) {
   num("p2", in.p[1]);
   const auto it = obj.find("camera_model");
   if (it != obj.end() && !it->is_null()) in.model = JsonString(obj, "camera_model", where);
+  // smoe's own name where nerfstudio's differs (WriteIntrinsics: an equisolid fisheye is written
+  // as nerfstudio's OPENCV_FISHEYE with the series of its projection as k1..k4).
+  const auto own = obj.find("smoe_camera_model");
+  if (own != obj.end() && !own->is_null()) in.smoeModel = JsonString(obj, "smoe_camera_model", where);
 }
 
 int ImageDimension(double v, const char* key, const std::string& where) {
@@ -194,7 +198,7 @@ int ImageDimension(double v, const char* key, const std::string& where) {
 Camera MakeCamera(const Intrinsics& in, const Mat4d& pose, const std::string& where,
                   const std::function<std::pair<int, int>()>& probe) {
   Camera cam;
-  const std::string modelName = in.model.value_or("PINHOLE");
+  const std::string modelName = in.smoeModel ? *in.smoeModel : in.model.value_or("PINHOLE");
   try {
     cam.model = ParseCameraModel(modelName);
   } catch (const Error& e) {
@@ -228,7 +232,10 @@ Camera MakeCamera(const Intrinsics& in, const Mat4d& pose, const std::string& wh
   auto nonZero = [](const std::optional<double>& v) { return v && *v != 0; };
   const bool anyP = nonZero(in.p[0]) || nonZero(in.p[1]);
   const bool anyK = nonZero(in.k[0]) || nonZero(in.k[1]) || nonZero(in.k[2]) || nonZero(in.k[3]);
-  if (cam.model == CameraModel::Equidistant) {
+  if (in.smoeModel && cam.model == CameraModel::Equisolid) {
+    // k1..k4 are the series nerfstudio reads (WriteIntrinsics), not a distortion of smoe's model.
+    if (anyP) throw Error("{}: FISHEYE_EQUISOLID has no tangential distortion, but p1/p2 are non-zero", where);
+  } else if (cam.model == CameraModel::Equidistant) {
     if (anyP) throw Error("{}: OPENCV_FISHEYE has no tangential distortion, but p1/p2 are non-zero", where);
     for (int i = 0; i < 4; ++i) cam.k[size_t(i)] = in.k[i].value_or(0.0);
   } else if (cam.model == CameraModel::Pinhole && (anyP || anyK)) {
@@ -283,6 +290,10 @@ void ReadExtensions(const json& j, Dataset& d, const std::string& where) {
     }
   }
   if (auto it = j.find("scene"); it != j.end() && !it->is_null()) d.scene = JsonString(j, "scene", where);
+  if (auto it = j.find("ply_file_path"); it != j.end() && !it->is_null()) {
+    const std::string p = JsonString(j, "ply_file_path", where);
+    if (!p.empty()) d.plyFilePath = Resolve(d.root, p);
+  }
   if (auto it = j.find("rig"); it != j.end()) d.rig = *it;
 }
 
@@ -316,7 +327,14 @@ std::vector<std::string> ReadFrames(const json& j, const std::string& file, cons
     if (f.filePath.empty()) throw Error("{}: empty file_path", where);
     f.name = fs::path(f.filePath).stem().string();
     f.imagePath = ResolveImage(root, f.filePath);
-    if (auto p = OptPath(fr, "depth_file_path", where)) f.depthPath = Resolve(root, *p);
+    // smoe's captures give the exact EXR as depth_exr_file_path and nerfstudio's millimetre PNG as
+    // depth_file_path; smoe reads the EXR.
+    if (auto p = OptPath(fr, "depth_exr_file_path", where)) {
+      f.depthPath = Resolve(root, *p);
+      if (auto q = OptPath(fr, "depth_file_path", where)) f.depthPngPath = Resolve(root, *q);
+    } else if (auto p = OptPath(fr, "depth_file_path", where)) {
+      f.depthPath = Resolve(root, *p);
+    }
     if (auto p = OptPath(fr, "mask_path", where)) f.maskPath = Resolve(root, *p);
     if (auto p = OptPath(fr, "object_id_file_path", where)) f.objectIdPath = Resolve(root, *p);
 
@@ -481,6 +499,16 @@ json MatrixJson(const Mat4d& m) {
 
 void WriteIntrinsics(const Camera& c, json& out) {
   out["camera_model"] = CameraModelName(c.model);
+  if (c.model == CameraModel::Equisolid) {
+    // nerfstudio has no equisolid model: it reads this camera as OPENCV_FISHEYE (Kannala-Brandt,
+    // theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8), r = f theta_d)
+    // with the Taylor series of the equisolid r = 2 f sin(theta / 2) = f (theta - theta^3 / 24 +
+    // theta^5 / 1920 - theta^7 / 322560 + theta^9 / 92897280 - ...), whose first omitted term is
+    // below 4e-9 f at theta = 90 degrees. smoe reads smoe_camera_model and stays exact.
+    out["camera_model"] = "OPENCV_FISHEYE";
+    out["smoe_camera_model"] = CameraModelName(c.model);
+    out["k1"] = -1.0 / 24, out["k2"] = 1.0 / 1920, out["k3"] = -1.0 / 322560, out["k4"] = 1.0 / 92897280;
+  }
   out["w"] = c.width;
   out["h"] = c.height;
   out["fl_x"] = c.fx;
@@ -652,7 +680,12 @@ void WriteTransforms(const Dataset& d, const std::string& path) {
     json fr = json::object();
     fr["file_path"] = written[f.filePath];
     fr["transform_matrix"] = MatrixJson(f.camera.worldFromCamera);
-    if (!f.depthPath.empty()) fr["depth_file_path"] = RelativeToRoot(f.depthPath, d.root);
+    if (!f.depthPngPath.empty()) {
+      fr["depth_file_path"] = RelativeToRoot(f.depthPngPath, d.root);
+      if (!f.depthPath.empty()) fr["depth_exr_file_path"] = RelativeToRoot(f.depthPath, d.root);
+    } else if (!f.depthPath.empty()) {
+      fr["depth_file_path"] = RelativeToRoot(f.depthPath, d.root);
+    }
     if (!f.maskPath.empty()) fr["mask_path"] = RelativeToRoot(f.maskPath, d.root);
     if (!f.objectIdPath.empty()) fr["object_id_file_path"] = RelativeToRoot(f.objectIdPath, d.root);
     if (!SameIntrinsics(f.camera, d.frames[0].camera)) WriteIntrinsics(f.camera, fr);
@@ -675,6 +708,7 @@ void WriteTransforms(const Dataset& d, const std::string& path) {
   if (d.depthUnitGiven) j["depth_unit"] = d.depthUnit;
   j["objects"] = d.objects;
   if (!d.scene.empty()) j["scene"] = d.scene;
+  if (!d.plyFilePath.empty()) j["ply_file_path"] = RelativeToRoot(d.plyFilePath, d.root);
   if (!d.rig.is_null()) j["rig"] = d.rig;
   WriteFileAtomically(path, j.dump(2) + "\n");
 }

@@ -83,7 +83,8 @@ TEST(RigCli, FlagsReachTheRig) {
             0)
       << log;
   const nlohmann::json c = ReadJson(out);
-  EXPECT_EQ(c["camera_model"], "FISHEYE_EQUISOLID");
+  EXPECT_EQ(c["camera_model"], "OPENCV_FISHEYE");  // nerfstudio's name, with the series of the projection
+  EXPECT_EQ(c["smoe_camera_model"], "FISHEYE_EQUISOLID");
   EXPECT_EQ(c["frames"].size(), 10u);
   EXPECT_EQ(c["scene"], "tiny");
   EXPECT_TRUE(c["rig"].contains("scene_bounds"));

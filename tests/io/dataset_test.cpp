@@ -163,8 +163,24 @@ TEST(Dataset, TransformsRoundTripFisheye) {
     const Dataset r = ReadDataset(dir, false);
     ExpectRoundTrip(d, r);
     const json j = json::parse(ReadFile(dir + "/transforms.json"));
-    EXPECT_EQ(j["camera_model"], CameraModelName(model));
+    EXPECT_EQ(j["camera_model"], "OPENCV_FISHEYE");  // what nerfstudio reads, for both
+    EXPECT_EQ(j.contains("smoe_camera_model"), model == CameraModel::Equisolid);
     EXPECT_EQ(j["depth_type"], "euclidean");
+    if (model != CameraModel::Equisolid) continue;
+    EXPECT_EQ(j["smoe_camera_model"], "FISHEYE_EQUISOLID");
+    // nerfstudio's reading, OPENCV_FISHEYE with the written k1..k4, projects as the equisolid
+    // camera does, to a millionth of a pixel out to 90 degrees off axis.
+    Camera eq = d.frames[0].camera;
+    eq.fisheyeFov = kPi;  // the whole hemisphere
+    Camera kb = eq;
+    kb.model = CameraModel::Equidistant;
+    for (int i = 0; i < 4; ++i) kb.k[size_t(i)] = j[fmt::format("k{}", i + 1)].get<double>();
+    for (double theta = 0.05; theta < kPi / 2 + 1e-9; theta += kPi / 2 / 30) {
+      const Vec3d dir(std::sin(theta) * 0.6, std::sin(theta) * 0.8, -std::cos(theta));
+      const auto a = ProjectDirection(eq, dir), b = ProjectDirection(kb, dir);
+      ASSERT_TRUE(a && b) << theta;
+      EXPECT_LT((*a - *b).norm(), 1e-6) << "theta " << theta;
+    }
   }
 }
 

@@ -51,6 +51,10 @@ struct CaptureParams {
   bool defaultLights = true;           ///< Add the documented default light rig when the scene has none.
   float exposure = 1.0f;               ///< Multiplies radiance before the sRGB transfer.
   int tileSize = 16;
+  /// Points of sparse_pc.ply (nerfstudio's ply_file_path, which splatfacto starts from): a
+  /// uniform random subset (seeded by `seed`) of the training views' pixels that see the scene,
+  /// placed at their depth, with their colour; at most this many (0: no point cloud).
+  int64_t plyPoints = 100000;
 
   /// Throws smoe::Error naming the field and value (spp >= 1, exposure > 0, tileSize >= 1,
   /// background in [0,1], environment radiance finite and >= 0, environmentSamples >= 0).
@@ -58,8 +62,11 @@ struct CaptureParams {
 };
 
 /// Renders every frame of `rig` (a data set whose images do not exist) into outDir: images/,
-/// depth/ (float32 EXR, planar for pinhole and euclidean for fisheye), ids/ (16-bit PNG) and
-/// transforms.json with background, depth_type, depth_unit, objects, scene and splits.
+/// depth/ (float32 EXR in metres, planar for pinhole and euclidean for fisheye, and the same depth
+/// as a 16-bit PNG in millimetres for nerfstudio, 0 where there is none or beyond 65.535 m),
+/// ids/ (16-bit PNG), sparse_pc.ply (plyPoints) and transforms.json with background,
+/// depth_type, objects, scene, ply_file_path and splits (no depth_unit: each depth file's
+/// extension gives its unit, metres for EXR and millimetres for PNG, as PIPELINE.md has it).
 /// Every file is written atomically and transforms.json last. Image paths are the rig's
 /// file_path (must be relative .png without ".."); depth and ID paths the rig's when they are
 /// .exr / .png, else depth/<stem>.exr and ids/<stem>.png. Throws smoe::Error naming the frame

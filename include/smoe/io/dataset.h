@@ -25,7 +25,10 @@ struct Frame {
   std::string name;            ///< Output stem: file stem of filePath ("0007", "view_0003f").
   Camera camera;
   std::string imagePath;       ///< Resolved path of the colour image (a lightfield EXR holds RGB and Z).
-  std::string depthPath;       ///< Resolved; empty when none.
+  std::string depthPath;       ///< Resolved; empty when none. The depth smoe reads.
+  /// nerfstudio's copy of the depth, a 16-bit PNG in millimetres (`smoe capture` writes both):
+  /// then depth_file_path names it and depth_exr_file_path names depthPath, the exact EXR.
+  std::string depthPngPath;
   std::string maskPath;        ///< Resolved; empty when none.
   std::string objectIdPath;    ///< Resolved; empty when none.
 };
@@ -42,6 +45,9 @@ struct Dataset {
   bool depthUnitGiven = false;       ///< False: 0.001 for PNG depth, 1 for EXR.
   std::vector<std::string> objects;  ///< Object-ID name table (ID i names objects[i]).
   std::string scene;                 ///< Path of the glTF it was rendered from ("" when unknown).
+  /// nerfstudio's ply_file_path: a point cloud of the scene (resolved; "" when none). `smoe
+  /// capture` writes one from its training views' depth; smoe itself does not read the points.
+  std::string plyFilePath;
   nlohmann::json rig;                ///< Rig parameters (null when unknown).
   std::vector<Vec3f> sparsePoints;   ///< Structure-from-motion points (COLMAP points3D), world space.
 
