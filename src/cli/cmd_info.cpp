@@ -11,11 +11,13 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Geometry>
 #include <fmt/format.h>
 
 #include "commands.h"
 #include "smoe/core/error.h"
 #include "smoe/io/dataset.h"
+#include "smoe/io/pose_compare.h"
 #include "smoe/preprocess/proxy.h"
 #include "smoe/preprocess/samples.h"
 #include "smoe/scene/builtin.h"
@@ -29,8 +31,27 @@ namespace {
 struct InfoArgs {
   std::string path;
   std::string original;    ///< Scene a proxy was made from (file or built-in name); empty: none.
+  std::string posesAgainst;  ///< Another data set of the same views; empty: none.
   int hausdorffSamples = 20000;
 };
+
+// smoe info A --poses-against B: B's cameras aligned to A's by a similarity, then compared.
+void PrintPoseComparison(const std::string& a, const std::string& b) {
+  const Dataset da = ReadDataset(a, /*requireImages=*/false), db = ReadDataset(b, /*requireImages=*/false);
+  const PoseComparison c = ComparePoses(da, db);
+  fmt::print("poses of {} against {}: {} views matched by name ({} only in the first, {} only in the second)\n", a, b,
+             c.frames.size(), c.unmatchedA, c.unmatchedB);
+  fmt::print("  alignment (second to first): scale {:.6g}, rotation {:.3f} degrees, translation ({:.4g}, {:.4g}, {:.4g})\n",
+             c.scale, Eigen::AngleAxisd(c.rotation).angle() * 180 / kPi, c.translation.x(), c.translation.y(),
+             c.translation.z());
+  fmt::print("  camera centres: median {:.4g}, max {:.4g} ({:.3f} % and {:.3f} % of the cameras' spread {:.4g})\n",
+             c.medianCentreError, c.maxCentreError, 100 * c.medianCentreError / c.spread,
+             100 * c.maxCentreError / c.spread, c.spread);
+  fmt::print("  rotations: median {:.3f} degrees, max {:.3f} degrees\n", c.medianAngleDeg, c.maxAngleDeg);
+  const auto worst = std::max_element(c.frames.begin(), c.frames.end(),
+                                      [](const PoseDifference& x, const PoseDifference& y) { return x.centreError < y.centreError; });
+  fmt::print("  worst centre: view '{}' ({:.4g}, {:.3f} degrees)\n", worst->name, worst->centreError, worst->angleDeg);
+}
 
 std::string Lower(std::string s) {
   for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
@@ -200,6 +221,8 @@ void RunInfo(const InfoArgs& a) {
   const bool exists = fs::exists(path);
   if (!exists && !IsBuiltinScene(path)) throw Error("{}: no such file or folder (nor a built-in scene name)", path);
   const bool isScene = exists ? IsGltfPath(path) : true;
+  if (!a.posesAgainst.empty() && isScene)
+    throw Error("--poses-against '{}' goes with a data set FILE, not the scene '{}'", a.posesAgainst, path);
   if (!a.original.empty() && !isScene)
     throw Error("--original '{}' goes with a proxy scene FILE (.gltf/.glb), not '{}'", a.original, path);
   if (a.hausdorffSamples < 1) throw Error("--hausdorff-samples {} must be at least 1", a.hausdorffSamples);
@@ -213,6 +236,10 @@ void RunInfo(const InfoArgs& a) {
     return;
   }
   const fs::path p(path);
+  if (!a.posesAgainst.empty()) {
+    PrintPoseComparison(path, a.posesAgainst);
+    return;
+  }
   if (fs::is_regular_file(p) && p.extension() == ".smoe") {
     PrintModelInfo(path);
     return;
@@ -243,6 +270,9 @@ void AddInfoCommand(CLI::App& app) {
   cmd->add_option("--original", args->original,
                   "With a proxy FILE: the scene it was made from (file or built-in name); prints every object's "
                   "Hausdorff distance to the original");
+  cmd->add_option("--poses-against", args->posesAgainst,
+                  "With a data set FILE: another data set of the same views (by file name), e.g. a COLMAP run on its "
+                  "images; prints the camera centre and rotation differences after a similarity alignment");
   cmd->add_option("--hausdorff-samples", args->hausdorffSamples,
                   "With --original: area-uniform samples per mesh of the Hausdorff estimate (default 20000)");
   cmd->callback([args] { RunInfo(*args); });
