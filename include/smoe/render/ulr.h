@@ -23,7 +23,7 @@
 
 #include "smoe/core/camera.h"
 #include "smoe/io/dataset.h"
-#include "smoe/render/smoe_render.h"
+#include "smoe/render/camera_rays.h"
 #include "smoe/scene/raycast.h"
 
 namespace smoe {
