@@ -75,7 +75,11 @@ target_include_directories(smoe_core PRIVATE ${XXHASH_INCLUDE_DIR})
 # found directly, like xxHash.
 find_path(LIBDEFLATE_INCLUDE_DIR libdeflate.h REQUIRED)
 find_library(LIBDEFLATE_LIBRARY deflate REQUIRED)
-smoe_stage(io DEPS smoe_core nlohmann_json::nlohmann_json PRIVATE_DEPS PNG::PNG ${LIBDEFLATE_LIBRARY} ${CMAKE_DL_LIBS})
+# libjpeg-turbo's TurboJPEG (libturbojpeg0-dev) encodes the viewer's frames (src/io/jpeg.cpp):
+# about 4 ms for a 1920x1080 frame, where PNG takes tens.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
+smoe_stage(io DEPS smoe_core nlohmann_json::nlohmann_json PRIVATE_DEPS PNG::PNG ${LIBDEFLATE_LIBRARY} ${CMAKE_DL_LIBS} PkgConfig::TURBOJPEG)
 target_include_directories(smoe_io PRIVATE ${LIBDEFLATE_INCLUDE_DIR})
 # OpenImageIO lives in a module loaded on first use (src/io/oiio_module.h): linking it into smoe
 # cost every process ~0.33 s of start-up for ~260 shared libraries.
@@ -108,10 +112,13 @@ smoe_stage(fit DEPS smoe_model smoe_preprocess smoe_core)
 smoe_stage(render DEPS smoe_model smoe_preprocess smoe_scene smoe_io smoe_core)
 smoe_stage(eval DEPS smoe_io smoe_core)
 smoe_stage(export DEPS smoe_model smoe_preprocess smoe_core)
+# cpp-httplib (libcpp-httplib-dev) serves the viewer (src/view/server.cpp only).
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+smoe_stage(view DEPS smoe_render smoe_io smoe_core PRIVATE_DEPS PkgConfig::HTTPLIB)
 
 file(GLOB cli_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/cli/*.cpp)
 add_executable(smoe ${cli_srcs})
-target_link_libraries(smoe PRIVATE smoe_export smoe_eval smoe_render smoe_fit smoe_model smoe_preprocess smoe_capture smoe_scene smoe_io smoe_core CLI11::CLI11)
+target_link_libraries(smoe PRIVATE smoe_view smoe_export smoe_eval smoe_render smoe_fit smoe_model smoe_preprocess smoe_capture smoe_scene smoe_io smoe_core CLI11::CLI11)
 add_dependencies(smoe smoe_oiio)
 
 if(SMOE_BUILD_TESTS)
@@ -126,12 +133,12 @@ if(SMOE_BUILD_TESTS)
     message(STATUS "smoe: SMOE_ASSETS_DIR (${SMOE_ASSETS_DIR}) not found: the asset tests are NOT registered")
   endif()
   # One test executable per stage folder under tests/.
-  foreach(stage core io scene capture preprocess model fit render eval export cli)
+  foreach(stage core io scene capture preprocess model fit render eval export view cli)
     file(GLOB tsrcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/${stage}/*_test.cpp)
     if(tsrcs)
       add_executable(smoe_${stage}_tests ${tsrcs} ${CMAKE_SOURCE_DIR}/tests/test_util.cpp)
       target_include_directories(smoe_${stage}_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests)
-      target_link_libraries(smoe_${stage}_tests PRIVATE smoe_export smoe_eval smoe_render smoe_fit smoe_model smoe_preprocess smoe_capture smoe_scene smoe_io smoe_core GTest::gtest GTest::gtest_main)
+      target_link_libraries(smoe_${stage}_tests PRIVATE smoe_view smoe_export smoe_eval smoe_render smoe_fit smoe_model smoe_preprocess smoe_capture smoe_scene smoe_io smoe_core GTest::gtest GTest::gtest_main)
       target_compile_definitions(smoe_${stage}_tests PRIVATE
         SMOE_ASSETS_DIR="${SMOE_ASSETS_DIR}" SMOE_HAVE_ASSETS=${SMOE_HAVE_ASSETS}
         SMOE_SOURCE_DIR="${CMAKE_SOURCE_DIR}" SMOE_BINARY="$<TARGET_FILE:smoe>")
@@ -150,6 +157,8 @@ if(SMOE_BUILD_TESTS)
       endif()
     endif()
   endforeach()
+  # The viewer's server test talks HTTP with cpp-httplib's client.
+  target_link_libraries(smoe_view_tests PRIVATE PkgConfig::HTTPLIB)
 endif()
 
 # Fuzz targets (tests/fuzz/*_fuzz.cpp, one reader each). Ordinary builds link each with

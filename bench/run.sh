@@ -11,7 +11,7 @@
 #                 own captures, SMoE at four budgets against ULR on PNG and JPEG-coded views).
 #   BENCH_FUZZ=1  also runs the fuzz targets (bench/fuzz.sh: a clang build and ~11 min); else a
 #                 "Fuzzing" section already in BENCHMARKS.md is kept as it is.
-#   BENCH_SECTIONS="fidelity preprocess partition samples image fit rd proxy fuzz colmap" (any of them) re-measures only
+#   BENCH_SECTIONS="fidelity preprocess partition samples image fit rd proxy fuzz colmap view" (any of them) re-measures only
 #                 those sections (fit: bench/fit_render.sh's three) and replaces them in the
 #                 existing BENCHMARKS.md.
 #   TMPDIR        where the temporary data sets and SAMPLES go (removed at exit).
@@ -228,7 +228,8 @@ if [ -n "${BENCH_SECTIONS:-}" ]; then
       proxy) bash bench/proxy.sh "$BUILD" "$TMP/proxy" >"$TMP/section-$s.md" ;;
       fuzz) bash bench/fuzz.sh >"$TMP/section-$s.md" ;;
       colmap) bash bench/colmap.sh "$BUILD" "$TMP/colmap" >"$TMP/section-$s.md" ;;
-      *) echo "bench/run.sh: unknown section '$s' in BENCH_SECTIONS (fidelity, preprocess, partition, samples, image, fit, rd, proxy, fuzz, colmap)" >&2; exit 1 ;;
+      view) bash bench/view.sh "$BUILD" "$TMP/view" >"$TMP/section-$s.md" ;;
+      *) echo "bench/run.sh: unknown section '$s' in BENCH_SECTIONS (fidelity, preprocess, partition, samples, image, fit, rd, proxy, fuzz, colmap, view)" >&2; exit 1 ;;
     esac
   done
   python3 - "$OUT" "$TMP"/section-*.md <<'PY'

@@ -7,7 +7,8 @@ PKGS=(build-essential cmake pkg-config
       libtbb-dev libtinygltf-dev nlohmann-json3-dev libcli11-dev libfmt-dev
       libgtest-dev libgmock-dev libbenchmark-dev libxxhash-dev libpng-dev libdeflate-dev libzstd-dev
       time     # GNU /usr/bin/time: bench/run.sh measures preprocessing's peak resident memory with `time -v`
-      ffmpeg)  # smoe render --video encodes H.264 MP4 with it (src/io/video.cpp)
+      ffmpeg   # smoe render --video encodes H.264 MP4 with it (src/io/video.cpp)
+      libcpp-httplib-dev libturbojpeg0-dev)  # smoe view: its HTTP server and JPEG frames
 # `make fuzz` (scripts/install-deps.sh fuzz) also needs clang and its libFuzzer runtime.
 [ "${1:-}" = fuzz ] && PKGS+=(clang libclang-rt-14-dev)
 missing=()

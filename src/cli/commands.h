@@ -15,6 +15,7 @@ void AddFitCommand(CLI::App& app);
 void AddRenderCommand(CLI::App& app);
 void AddEvalCommand(CLI::App& app);
 void AddExportCommand(CLI::App& app);
+void AddViewCommand(CLI::App& app);
 void AddInfoCommand(CLI::App& app);
 void AddDemoCommand(CLI::App& app);
 /// smoe info MODEL.smoe (src/cli/info_model.cpp).

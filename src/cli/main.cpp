@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   smoe::cli::AddRenderCommand(app);
   smoe::cli::AddEvalCommand(app);
   smoe::cli::AddExportCommand(app);
+  smoe::cli::AddViewCommand(app);
   smoe::cli::AddInfoCommand(app);
   smoe::cli::AddDemoCommand(app);
   try {

@@ -420,6 +420,36 @@ void WritePng(const std::string& path, int width, int height, int channels, int 
   if (closed != 0) throw Error("cannot write image '{}': {} (disk full?)", path, std::strerror(errno));
 }
 
+namespace {
+void AppendToString(png_structp png, png_bytep data, png_size_t n) {
+  static_cast<std::string*>(png_get_io_ptr(png))->append(reinterpret_cast<const char*>(data), n);
+}
+void FlushNothing(png_structp) {}
+}  // namespace
+
+std::string EncodePng8(int width, int height, int channels, const uint8_t* data, int compression) {
+  if (width <= 0 || height <= 0 || channels < 1 || channels > 4)
+    throw Error("cannot encode a PNG of {}x{} with {} channels", width, height, channels);
+  Source err;  // only its error buffer is used
+  PngWriter w;
+  w.png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &err, OnError, OnWarning);
+  if (!w.png) throw Error("cannot encode a PNG: libpng could not start");
+  w.info = png_create_info_struct(w.png);
+  if (!w.info) throw Error("cannot encode a PNG: libpng could not start");
+  std::string out;
+  png_set_write_fn(w.png, &out, AppendToString, FlushNothing);
+  png_set_compression_level(w.png, std::clamp(compression, 0, 9));
+  static const int kColourType[5] = {0, PNG_COLOR_TYPE_GRAY, PNG_COLOR_TYPE_GRAY_ALPHA, PNG_COLOR_TYPE_RGB,
+                                     PNG_COLOR_TYPE_RGB_ALPHA};
+  const size_t rowBytes = size_t(width) * size_t(channels);
+  std::vector<png_bytep> rows(static_cast<size_t>(height));
+  auto* base = const_cast<png_bytep>(data);  // libpng does not write through row pointers when writing
+  for (int y = 0; y < height; ++y) rows[size_t(y)] = base + size_t(y) * rowBytes;
+  if (!WriteRows(w.png, w.info, png_uint_32(width), png_uint_32(height), 8, kColourType[channels], rows.data()))
+    throw Error("cannot encode a PNG: {}", err.error);
+  return out;
+}
+
 PngPixels ReadPng(const std::string& path, int64_t maxPixels, PngReader how) {
   std::vector<uint8_t> bytes = FileBytes(path);
   if (how != PngReader::Libpng) {

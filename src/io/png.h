@@ -37,5 +37,7 @@ PngPixels ReadPngHeader(const std::string& path);
 /// callers write a temporary file and rename it). Alpha is stored straight, as PNG defines it.
 /// Throws smoe::Error naming the file.
 void WritePng(const std::string& path, int width, int height, int channels, int bits, const void* data);
+/// 8-bit samples, 1 to 4 channels, encoded in memory (zlib level `compression`, 0-9).
+std::string EncodePng8(int width, int height, int channels, const uint8_t* data, int compression);
 
 }  // namespace smoe

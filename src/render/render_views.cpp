@@ -63,7 +63,7 @@ class SmoeRenderer : public ViewRenderer {
     // With repeat N the view is rendered N times (identical images) and the render whose frame
     // time is the median is kept: a steadier measurement on a shared machine.
     std::vector<RenderedImage> runs;
-    for (int r = 0; r < p_.repeat; ++r) runs.push_back(RenderSmoe(pm_, *caster_, map_, cam, rp_));
+    for (int r = 0; r < p_.repeat; ++r) runs.push_back(RenderSmoe(pm_, *caster_, map_, cam, rp_, &scratch_));
     std::sort(runs.begin(), runs.end(), [](const RenderedImage& a, const RenderedImage& b) {
       return a.raycastMs + a.shadeMs < b.raycastMs + b.shadeMs;
     });
@@ -95,12 +95,13 @@ class SmoeRenderer : public ViewRenderer {
   }
 
  private:
-  const RenderViewsParams& p_;
+  const RenderViewsParams p_;  // a copy: the renderer outlives the caller's params
   SmoeRenderParams rp_;
   Scene proxy_;
   PreparedModel pm_;
   std::unique_ptr<RayCaster> caster_;
   std::vector<int> map_;
+  SmoeRenderScratch scratch_;
   RegressionStats total_;
 };
 
@@ -191,7 +192,7 @@ class BaselineRenderer : public ViewRenderer {
   }
 
  private:
-  const RenderViewsParams& p_;
+  const RenderViewsParams p_;  // a copy: the renderer outlives the caller's params
   UlrParams up_;
   std::vector<TrainingView> train_;
   std::vector<FrameImages> viewDepth_;

@@ -38,20 +38,30 @@ std::vector<int> MatchObjects(const std::vector<std::string>& proxyObjects, cons
 }
 
 RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, const std::vector<int>& proxyToModel,
-                         const Camera& cam, const SmoeRenderParams& p) {
+                         const Camera& cam, const SmoeRenderParams& p, SmoeRenderScratch* scratch) {
   p.Validate();
   using Clock = std::chrono::steady_clock;
+  // The frame time starts before the per-pixel buffers: fresh ones cost page faults (about 110 ms
+  // of a 1920x1080 frame, 90 MB), which a caller rendering many frames avoids with a scratch.
+  const auto t0 = Clock::now();
   const int W = cam.width, H = cam.height, T = p.tileSize;
   RenderedImage img;
   img.width = W, img.height = H;
   img.rgb.assign(static_cast<size_t>(W) * H * 3, 0);
-  // Pass 1: ray casting. Per pixel: model object (-1 miss / no kernels), u = (x, -dir).
-  std::vector<int> obj(static_cast<size_t>(W) * H, -1);
-  std::vector<float> u(static_cast<size_t>(W) * H * 6, 0.f);
-  std::vector<char> hit(static_cast<size_t>(W) * H, 0);
+  // Pass 1: ray casting. Per pixel: model object (-1 miss / no kernels), u = (x, -dir); u and
+  // the normals are read only where a ray hit, so a reused scratch needs no clearing there.
+  SmoeRenderScratch local;
+  SmoeRenderScratch& sc = scratch ? *scratch : local;
+  const size_t n = static_cast<size_t>(W) * H;
+  sc.obj.assign(n, -1);
+  sc.u.resize(n * 6);
+  sc.hit.assign(n, 0);
   const bool residual = model.HasResidual();
-  std::vector<float> normal(residual ? static_cast<size_t>(W) * H * 3 : 0, 0.f);
-  const auto t0 = Clock::now();
+  sc.normal.resize(residual ? n * 3 : 0);
+  std::vector<int>& obj = sc.obj;
+  std::vector<float>& u = sc.u;
+  std::vector<char>& hit = sc.hit;
+  std::vector<float>& normal = sc.normal;
   CastCamera(proxy, cam, T, [&](const PixelHit& h, int px) {
     hit[px] = 1;
     const int po = h.objectId;

@@ -38,8 +38,17 @@ struct SmoeRenderParams {
 std::vector<int> MatchObjects(const std::vector<std::string>& proxyObjects, const std::vector<std::string>& modelObjects,
                               bool warn = true);
 
-/// Renders one camera. proxyToModel comes from MatchObjects. Deterministic (pixels independent).
+/// Per-pixel buffers of RenderSmoe, kept between frames by callers that render many (smoe
+/// render, the viewer): fresh ones are zeroed pages the kernel faults in, 90 MB at 1920x1080.
+struct SmoeRenderScratch {
+  std::vector<int> obj;
+  std::vector<float> u, normal;
+  std::vector<char> hit;
+};
+
+/// Renders one camera. proxyToModel comes from MatchObjects. Deterministic (pixels independent;
+/// the same image with or without a scratch). raycastMs includes setting up the buffers.
 RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, const std::vector<int>& proxyToModel,
-                         const Camera& camera, const SmoeRenderParams& params);
+                         const Camera& camera, const SmoeRenderParams& params, SmoeRenderScratch* scratch = nullptr);
 
 }  // namespace smoe

@@ -1,0 +1,189 @@
+// The viewer's page (server.h): one HTML document with its CSS and JavaScript, no external files.
+// Controls: drag to orbit, shift-drag or right-drag to pan, wheel to zoom, W A S D Q E to fly,
+// K to add the current camera to the path; while the camera moves it asks for a third of the
+// resolution and refines to the full one 250 ms after it stops; one frame in flight at a time.
+#include "smoe/view/server.h"
+
+namespace smoe {
+
+const std::string& ViewerPage() {
+  static const std::string page = R"HTML(<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>smoe view</title>
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<style>
+body { margin: 0; font: 13px system-ui, sans-serif; background: #111; color: #ddd; display: flex; height: 100vh; }
+#side { width: 260px; padding: 10px; box-sizing: border-box; overflow-y: auto; background: #1b1b1b; }
+#main { flex: 1; display: flex; align-items: center; justify-content: center; gap: 8px; overflow: hidden; }
+#view { image-rendering: auto; cursor: grab; max-width: 100%; max-height: 100%; touch-action: none; }
+#gt { max-width: 48%; max-height: 100%; display: none; }
+label { display: block; margin-top: 8px; color: #aaa; }
+select, button { width: 100%; margin-top: 3px; background: #2a2a2a; color: #ddd; border: 1px solid #444; padding: 4px; }
+#stats { margin-top: 10px; white-space: pre; font-family: ui-monospace, monospace; font-size: 12px; }
+#err { color: #f77; margin-top: 8px; white-space: pre-wrap; }
+.hint { color: #888; margin-top: 10px; line-height: 1.4; }
+</style></head><body>
+<div id="side">
+  <b>smoe view</b>
+  <label>method <select id="method"></select></label>
+  <label>cull <select id="cull"><option>bvh</option><option>object</option><option>none</option></select></label>
+  <label>resolution <select id="res"><option value="camera">the camera's own</option><option>512x512</option>
+    <option>1280x720</option><option>1920x1080</option></select></label>
+  <label>format <select id="format"><option>jpeg</option><option>png</option></select></label>
+  <label>camera of the data set <select id="camera"><option value="">(free camera)</option></select></label>
+  <button id="key">add camera to path (K)</button>
+  <button id="save">save path as RIG.json (0 cameras)</button>
+  <div id="stats"></div><div id="err"></div>
+  <div class="hint">drag: orbit &middot; shift-drag or right-drag: pan &middot; wheel: zoom &middot;
+    W A S D Q E: fly &middot; a test camera shows its ground truth beside the render.
+    <code>smoe render --dataset RIG.json --split all</code> renders a saved path.</div>
+</div>
+<div id="main"><img id="view" alt="render"><img id="gt" alt="ground truth"></div>
+<script>
+"use strict";
+const $ = (id) => document.getElementById(id);
+const sub = (a, b) => [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+const add = (a, b) => [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
+const mul = (a, s) => [a[0] * s, a[1] * s, a[2] * s];
+const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+const cross = (a, b) => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+const norm = (a) => mul(a, 1 / Math.hypot(a[0], a[1], a[2]));
+// Rodrigues: v rotated by angle about the unit axis k.
+const rot = (v, k, a) => add(add(mul(v, Math.cos(a)), mul(cross(k, v), Math.sin(a))), mul(k, dot(k, v) * (1 - Math.cos(a))));
+
+let info = null, cam = { eye: [0, 0.5, 2.5], target: [0, 0, 0], up: [0, 1, 0], fov: 50, w: 512, h: 512 };
+let snapped = "", inflight = false, pending = null, idleTimer = null, path = [];
+
+function params(preview) {
+  const q = new URLSearchParams();
+  q.set("method", $("method").value); q.set("cull", $("cull").value); q.set("format", $("format").value);
+  let w = cam.w, h = cam.h;
+  if ($("res").value !== "camera") [w, h] = $("res").value.split("x").map(Number);
+  if (preview) { w = Math.max(16, Math.round(w / 3)); h = Math.max(16, Math.round(h / 3)); }
+  q.set("res", w + "x" + h);
+  if (snapped && !preview) q.set("camera", snapped);
+  else {
+    q.set("eye", cam.eye.join(",")); q.set("look_at", cam.target.join(","));
+    q.set("up", cam.up.join(",")); q.set("fov", String(cam.fov));
+  }
+  return q;
+}
+
+function frame(preview) {
+  if (inflight) { pending = preview; return; }
+  inflight = true;
+  const t0 = performance.now();
+  fetch("/frame?" + params(preview)).then(async (r) => {
+    if (!r.ok) throw new Error(await r.text());
+    const h = (k) => r.headers.get("X-Smoe-" + k);
+    const blob = await r.blob();
+    const old = $("view").src;
+    $("view").src = URL.createObjectURL(blob);
+    if (old.startsWith("blob:")) URL.revokeObjectURL(old);
+    $("stats").textContent = `${h("Method")} ${preview ? "(moving)" : ""}\nframe   ${(performance.now() - t0).toFixed(1)} ms\n` +
+      `ray cast ${h("Raycast-Ms")} ms\nshade   ${h("Shade-Ms")} ms\nencode  ${h("Encode-Ms")} ms\n` +
+      `kernels/pixel ${h("Kernels-Per-Pixel")}`;
+    $("err").textContent = "";
+  }).catch((e) => { $("err").textContent = String(e.message || e); }).finally(() => {
+    inflight = false;
+    if (pending !== null) { const p = pending; pending = null; frame(p); }
+  });
+}
+
+// A camera move: a preview now, the full resolution once the camera rests.
+function moved() {
+  if (snapped) { snapped = ""; $("camera").value = ""; $("gt").style.display = "none"; }
+  frame(true);
+  clearTimeout(idleTimer);
+  idleTimer = setTimeout(() => frame(false), 250);
+}
+
+function snap(i) {
+  const c = info.cameras[i];
+  cam = { eye: c.eye, target: c.look_at, up: c.up, fov: c.fov, w: c.width, h: c.height };
+  snapped = c.name;
+  $("camera").value = c.name;
+  if (c.split === "test" && c.ground_truth) {
+    $("gt").src = "/groundtruth?camera=" + encodeURIComponent(c.name); $("gt").style.display = "";
+  } else $("gt").style.display = "none";
+  frame(false);
+}
+
+let drag = null;
+$("view").addEventListener("pointerdown", (e) => { drag = { x: e.clientX, y: e.clientY, pan: e.shiftKey || e.button === 2 }; $("view").setPointerCapture(e.pointerId); });
+$("view").addEventListener("pointerup", () => { drag = null; });
+$("view").addEventListener("contextmenu", (e) => e.preventDefault());
+$("view").addEventListener("pointermove", (e) => {
+  if (!drag) return;
+  const dx = e.clientX - drag.x, dy = e.clientY - drag.y;
+  drag.x = e.clientX; drag.y = e.clientY;
+  const f = sub(cam.target, cam.eye), dist = Math.hypot(...f), fwd = norm(f);
+  const right = norm(cross(fwd, cam.up)), up = cross(right, fwd);
+  if (drag.pan) {
+    const s = dist * Math.tan(cam.fov * Math.PI / 360) * 2 / $("view").clientHeight;
+    const d = add(mul(right, -dx * s), mul(up, dy * s));
+    cam.eye = add(cam.eye, d); cam.target = add(cam.target, d);
+  } else {
+    let v = sub(cam.eye, cam.target);
+    v = rot(v, norm(cam.up), -dx * 0.01);
+    const r2 = norm(cross(norm(mul(v, -1)), cam.up)), nv = rot(v, r2, -dy * 0.01);
+    if (Math.abs(dot(norm(nv), norm(cam.up))) < 0.995) v = nv;  // not over the pole
+    cam.eye = add(cam.target, v);
+  }
+  moved();
+});
+$("view").addEventListener("wheel", (e) => {
+  e.preventDefault();
+  cam.eye = add(cam.target, mul(sub(cam.eye, cam.target), Math.exp(e.deltaY * 0.001)));
+  moved();
+}, { passive: false });
+document.addEventListener("keydown", (e) => {
+  if (e.target.tagName === "SELECT") return;
+  const fwd = norm(sub(cam.target, cam.eye)), right = norm(cross(fwd, cam.up));
+  const step = 0.03 * Math.hypot(...sub(cam.target, cam.eye));
+  const m = { w: mul(fwd, step), s: mul(fwd, -step), d: mul(right, step), a: mul(right, -step),
+              e: mul(norm(cam.up), step), q: mul(norm(cam.up), -step) }[e.key.toLowerCase()];
+  if (m) { cam.eye = add(cam.eye, m); cam.target = add(cam.target, m); moved(); }
+  if (e.key.toLowerCase() === "k") addKey();
+});
+
+function addKey() {
+  path.push({ eye: cam.eye.slice(), target: cam.target.slice(), up: cam.up.slice(), fov: cam.fov });
+  $("save").textContent = `save path as RIG.json (${path.length} cameras)`;
+}
+$("key").onclick = addKey;
+// A RIG.json in the transforms.json convention smoe reads (camera-to-world, OpenGL axes).
+$("save").onclick = () => {
+  if (!path.length) return;
+  let [w, h] = $("res").value === "camera" ? [cam.w, cam.h] : $("res").value.split("x").map(Number);
+  const fy = 0.5 * h / Math.tan(path[0].fov * Math.PI / 360);
+  const frames = path.map((p, i) => {
+    const back = norm(sub(p.eye, p.target)), right = norm(cross(p.up, back)), up = cross(back, right);
+    return { file_path: `images/${String(i).padStart(4, "0")}.png`, transform_matrix: [
+      [right[0], up[0], back[0], p.eye[0]], [right[1], up[1], back[1], p.eye[1]],
+      [right[2], up[2], back[2], p.eye[2]], [0, 0, 0, 1]] };
+  });
+  const names = frames.map((f) => f.file_path);
+  const rig = { camera_model: "PINHOLE", w, h, fl_x: fy, fl_y: fy, cx: w / 2, cy: h / 2, frames,
+                train_filenames: names, val_filenames: names, test_filenames: names };
+  const a = document.createElement("a");
+  a.href = URL.createObjectURL(new Blob([JSON.stringify(rig, null, 1)], { type: "application/json" }));
+  a.download = "RIG.json"; a.click();
+};
+for (const id of ["method", "cull", "res", "format"]) $(id).onchange = () => frame(false);
+$("camera").onchange = () => {
+  const i = info.cameras.findIndex((c) => c.name === $("camera").value);
+  if (i >= 0) snap(i); else { snapped = ""; $("gt").style.display = "none"; frame(false); }
+};
+
+fetch("/cameras").then((r) => r.json()).then((j) => {
+  info = j;
+  for (const m of j.methods) $("method").add(new Option(m, m));
+  for (const c of j.cameras) $("camera").add(new Option(`${c.name} (${c.split})`, c.name));
+  if (j.start >= 0) snap(j.start); else frame(false);
+});
+</script></body></html>
+)HTML";
+  return page;
+}
+
+}  // namespace smoe
