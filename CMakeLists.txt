@@ -180,7 +180,7 @@ if(SMOE_BUILD_TESTS OR SMOE_FUZZ)
     endif()
     # png_fuzz compares the two decoders of src/io/png.h, private to the io stage.
     target_include_directories(fuzz_${fname} PRIVATE ${CMAKE_SOURCE_DIR}/src ${CMAKE_SOURCE_DIR}/tests/fuzz)
-    target_link_libraries(fuzz_${fname} PRIVATE smoe_model smoe_preprocess smoe_scene smoe_io smoe_core)
+    target_link_libraries(fuzz_${fname} PRIVATE smoe_view smoe_render smoe_model smoe_preprocess smoe_scene smoe_io smoe_core)
     add_dependencies(smoe_fuzz_targets fuzz_${fname})
   endforeach()
 endif()
