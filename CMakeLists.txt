@@ -138,7 +138,7 @@ if(SMOE_BUILD_TESTS)
     if(tsrcs)
       add_executable(smoe_${stage}_tests ${tsrcs} ${CMAKE_SOURCE_DIR}/tests/test_util.cpp)
       target_include_directories(smoe_${stage}_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests)
-      target_link_libraries(smoe_${stage}_tests PRIVATE smoe_view smoe_export smoe_eval smoe_render smoe_fit smoe_model smoe_preprocess smoe_capture smoe_scene smoe_io smoe_core GTest::gtest GTest::gtest_main)
+      target_link_libraries(smoe_${stage}_tests PRIVATE smoe_export smoe_eval smoe_render smoe_fit smoe_model smoe_preprocess smoe_capture smoe_scene smoe_io smoe_core GTest::gtest GTest::gtest_main)
       target_compile_definitions(smoe_${stage}_tests PRIVATE
         SMOE_ASSETS_DIR="${SMOE_ASSETS_DIR}" SMOE_HAVE_ASSETS=${SMOE_HAVE_ASSETS}
         SMOE_SOURCE_DIR="${CMAKE_SOURCE_DIR}" SMOE_BINARY="$<TARGET_FILE:smoe>")
@@ -157,8 +157,11 @@ if(SMOE_BUILD_TESTS)
       endif()
     endif()
   endforeach()
-  # The viewer's server test talks HTTP with cpp-httplib's client.
-  target_link_libraries(smoe_view_tests PRIVATE PkgConfig::HTTPLIB)
+  # Only the viewer's tests link the view stage (and cpp-httplib's client, which its server test
+  # talks HTTP with): with cpp-httplib's OpenSSL and Brotli loaded too, LeakSanitizer's tracer
+  # crashed at exit reading the dynamic TLS of the dlopen'ed OpenImageIO module
+  # (Preprocess.SameBytesWhateverTheResidentMemoryAtStart, "DTLS 18 at 0x2246-0x800003348").
+  target_link_libraries(smoe_view_tests PRIVATE smoe_view PkgConfig::HTTPLIB)
 endif()
 
 # Fuzz targets (tests/fuzz/*_fuzz.cpp, one reader each). Ordinary builds link each with
