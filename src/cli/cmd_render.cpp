@@ -130,8 +130,6 @@ void AddRenderCommand(CLI::App& app) {
   cmd->add_flag("--video", o.video, "also encode RENDERS.mp4 beside RENDERS with ffmpeg, when it is installed");
   cmd->callback([] {
     const bool baseline = o.method == "ulr" || o.method == "nearest";
-    if (o.geometry == "depth" && !o.res.empty())
-      throw Error("--geometry depth needs --dataset views at their own resolution (their depth maps), not --eye or --res");
     if (o.threads < 0) throw Error("--threads {} must be >= 0", o.threads);
     if (o.tile < 0 || o.tile > 64) throw Error("--tile {} must be in [1, 64] (0 = the method's default)", o.tile);
     RenderViewsParams rp;
@@ -160,7 +158,7 @@ void AddRenderCommand(CLI::App& app) {
     std::optional<std::pair<int, int>> res;
     if (!o.res.empty()) res = ParseResolution(o.res, "--res");
 
-    if (rp.depthOracle && single)
+    if (rp.depthOracle && (single || res))
       throw Error("--geometry depth needs --dataset views at their own resolution (their depth maps), not --eye or --res");
     RefuseOutOverInputs();
 

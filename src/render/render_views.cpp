@@ -80,7 +80,7 @@ class SmoeRenderer : public ViewRenderer {
             {"lambertian_pixels", img.stats.lambertianPoints}, {"experts_skipped", expertsSkipped}};
   }
   double KernelsPerPixel(const RenderedImage& img) const override { return img.KernelsPerPixel(); }
-  std::string Summary(const nlohmann::json& timing) const {
+  std::string Summary(const nlohmann::json& timing) const override {
     const auto& m = timing["mean"];
     return fmt::format("{} views ({}x{}, smoe, cull {}, {} threads): {:.1f} ms per frame (ray cast {:.1f} + shade "
                        "{:.1f}), {:.1f} kernels per pixel",
@@ -88,7 +88,7 @@ class SmoeRenderer : public ViewRenderer {
                        CullModeName(rp_.regression.cull), MaxThreads(), m["total_ms"].get<double>(),
                        m["raycast_ms"].get<double>(), m["shade_ms"].get<double>(), m["kernels_per_pixel"].get<double>());
   }
-  std::vector<std::string> Notes() const {
+  std::vector<std::string> Notes() const override {
     if (total_.exactPoints == 0) return {};
     return {fmt::format("{} pixels needed every kernel of their object (the culling bound did not hold)",
                         total_.exactPoints)};
@@ -181,7 +181,7 @@ class BaselineRenderer : public ViewRenderer {
     return {{"visibility_rays", img.stats.kernelEvals}, {"hit_pixels", img.hitPixels}};
   }
   double KernelsPerPixel(const RenderedImage&) const override { return 0.0; }
-  std::string Summary(const nlohmann::json& timing) const {
+  std::string Summary(const nlohmann::json& timing) const override {
     return fmt::format("{} views ({}x{}, {}{}, {} training views: {} bytes as {}, {} raw): {:.1f} ms per frame",
                        timing["views"].size(), timing["width"].get<int>(), timing["height"].get<int>(),
                        RenderMethodName(p_.method),
@@ -256,8 +256,15 @@ class PointsRenderer : public ViewRenderer {
     return {{"points_drawn", last_.first}, {"blocks_culled", last_.second}};
   }
   double KernelsPerPixel(const RenderedImage&) const override { return 0.0; }
-  int64_t LastPointsDrawn() const { return last_.first; }
-  double Angle() const { return pp_.angleDeg; }
+  std::string Warning(const RenderedImage&) const override {
+    if (last_.first > 0) return {};
+    return fmt::format("no sample lies within {:.1f} degrees of its viewing direction: the image is background only "
+                       "(a larger --angle draws more)", pp_.angleDeg);
+  }
+  std::string Summary(const nlohmann::json& timing) const override {
+    return fmt::format("{} views ({}x{}, points) in {:.1f} ms per view", timing["views"].size(),
+                       timing["width"].get<int>(), timing["height"].get<int>(), timing["mean"]["shade_ms"].get<double>());
+  }
 
  private:
   PointsParams pp_;
@@ -328,9 +335,7 @@ RenderViewsResult RenderViews(const RenderViewsParams& p, const std::vector<Name
   for (size_t v = 0; v < views.size(); ++v) {
     const NamedCamera& view = views[v];
     const RenderedImage img = r->Render(view.camera, v);
-    if (const auto* points = dynamic_cast<const PointsRenderer*>(r.get()); points && points->LastPointsDrawn() == 0)
-      Warn("view '{}': no sample lies within {:.1f} degrees of its viewing direction: the image is background only "
-           "(a larger --angle draws more)", view.name, points->Angle());
+    if (const std::string w = r->Warning(img); !w.empty()) Warn("view '{}': {}", view.name, w);
     const auto w0 = Clock::now();
     WritePng8((fs::path(outDir) / (view.name + ".png")).string(), img.width, img.height, 3, img.rgb);
     writeMs += MsSince(w0);
@@ -350,15 +355,8 @@ RenderViewsResult RenderViews(const RenderViewsParams& p, const std::vector<Name
   timing["height"] = views.front().camera.height;
   timing["write_ms"] = writeMs;
   WriteFileAtomically((fs::path(outDir) / "timing.json").string(), timing.dump(2) + "\n");
-  if (const auto* s = dynamic_cast<const SmoeRenderer*>(r.get())) {
-    out.summary = s->Summary(timing);
-    out.notes = s->Notes();
-  } else if (const auto* b = dynamic_cast<const BaselineRenderer*>(r.get())) {
-    out.summary = b->Summary(timing);
-  } else {
-    out.summary = fmt::format("{} views ({}x{}, points) in {:.1f} ms per view", views.size(), views.front().camera.width,
-                              views.front().camera.height, sumShade / n);
-  }
+  out.summary = r->Summary(timing);
+  out.notes = r->Notes();
   return out;
 }
 

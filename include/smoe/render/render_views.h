@@ -71,6 +71,12 @@ class ViewRenderer {
   virtual nlohmann::json ViewFields(const RenderedImage& image) const = 0;
   /// Kernels evaluated per hit pixel (smoe; 0 for the others).
   virtual double KernelsPerPixel(const RenderedImage& image) const = 0;
+  /// What is wrong with the frame just rendered ("" when nothing), e.g. points: none drawn.
+  virtual std::string Warning(const RenderedImage&) const { return {}; }
+  /// One line about the views rendered, from their timing.json (smoe render prints it).
+  virtual std::string Summary(const nlohmann::json& timing) const = 0;
+  /// Further lines worth printing after the views (e.g. pixels the culling bound missed).
+  virtual std::vector<std::string> Notes() const { return {}; }
   /// timing.json's fields other than views, mean, width, height and write_ms.
   const nlohmann::json& Header() const { return header_; }
   /// The background the renderer uses.
