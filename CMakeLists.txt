@@ -132,6 +132,19 @@ if(SMOE_BUILD_TESTS)
     set(SMOE_HAVE_ASSETS 0)
     message(STATUS "smoe: SMOE_ASSETS_DIR (${SMOE_ASSETS_DIR}) not found: the asset tests are NOT registered")
   endif()
+  # The viewer end to end in headless Chromium (tests/view/browser_test.py, Python's standard
+  # library only): registered only where Chromium is found (scripts/install-deps.sh installs it).
+  find_program(SMOE_CHROMIUM NAMES chromium chromium-browser DOC "Chromium for the viewer's browser test")
+  find_package(Python3 COMPONENTS Interpreter QUIET)
+  if(SMOE_CHROMIUM AND Python3_Interpreter_FOUND)
+    message(STATUS "smoe: the viewer's browser test uses ${SMOE_CHROMIUM}")
+    add_test(NAME ViewBrowser.DragChangesTheImageAndAdvancesTheFrameCounter
+             COMMAND Python3::Interpreter ${CMAKE_SOURCE_DIR}/tests/view/browser_test.py --smoe $<TARGET_FILE:smoe>
+                     --chromium ${SMOE_CHROMIUM} --out ${CMAKE_BINARY_DIR}/view-browser-test)
+    set_tests_properties(ViewBrowser.DragChangesTheImageAndAdvancesTheFrameCounter PROPERTIES TIMEOUT 300)
+  else()
+    message(STATUS "smoe: chromium or python3 not found: the viewer's browser test is NOT registered (scripts/install-deps.sh installs both)")
+  endif()
   # One test executable per stage folder under tests/.
   foreach(stage core io scene capture preprocess model fit render eval export view cli)
     file(GLOB tsrcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/${stage}/*_test.cpp)

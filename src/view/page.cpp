@@ -2,6 +2,9 @@
 // Controls: drag to orbit, shift-drag or right-drag to pan, wheel to zoom, W A S D Q E to fly,
 // K to add the current camera to the path; while the camera moves it asks for a third of the
 // resolution and refines to the full one 250 ms after it stops; one frame in flight at a time.
+// The stats end with the number of frames shown (tests/view/browser_test.py reads it). The images
+// are not draggable: a drag on one would start the browser's drag and drop, which cancels the
+// pointer (the orbit stopped after a few pixels).
 #include "smoe/view/server.h"
 
 namespace smoe {
@@ -10,6 +13,7 @@ const std::string& ViewerPage() {
   static const std::string page = R"HTML(<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>smoe view</title>
 <meta name="viewport" content="width=device-width, initial-scale=1">
+<link rel="icon" href="data:,">
 <style>
 body { margin: 0; font: 13px system-ui, sans-serif; background: #111; color: #ddd; display: flex; height: 100vh; }
 #side { width: 260px; padding: 10px; box-sizing: border-box; overflow-y: auto; background: #1b1b1b; }
@@ -37,7 +41,7 @@ select, button { width: 100%; margin-top: 3px; background: #2a2a2a; color: #ddd;
     W A S D Q E: fly &middot; a test camera shows its ground truth beside the render.
     <code>smoe render --dataset RIG.json --split all</code> renders a saved path.</div>
 </div>
-<div id="main"><img id="view" alt="render"><img id="gt" alt="ground truth"></div>
+<div id="main"><img id="view" alt="render" draggable="false"><img id="gt" alt="ground truth" draggable="false"></div>
 <script>
 "use strict";
 const $ = (id) => document.getElementById(id);
@@ -52,6 +56,7 @@ const rot = (v, k, a) => add(add(mul(v, Math.cos(a)), mul(cross(k, v), Math.sin(
 
 let info = null, cam = { eye: [0, 0.5, 2.5], target: [0, 0, 0], up: [0, 1, 0], fov: 50, w: 512, h: 512 };
 let snapped = "", inflight = false, pending = null, idleTimer = null, path = [];
+let nFrames = 0;  // frames shown since the page loaded (the stats' last line)
 
 function params(preview) {
   const q = new URLSearchParams();
@@ -81,7 +86,7 @@ function frame(preview) {
     if (old.startsWith("blob:")) URL.revokeObjectURL(old);
     $("stats").textContent = `${h("Method")} ${preview ? "(moving)" : ""}\nframe   ${(performance.now() - t0).toFixed(1)} ms\n` +
       `ray cast ${h("Raycast-Ms")} ms\nshade   ${h("Shade-Ms")} ms\nencode  ${h("Encode-Ms")} ms\n` +
-      `kernels/pixel ${h("Kernels-Per-Pixel")}`;
+      `kernels/pixel ${h("Kernels-Per-Pixel")}\nframes  ${++nFrames}`;
     $("err").textContent = "";
   }).catch((e) => { $("err").textContent = String(e.message || e); }).finally(() => {
     inflight = false;
@@ -103,7 +108,7 @@ function snap(i) {
   snapped = c.name;
   $("camera").value = c.name;
   if (c.split === "test" && c.ground_truth) {
-    $("gt").src = "/groundtruth?camera=" + encodeURIComponent(c.name); $("gt").style.display = "";
+    $("gt").src = "/groundtruth?camera=" + encodeURIComponent(c.name); $("gt").style.display = "block";  // not "": the stylesheet hides #gt
   } else $("gt").style.display = "none";
   frame(false);
 }
@@ -111,6 +116,7 @@ function snap(i) {
 let drag = null;
 $("view").addEventListener("pointerdown", (e) => { drag = { x: e.clientX, y: e.clientY, pan: e.shiftKey || e.button === 2 }; $("view").setPointerCapture(e.pointerId); });
 $("view").addEventListener("pointerup", () => { drag = null; });
+$("view").addEventListener("pointercancel", () => { drag = null; });
 $("view").addEventListener("contextmenu", (e) => e.preventDefault());
 $("view").addEventListener("pointermove", (e) => {
   if (!drag) return;
