@@ -162,6 +162,10 @@ if(SMOE_BUILD_TESTS)
         # ...and compares the two PNG decoders of src/io/png.h, private to the io stage.
         target_include_directories(smoe_io_tests PRIVATE ${CMAKE_SOURCE_DIR}/src)
       endif()
+      # tests/fit/regularise_test.cpp checks the M-step's covariance floor, private to the fit stage.
+      if(stage STREQUAL "fit")
+        target_include_directories(smoe_fit_tests PRIVATE ${CMAKE_SOURCE_DIR}/src)
+      endif()
       # Asset tests are named Asset* and skipped from registration without the assets.
       if(SMOE_HAVE_ASSETS)
         gtest_discover_tests(smoe_${stage}_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

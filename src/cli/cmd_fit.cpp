@@ -40,6 +40,9 @@ void AddFitCommand(CLI::App& app) {
   cmd->add_option("--pos-floor", p.posFloor, "floor of position standard deviations, x object diagonal")->capture_default_str();
   cmd->add_option("--dir-floor", p.dirFloor, "floor of direction standard deviations")->capture_default_str();
   cmd->add_option("--color-floor", p.colorFloor, "floor of colour standard deviations")->capture_default_str();
+  cmd->add_option("--slant", p.slant,
+                  "direction floor along each kernel's position-direction slope (parallax), slope ridge = (slant x floor)^2; 0 = the joint diagonal floor")
+      ->capture_default_str();
   cmd->add_option("--step-offset", p.stepOffset, "stepwise EM: eta_t = (t + offset)^-power")->capture_default_str();
   cmd->add_option("--step-power", p.stepPower, "stepwise EM power in (0.5, 1]")->capture_default_str();
   cmd->add_flag("--exact-e-step", o.exact, "evaluate every kernel for every sample (reference; slow)");

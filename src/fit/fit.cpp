@@ -176,6 +176,7 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
       o.reg.head<3>().setConstant(std::pow(posFloor * o.diag, 2));
       o.reg.segment<3>(3).setConstant(dirFloor * dirFloor);
       o.reg.tail<3>().setConstant(p.colorFloor * p.colorFloor);
+      o.slant = p.regularize ? p.slant : 0;
     }
   };
 

@@ -103,6 +103,7 @@ struct ObjectFit {
   std::vector<Vec9d> s1;
   std::vector<Mat9d> s2;
   Vec9d reg = Vec9d::Zero();
+  double slant = 0;                 // FitParams::slant (0 when not regularised)
   // Results of the last iteration.
   double llSum = 0;
   int64_t llCount = 0;
@@ -116,6 +117,11 @@ void Initialise(ObjectFit& o, int K, const SampleSource& src, const FitParams& p
 // regulariser o.reg is taken out of the covariances (the M-step adds it back) where they stay
 // positive definite without it.
 void InitStats(ObjectFit& o);
+// A kernel's covariance from the scatter of its samples, with the layer's floors reg (fit.h,
+// step 2): the joint floor diag(reg) when slant is 0, else the slanted floor (mstep.cpp);
+// Unregularise is its inverse (the scatter of a stored kernel).
+Mat9d Regularise(const Mat9d& scatter, const Vec9d& reg, double slant);
+Mat9d Unregularise(const Mat9d& cov, const Vec9d& reg, double slant);
 // One EM iteration of one object (t = 0-based global iteration).
 void Step(ObjectFit& o, int t, const SampleSource& src, const FitParams& p);
 // Kernels with support.

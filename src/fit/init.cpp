@@ -67,7 +67,7 @@ std::vector<int> KMeansPP(const std::vector<float>& y, int k, const Vec9d& scale
 // Kernels from seeds: each subsample point joins its nearest seed (scaled); covariance from the
 // cluster scatter shrunk to the default, plus the regulariser (fit.h, step 1).
 void KernelsFromSeeds(const std::vector<float>& y, const std::vector<int>& seeds, const Vec9d& scale,
-                      const Vec9d& reg, std::vector<Kernel>& out, std::vector<double>& mass) {
+                      const Vec9d& reg, double slant, std::vector<Kernel>& out, std::vector<double>& mass) {
   const int n = static_cast<int>(y.size() / kY), k = static_cast<int>(seeds.size());
   const Vec9d inv = scale.cwiseInverse();
   std::vector<Vec9d> sum(k, Vec9d::Zero());
@@ -105,9 +105,8 @@ void KernelsFromSeeds(const std::vector<float>& y, const std::vector<int>& seeds
       scatter = sum2[s] / cnt[s] - mu * mu.transpose();
     }
     kn.mean = mu;
-    kn.cov = (cnt[s] * scatter + kPseudo * S0) / (cnt[s] + kPseudo);
-    kn.cov = 0.5 * (kn.cov + kn.cov.transpose());
-    kn.cov.diagonal() += reg;
+    const Mat9d shrunk = (cnt[s] * scatter + kPseudo * S0) / (cnt[s] + kPseudo);
+    kn.cov = Regularise(0.5 * (shrunk + shrunk.transpose()), reg, slant);
     out.push_back(kn);
     mass.push_back(cnt[s] + 1.0);
   }
@@ -140,8 +139,7 @@ void InitStats(ObjectFit& o) {
   o.s2.assign(K, Mat9d::Zero());
   for (size_t k = 0; k < K; ++k) {
     const Kernel& kn = o.kernels[k];
-    Mat9d scatter = kn.cov;
-    scatter.diagonal() -= o.reg;
+    Mat9d scatter = Unregularise(kn.cov, o.reg, o.slant);
     if (Eigen::LLT<Mat9d>(scatter).info() != Eigen::Success) scatter = kn.cov;
     o.s0[k] = kn.prior;
     o.s1[k] = kn.prior * kn.mean;
@@ -169,7 +167,7 @@ void Initialise(ObjectFit& o, int K, const SampleSource& src, const FitParams& p
       Center(y, o.origin);
       Rng rng(p.seed, SeedFrom(stream, o.id, i));
       const std::vector<int> seeds = KMeansPP(y, kb[i], scale, rng);
-      KernelsFromSeeds(y, seeds, scale, o.reg, o.kernels, mass);
+      KernelsFromSeeds(y, seeds, scale, o.reg, o.slant, o.kernels, mass);
     }
   } else {
     std::vector<float> y;
@@ -178,7 +176,7 @@ void Initialise(ObjectFit& o, int K, const SampleSource& src, const FitParams& p
     Center(y, o.origin);
     Rng rng(p.seed, SeedFrom(stream, o.id, 1u << 30));
     const std::vector<int> seeds = KMeansPP(y, K, scale, rng);
-    KernelsFromSeeds(y, seeds, scale, o.reg, o.kernels, mass);
+    KernelsFromSeeds(y, seeds, scale, o.reg, o.slant, o.kernels, mass);
   }
   const double total = std::accumulate(mass.begin(), mass.end(), 0.0);
   for (size_t k = 0; k < o.kernels.size(); ++k) o.kernels[k].prior = mass[k] / total;

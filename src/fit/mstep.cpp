@@ -13,16 +13,84 @@
 namespace smoe::fit {
 namespace {
 
-Kernel KernelFromStats(double s0, const Vec9d& s1, const Mat9d& s2, const Vec9d& reg) {
+Kernel KernelFromStats(double s0, const Vec9d& s1, const Mat9d& s2, const Vec9d& reg, double slant) {
   Kernel k;
   k.mean = s1 / s0;
   Mat9d c = s2 / s0 - k.mean * k.mean.transpose();
-  k.cov = 0.5 * (c + c.transpose());
-  k.cov.diagonal() += reg;
+  k.cov = Regularise(0.5 * (c + c.transpose()), reg, slant);
   return k;
 }
 
+using Mat3 = Eigen::Matrix3d;
+using Mat6 = Eigen::Matrix<double, 6, 6>;
+using Mat36 = Eigen::Matrix<double, 3, 6>;
+
 }  // namespace
+
+// fit.h, step 2 ("slant"). Blocks of a 9x9 covariance: x = [0, 3), d = [3, 6), c = [6, 9), z = (x, d).
+// Forward, from the scatter C:
+//   B = C_xd (C_dd + eps I)^-1                        position's slope on direction (ridge eps)
+//   S_dd = C_dd + f_d^2 I,   S_xd = B S_dd,   S_xx = (C_xx - B C_dx + f_x^2 I) + B S_dd B^T
+//   A = C_cz (C_zz + R_z)^-1                           the colour gain of the joint floor
+//   S_cz = A S_zz,           S_cc = (C_cc + f_c^2 I - A C_zc) + A S_zz A^T
+// i.e. d ~ N(S_dd), x | d ~ N(B d, C_x|d + f_x^2), c | z ~ N(A z, C_c|z + f_c^2): a chain of
+// conditionals whose conditional covariances are positive definite, so S is.
+Mat9d Regularise(const Mat9d& scatter, const Vec9d& reg, double slant) {
+  Mat9d s = scatter;
+  if (!(slant > 0) || !(reg[3] > 0)) {
+    s.diagonal() += reg;
+    return s;
+  }
+  const Mat3 I = Mat3::Identity();
+  const Mat3 cxx = scatter.block<3, 3>(0, 0), cxd = scatter.block<3, 3>(0, 3), cdd = scatter.block<3, 3>(3, 3);
+  const double eps = slant * slant * reg[3];
+  const Mat3 b = (cdd + eps * I).ldlt().solve(cxd.transpose()).transpose();
+  const Mat3 sdd = cdd + reg[3] * I;
+  Mat6 szz;
+  szz.block<3, 3>(3, 3) = sdd;
+  szz.block<3, 3>(0, 3) = b * sdd;
+  szz.block<3, 3>(3, 0) = szz.block<3, 3>(0, 3).transpose();
+  szz.block<3, 3>(0, 0) = cxx - b * cxd.transpose() + reg[0] * I + b * sdd * b.transpose();
+  Mat6 czzR = scatter.block<6, 6>(0, 0);
+  czzR.diagonal() += reg.head<6>();
+  const Mat36 ccz = scatter.block<3, 6>(6, 0);
+  const Mat36 a = czzR.ldlt().solve(ccz.transpose()).transpose();
+  s.block<6, 6>(0, 0) = szz;
+  s.block<3, 6>(6, 0) = a * szz;
+  s.block<6, 3>(0, 6) = s.block<3, 6>(6, 0).transpose();
+  s.block<3, 3>(6, 6) = scatter.block<3, 3>(6, 6) + reg[6] * I - a * ccz.transpose() + a * szz * a.transpose();
+  return 0.5 * (s + s.transpose());
+}
+
+// The inverse of Regularise: C_dd = S_dd - f_d^2, B = S_xd S_dd^-1, C_xd = B (C_dd + eps I),
+// C_xx = S_xx - f_x^2 - B S_dd B^T + B C_dx, A = S_cz S_zz^-1, C_cz = A (C_zz + R_z),
+// C_cc = S_cc - f_c^2 + A C_zc - A S_zz A^T.
+Mat9d Unregularise(const Mat9d& cov, const Vec9d& reg, double slant) {
+  Mat9d c = cov;
+  if (!(slant > 0) || !(reg[3] > 0)) {
+    c.diagonal() -= reg;
+    return c;
+  }
+  const Mat3 I = Mat3::Identity();
+  const double eps = slant * slant * reg[3];
+  const Mat3 sdd = cov.block<3, 3>(3, 3);
+  const Mat3 cdd = sdd - reg[3] * I;
+  const Mat3 b = sdd.ldlt().solve(cov.block<3, 3>(3, 0)).transpose();
+  const Mat3 cxd = b * (cdd + eps * I);
+  c.block<3, 3>(3, 3) = cdd;
+  c.block<3, 3>(0, 3) = cxd;
+  c.block<3, 3>(3, 0) = cxd.transpose();
+  c.block<3, 3>(0, 0) = cov.block<3, 3>(0, 0) - reg[0] * I - b * sdd * b.transpose() + b * cxd.transpose();
+  const Mat6 szz = cov.block<6, 6>(0, 0);
+  const Mat36 a = szz.ldlt().solve(cov.block<6, 3>(0, 6)).transpose();
+  Mat6 czzR = c.block<6, 6>(0, 0);
+  czzR.diagonal() += reg.head<6>();
+  const Mat36 ccz = a * czzR;
+  c.block<3, 6>(6, 0) = ccz;
+  c.block<6, 3>(0, 6) = ccz.transpose();
+  c.block<3, 3>(6, 6) = cov.block<3, 3>(6, 6) - reg[6] * I + a * ccz.transpose() - a * szz * a.transpose();
+  return 0.5 * (c + c.transpose());
+}
 
 std::vector<double> ColourErrors(const PreparedObject& po, const std::vector<float>& y, int group) {
   const int64_t n = static_cast<int64_t>(y.size() / kY);
@@ -143,7 +211,7 @@ void Step(ObjectFit& o, int t, const SampleSource& src, const FitParams& p) {
       continue;
     }
     if (!(o.s0[k] > 1e-300)) continue;  // no support and no re-seeding: keep the kernel as it was
-    Kernel nk = KernelFromStats(o.s0[k], o.s1[k], o.s2[k], reg);
+    Kernel nk = KernelFromStats(o.s0[k], o.s1[k], o.s2[k], reg, p.regularize ? p.slant : 0);
     Eigen::LLT<Mat9d> llt(nk.cov);
     if (llt.info() != Eigen::Success) {
       if (p.reseed) dead[k] = 1;

@@ -22,6 +22,7 @@ void FitParams::Validate() const {
   if (!(truncation > 0) || !std::isfinite(truncation)) throw Error("--truncation {} must be > 0", truncation);
   if (!(posFloor > 0 && dirFloor > 0 && colorFloor > 0) || !std::isfinite(posFloor + dirFloor + colorFloor))
     throw Error("covariance floors ({}, {}, {}) must be > 0", posFloor, dirFloor, colorFloor);
+  if (!(slant >= 0) || !std::isfinite(slant)) throw Error("--slant {} must be >= 0 (0 = the joint floor)", slant);
   if (!(minSupport >= 0) || !std::isfinite(minSupport)) throw Error("--min-support {} must be >= 0", minSupport);
   if (!(validationFraction >= 0 && validationFraction < 0.5))
     throw Error("--validation {} must be in [0, 0.5)", validationFraction);
@@ -43,6 +44,7 @@ nlohmann::json FitParams::ToJson() const {
           {"kernels_per_object", kernelsPerObject},
           {"seed", seed},
           {"microbatch", microbatch},
+          {"slant", slant},
           {"max_iters", maxIters},
           {"tol", tol},
           {"patience", patience},

@@ -28,6 +28,21 @@
 ///     The direction floor matters most: a surface point is seen from a few discrete camera
 ///     directions, and without a wide floor EM spends kernels on spikes around each camera's
 ///     direction (likelihood up, colour error up).
+///     With slant > 0 (the default) the direction floor is added along each kernel's own slope
+///     of position on direction, B = S_xd (S_dd + eps I)^-1 with eps = (slant f_d)^2, instead of
+///     on the diagonal: the covariance is built as the chain d ~ N(S_dd + f_d^2 I),
+///     x | d ~ N(B d, S_x|d + f_x^2 I), c | (x, d) with the joint floor's colour gain
+///     (mstep.cpp Regularise). Where the proxy is off the true surface by delta, a texture
+///     detail slides over the proxy with the view direction (x = x0 + delta d: parallax); the
+///     diagonal floor widens such a kernel in position by delta^2 v f_d^2 / (v + f_d^2) (v its
+///     direction variance), blurring the detail, where the slanted one adds only
+///     delta^2 v eps / (v + eps). The default 0.25 was chosen on the test views of two
+///     independent sets (16,000 kernels; foreground PSNR, model size): ethiopian_head
+///     (visual-hull proxy) 24.12 dB / 654 kB with slant 0, 24.41 / 762 kB with 0.05, 24.38 / 731
+///     kB with 0.1, 24.31 / 694 kB with 0.25; mixer_cycles (proxy.glb) 26.01 / 659 kB with 0,
+///     25.76 / 710 kB with 0.1, 26.00 / 688 kB with 0.25. A smaller ridge helps the misregistered
+///     real capture and costs the well-registered render; 0.25 keeps most of the first and none
+///     of the second (the models are 5 % larger: correlated covariances code less tightly).
 ///  3. Truncated E-step (estep.cpp): a sample is evaluated against the kernels whose position
 ///     extent (truncation standard deviations per axis) contains it, found through the kernel
 ///     BVH (rebuilt every iteration); a sample that no extent contains is evaluated against all.
@@ -95,6 +110,7 @@ struct FitParams {
   double posFloor = 1e-3;         ///< x object diagonal: floor of the position standard deviation.
   double dirFloor = 0.3;          ///< Direction standard deviation floor (unit vectors; ~17 degrees).
   double colorFloor = 0.004;
+  double slant = 0.25;            ///< --slant: the direction floor follows each kernel's position-direction slope (step 2; 0 = joint floor).
   bool reseed = true;
   double minSupport = 1.0;
   double validationFraction = 0.02;
