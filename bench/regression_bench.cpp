@@ -53,9 +53,10 @@ void Run(benchmark::State& state, CullMode cull, bool lamb) {
   }
   std::vector<float> rgb(3 * kN);
   RegressionStats st;
+  RegressionScratch scratch;  // as a renderer's thread keeps it
   for (auto _ : state) {
     for (const auto& t : tiles) {
-      EvaluateObject(obj, PointsSoA{t.data(), kN, kN}, p, Vec3f::Zero(), rgb.data(), &st);
+      EvaluateObject(obj, PointsSoA{t.data(), kN, kN}, p, Vec3f::Zero(), rgb.data(), &st, &scratch);
       benchmark::DoNotOptimize(rgb.data());
     }
   }

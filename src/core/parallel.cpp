@@ -87,4 +87,11 @@ int MaxThreads() {
   return int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
 }
 
+int ThreadSlot() {
+  const int slot = tbb::this_task_arena::current_thread_index();
+  return slot == tbb::task_arena::not_initialized ? 0 : slot;
+}
+
+int ThreadSlots() { return tbb::this_task_arena::max_concurrency(); }
+
 }  // namespace smoe

@@ -41,7 +41,9 @@ double SetSse(const PreparedObject& po, const ValSet& v, bool residual) {
   std::vector<double> sse(static_cast<size_t>((groups + 15) / 16), 0.0);
   // The residual layer is evaluated as the renderer evaluates it.
   const RegressionParams rp = residual ? ResidualParams(RegressionParams()) : RegressionParams();
+  ThreadLocal<RegressionScratch> scratch;
   ParallelFor(groups, 16, [&](int64_t g0, int64_t g1) {
+    RegressionScratch& rs = scratch.Get();
     float u[6 * kGroup], rgb[3 * kGroup];
     double s = 0;
     for (int64_t g = g0; g < g1; ++g) {
@@ -49,7 +51,7 @@ double SetSse(const PreparedObject& po, const ValSet& v, bool residual) {
       const int m = static_cast<int>(std::min<int64_t>(kGroup, n - a));
       for (int i = 0; i < m; ++i)
         for (int j = 0; j < 6; ++j) u[j * m + i] = y[kY * (a + i) + j];
-      EvaluateObject(po, PointsSoA{u, m, m}, rp, Vec3f::Zero(), rgb);
+      EvaluateObject(po, PointsSoA{u, m, m}, rp, Vec3f::Zero(), rgb, nullptr, &rs);
       for (int i = 0; i < m; ++i)
         for (int c = 0; c < 3; ++c) {
           const size_t at = size_t(a + i);
@@ -70,12 +72,14 @@ double SetSse(const PreparedObject& po, const ValSet& v, bool residual) {
 void FillBase(const PreparedObject& base, ValSet& v) {
   const int64_t n = v.Count();
   v.base.assign(3 * size_t(n), 0.f);
+  RegressionScratch scratch;
   float u[6 * 16];
   for (int64_t a = 0; a < n; a += 16) {
     const int m = static_cast<int>(std::min<int64_t>(16, n - a));
     for (int k = 0; k < m; ++k)
       for (int j = 0; j < 6; ++j) u[j * m + k] = v.y[kY * (a + k) + j];
-    EvaluateObject(base, PointsSoA{u, m, m}, RegressionParams(), Vec3f::Zero(), v.base.data() + 3 * a);
+    EvaluateObject(base, PointsSoA{u, m, m}, RegressionParams(), Vec3f::Zero(), v.base.data() + 3 * a, nullptr,
+                   &scratch);
   }
 }
 

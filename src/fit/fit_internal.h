@@ -48,7 +48,8 @@ class SampleSource {
   static constexpr int kBaseGroup = 64;  // stored indices per group of the base layer's evaluation
   // The base layer's colour at samples y (kY floats each, base space) of an object, with their
   // stored indices (ascending).
-  void BaseColour(int objectId, const float* y, const int64_t* stored, int64_t count, float* rgb) const;
+  void BaseColour(int objectId, const float* y, const int64_t* stored, int64_t count, float* rgb,
+                  RegressionScratch& scratch) const;
   // Base-space samples to residual space, given their normals and base colours.
   static void ToResidual(float* y, const float* n, const float* base, int64_t count);
   std::string folder_;

@@ -28,7 +28,9 @@ std::vector<double> ColourErrors(const PreparedObject& po, const std::vector<flo
   const int64_t n = static_cast<int64_t>(y.size() / kY);
   std::vector<double> err(n, 0.0);
   const RegressionParams rp;
+  ThreadLocal<RegressionScratch> scratch;
   ParallelFor((n + group - 1) / group, 16, [&](int64_t g0, int64_t g1) {
+    RegressionScratch& rs = scratch.Get();
     std::vector<float> soa(6 * group);
     std::vector<float> rgb(3 * group);
     for (int64_t g = g0; g < g1; ++g) {
@@ -36,7 +38,7 @@ std::vector<double> ColourErrors(const PreparedObject& po, const std::vector<flo
       const int m = static_cast<int>(b - a);
       for (int i = 0; i < m; ++i)
         for (int j = 0; j < 6; ++j) soa[j * m + i] = y[kY * (a + i) + j];
-      EvaluateObject(po, PointsSoA{soa.data(), m, m}, rp, Vec3f::Zero(), rgb.data());
+      EvaluateObject(po, PointsSoA{soa.data(), m, m}, rp, Vec3f::Zero(), rgb.data(), nullptr, &rs);
       for (int i = 0; i < m; ++i) {
         double e = 0;
         for (int c = 0; c < 3; ++c) {

@@ -75,7 +75,9 @@ void SampleSource::Read(int block, int64_t a, int64_t b, std::vector<float>& out
     for (size_t i = 0; i < read.size(); ++i)
       if (!read[i].repeat) Append(read[i], y, &rn), stored.push_back(a0 + int64_t(i));
     rbase.resize(stored.size() * 3);
-    BaseColour(index_.blocks[size_t(block)].objectId, y.data(), stored.data(), int64_t(stored.size()), rbase.data());
+    RegressionScratch scratch;
+    BaseColour(index_.blocks[size_t(block)].objectId, y.data(), stored.data(), int64_t(stored.size()), rbase.data(),
+               scratch);
     const auto lo = std::lower_bound(stored.begin(), stored.end(), a) - stored.begin();
     const auto hi = std::lower_bound(stored.begin(), stored.end(), b) - stored.begin();
     out.insert(out.end(), y.begin() + lo * kY, y.begin() + hi * kY);
@@ -86,7 +88,8 @@ void SampleSource::Read(int block, int64_t a, int64_t b, std::vector<float>& out
   if (base_) ToResidual(out.data() + at, n, base, int64_t((out.size() - at) / kY));
 }
 
-void SampleSource::BaseColour(int objectId, const float* y, const int64_t* stored, int64_t count, float* rgb) const {
+void SampleSource::BaseColour(int objectId, const float* y, const int64_t* stored, int64_t count, float* rgb,
+                              RegressionScratch& scratch) const {
   const PreparedObject& po = (*base_)[size_t(objectId)];
   const Vec3d& origin = origin_[size_t(objectId)];
   const RegressionParams rp;
@@ -102,7 +105,7 @@ void SampleSource::BaseColour(int objectId, const float* y, const int64_t* store
       for (int j = 0; j < 3; ++j) u[j * m + i] = static_cast<float>(ys[j] - origin[j]);
       for (int j = 3; j < 6; ++j) u[j * m + i] = ys[j];
     }
-    EvaluateObject(po, PointsSoA{u, m, m}, rp, Vec3f::Zero(), rgb + 3 * g);
+    EvaluateObject(po, PointsSoA{u, m, m}, rp, Vec3f::Zero(), rgb + 3 * g, nullptr, &scratch);
     g += m;
   }
 }
@@ -124,10 +127,12 @@ void SampleSource::UseResidualSpace(const std::vector<PreparedObject>& base, con
   base_ = &base;
   origin_ = origin;
   if (!cached_) return;
+  ThreadLocal<RegressionScratch> scratch;
   ParallelForEach(static_cast<int64_t>(blocks_.size()), [&](int64_t b) {
     BlockCache& c = blocks_[size_t(b)];
     c.base.resize(c.y.size() / kY * 3);
-    BaseColour(index_.blocks[size_t(b)].objectId, c.y.data(), c.stored.data(), int64_t(c.stored.size()), c.base.data());
+    BaseColour(index_.blocks[size_t(b)].objectId, c.y.data(), c.stored.data(), int64_t(c.stored.size()), c.base.data(),
+               scratch.Get());
   });
 }
 

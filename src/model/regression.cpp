@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <memory>
 
 #include "smoe/core/error.h"
 #include "smoe/core/fast_math.h"
@@ -50,7 +51,11 @@ struct Box6 {
   float c[6], h[6];
 };
 
-struct Scratch {
+}  // namespace
+
+// The working memory of one evaluation at a time (regression.h: RegressionScratch); what it holds
+// between calls only saves allocations, never changes a result.
+struct RegressionScratch::Impl {
   static constexpr int kChunk = 64;  // kernels evaluated per streaming step
   std::vector<float> lw, lwx;        // kChunk rows of ld >= n (Stream), 64-byte aligned inside
   std::vector<float> chunkMax, chunkMaxX;
@@ -80,6 +85,18 @@ struct Scratch {
   std::vector<LeafBound> leafBounds;  // pass A's leaves and their kernels' bounds
 };
 
+RegressionScratch::RegressionScratch() = default;
+RegressionScratch::~RegressionScratch() = default;
+RegressionScratch::RegressionScratch(RegressionScratch&&) noexcept = default;
+RegressionScratch& RegressionScratch::operator=(RegressionScratch&&) noexcept = default;
+RegressionScratch::Impl& RegressionScratch::impl() {
+  if (!impl_) impl_ = std::make_unique<Impl>();
+  return *impl_;
+}
+
+namespace {
+using Scratch = RegressionScratch::Impl;
+
 // GCC clones the kernel loops per instruction set (AVX-512, AVX2, baseline). Clang, which only
 // the fuzz build uses (`make fuzz`), cannot clone function templates (clang 14), so there they
 // compile once for the baseline; the shuffles are spelled in each compiler's vector extension.
@@ -90,11 +107,6 @@ struct Scratch {
 #define SMOE_KERNEL_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
 #define SMOE_SHUFFLE(v, ...) __builtin_shuffle(v, BlockIdx{__VA_ARGS__})
 #endif
-
-Scratch& ThreadScratch() {
-  thread_local Scratch s;
-  return s;
-}
 
 // Log weights of kernels [0, m) at all n points (rows of ld floats). The body is written so that
 // the loop over points vectorises; target_clones lets it use AVX2 where the CPU has it.
@@ -1002,7 +1014,7 @@ void EvaluateObjectBvh(Scratch& s, const PreparedObject& obj, const PointsSoA& p
 }
 
 void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const RegressionParams& params,
-                    const Vec3f& fallback, float* rgb, RegressionStats* stats) {
+                    const Vec3f& fallback, float* rgb, RegressionStats* stats, RegressionScratch* scratch) {
   const int n = pts.n;
   if (n <= 0) return;
   const int K = static_cast<int>(obj.kernels.size());
@@ -1013,7 +1025,8 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
     if (stats) stats->Add(local);
     return;
   }
-  Scratch& s = ThreadScratch();
+  RegressionScratch own;
+  Scratch& s = scratch ? scratch->impl() : own.impl();
   if (params.cull == CullMode::kBvh && obj.bvh.leafCount > 1) {
     EvaluateObjectBvh(s, obj, pts, params, fallback, rgb, local);
   } else {
@@ -1034,10 +1047,11 @@ Vec3f EvaluateObjectAt(const PreparedObject& obj, const Vec6f& u, const Regressi
 }
 
 void EvaluateGlobal(const std::vector<PreparedObject>& objects, const PointsSoA& pts, const RegressionParams& params,
-                    const Vec3f& fallback, float* rgb, RegressionStats* stats) {
+                    const Vec3f& fallback, float* rgb, RegressionStats* stats, RegressionScratch* scratch) {
   const int n = pts.n;
   if (n <= 0) return;
-  Scratch& s = ThreadScratch();
+  RegressionScratch own;
+  Scratch& s = scratch ? scratch->impl() : own.impl();
   const bool lamb = params.lambertianFallback;
   s.acc.Reset(n, lamb);
   RegressionStats local;
@@ -1095,12 +1109,15 @@ void ReflectDirections(const PointsSoA& pts, const float* normals, int normalStr
 }
 
 void EvaluateLayers(const PreparedModel& model, int object, const PointsSoA& pts, const float* normals, int normalStride,
-                    const RegressionParams& params, const Vec3f& fallback, float* rgb, RegressionStats* stats) {
+                    const RegressionParams& params, const Vec3f& fallback, float* rgb, RegressionStats* stats,
+                    RegressionScratch* scratch) {
   const int n = pts.n;
   if (n <= 0) return;
   const bool global = params.cull == CullMode::kNone;
-  if (global) EvaluateGlobal(model.objects, pts, params, fallback, rgb, stats);
-  else EvaluateObject(model.objects[size_t(object)], pts, params, fallback, rgb, stats);
+  RegressionScratch own;
+  RegressionScratch& sc = scratch ? *scratch : own;
+  if (global) EvaluateGlobal(model.objects, pts, params, fallback, rgb, stats, &sc);
+  else EvaluateObject(model.objects[size_t(object)], pts, params, fallback, rgb, stats, &sc);
   const bool residual = global ? model.HasResidual()
                                : size_t(object) < model.residual.size() && !model.residual[size_t(object)].kernels.empty();
   if (!residual || !normals) return;
@@ -1109,8 +1126,8 @@ void EvaluateLayers(const PreparedModel& model, int object, const PointsSoA& pts
   const RegressionParams rp = ResidualParams(params);
   const PointsSoA rpts{r.data(), n, n};
   const Vec3f zero(0.5f, 0.5f, 0.5f);  // no residual
-  if (global) EvaluateGlobal(model.residual, rpts, rp, zero, res.data(), stats);
-  else EvaluateObject(model.residual[size_t(object)], rpts, rp, zero, res.data(), stats);
+  if (global) EvaluateGlobal(model.residual, rpts, rp, zero, res.data(), stats, &sc);
+  else EvaluateObject(model.residual[size_t(object)], rpts, rp, zero, res.data(), stats, &sc);
   for (size_t i = 0; i < 3 * size_t(n); ++i) rgb[i] = std::clamp(rgb[i] + 2.f * res[i] - 1.f, 0.f, 1.f);
 }
 

@@ -181,11 +181,18 @@ Selected CountAround(const float* keys, int64_t m, float v) {
 // were as unpredictable as coin tosses and cost more than the moves. The sample only affects
 // speed: the answer is the same for any sample. The counts come from the bracketed keys, so the
 // split needs no pass of its own to count.
-Selected SelectKthOf(std::vector<float> keys, int64_t k);
+// A thread's working memory of SelectKth, reused from node to node of a tree (one per thread
+// and tree build): all keys or the bracketed ones, and the sample.
+struct SelectBuffers {
+  std::vector<float> buffer[2], sample;
+};
+
+Selected SelectKthOf(std::vector<float> keys, int64_t k, SelectBuffers& buffers);
 
 template <typename Key>
-Selected SelectKth(int64_t m, int64_t k, const Key& key) {
-  thread_local std::vector<float> buffer[2], sample;
+Selected SelectKth(int64_t m, int64_t k, const Key& key, SelectBuffers& buffers) {
+  std::vector<float>(&buffer)[2] = buffers.buffer;
+  std::vector<float>& sample = buffers.sample;
   auto directly = [&]() {
     std::vector<float>& all = buffer[0];
     all.resize(size_t(m));
@@ -223,7 +230,7 @@ Selected SelectKth(int64_t m, int64_t k, const Key& key) {
   } else if (count <= m / 2) {
     // Recurse among the bracketed keys while that halves the work at least (so the depth is
     // logarithmic), else select among them directly.
-    inner = SelectKthOf(std::vector<float>(inside.begin(), inside.begin() + count), k - below);
+    inner = SelectKthOf(std::vector<float>(inside.begin(), inside.begin() + count), k - below, buffers);
   } else {
     std::nth_element(inside.begin(), inside.begin() + (k - below), inside.begin() + count);
     inner = CountAround(inside.data(), count, inside[size_t(k - below)]);
@@ -232,8 +239,8 @@ Selected SelectKth(int64_t m, int64_t k, const Key& key) {
   return inner;
 }
 
-Selected SelectKthOf(std::vector<float> keys, int64_t k) {
-  return SelectKth(int64_t(keys.size()), k, [&](int64_t i) { return keys[size_t(i)]; });
+Selected SelectKthOf(std::vector<float> keys, int64_t k, SelectBuffers& buffers) {
+  return SelectKth(int64_t(keys.size()), k, [&](int64_t i) { return keys[size_t(i)]; }, buffers);
 }
 
 // The median split of a node along its widest dimension: SelectKth finds the median key v, then
@@ -242,14 +249,16 @@ Selected SelectKthOf(std::vector<float> keys, int64_t k) {
 // floor(m/2) items, all <= v, the right the others, all >= v; ties are broken by position in
 // src, so the split does not depend on how any selection orders equal keys.
 template <int D>
-SplitResult SplitMedian(const std::vector<Item<D>>& src, std::vector<Item<D>>& dst, const PartitionNode& node) {
+SplitResult SplitMedian(const std::vector<Item<D>>& src, std::vector<Item<D>>& dst, const PartitionNode& node,
+                        ThreadLocal<SelectBuffers>& buffers) {
   const Extent<D> x = ComputeExtent(src, node.begin, node.end);
   int dim = 0;
   for (int k = 1; k < D; ++k)
     if (x.hi[k] - x.lo[k] > x.hi[dim] - x.lo[dim]) dim = k;
   const int64_t m = node.end - node.begin, half = m / 2, mid = node.begin + half;
   const Item<D>* in = src.data() + node.begin;
-  const Selected sel = SelectKth(m, half, [&](int64_t i) { return OrderKey(in[i].c[dim]); });
+  // The buffers are taken after ComputeExtent: a thread waiting in its loop may split another node.
+  const Selected sel = SelectKth(m, half, [&](int64_t i) { return OrderKey(in[i].c[dim]); }, buffers.Get());
   const float v = sel.value;
   const int64_t less = sel.less, equal = sel.equal;
   // Left: every key < v and the first `ties` keys equal to v (less <= half <= less + equal).
@@ -379,6 +388,7 @@ PartitionTree BuildTree(int64_t n, const Point& point, const PartitionParams& pa
   if (!median) codes.resize(size_t(n));
   std::vector<Item<D>>* buffer[2] = {&items, &scratch};
 
+  ThreadLocal<SelectBuffers> selectBuffers;  // for the median cut
   std::vector<int64_t> level{0};
   for (int depth = 0; !level.empty(); ++depth) {
     std::vector<SplitResult> splits(level.size());
@@ -387,7 +397,8 @@ PartitionTree BuildTree(int64_t n, const Point& point, const PartitionParams& pa
         const PartitionNode& node = tree.nodes[size_t(level[size_t(i)])];
         const int64_t m = node.end - node.begin;
         if (median) {
-          if (depth < medianDepth) splits[size_t(i)] = SplitMedian(*buffer[depth & 1], *buffer[(depth + 1) & 1], node);
+          if (depth < medianDepth)
+            splits[size_t(i)] = SplitMedian(*buffer[depth & 1], *buffer[(depth + 1) & 1], node, selectBuffers);
         } else if (m > params.blockSamples && depth < params.maxDepth) {
           splits[size_t(i)] = SplitOctree(*buffer[depth & 1], *buffer[(depth + 1) & 1], codes, node);
         }

@@ -83,8 +83,13 @@ RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, con
   ParallelForTiles(W, H, T, [&](int x0, int y0, int x1, int y1) {
     const size_t tile = static_cast<size_t>(y0 / T) * tilesX + x0 / T;
     // Per-thread buffers: no allocation per tile once they have grown.
-    thread_local std::vector<int> pix, objects;
-    thread_local std::vector<float> soa, rgb, nsoa;
+    SmoeRenderScratch::Tile& buffers = sc.tiles.Get();
+    std::vector<int>& pix = buffers.pix;
+    std::vector<int>& objects = buffers.objects;
+    std::vector<float>& soa = buffers.soa;
+    std::vector<float>& rgb = buffers.rgb;
+    std::vector<float>& nsoa = buffers.nsoa;
+    RegressionScratch& regression = sc.regression.Get();
     objects.clear();
     for (int y = y0; y < y1; ++y)
       for (int x = x0; x < x1; ++x) {
@@ -121,7 +126,7 @@ RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, con
       }
       const PointsSoA pts{soa.data(), n, n};
       EvaluateLayers(model, global ? -1 : o, pts, residual ? nsoa.data() : nullptr, n, p.regression, p.background,
-                     rgb.data(), &tileStats[tile]);
+                     rgb.data(), &tileStats[tile], &regression);
       for (int i = 0; i < n; ++i)
         for (int c = 0; c < 3; ++c) img.rgb[static_cast<size_t>(pix[i]) * 3 + c] = ToByte(rgb[3 * i + c]);
     }

@@ -70,10 +70,18 @@ struct Candidate {
   Vec2d px;
 };
 
-// Cameras that see x, best first; stops after `need` visible ones.
+// A thread's working memory while it shades pixels: every camera that sees the point, the
+// visible ones, and their weights.
+struct PixelBuffers {
+  std::vector<Candidate> all, vis;
+  std::vector<std::pair<int, double>> w;
+};
+
+// Cameras that see x, best first; stops after `need` visible ones. all: working memory (every
+// camera that has x in view), reused so that a pixel allocates nothing.
 void VisibleCandidates(const std::vector<TrainingView>& views, const RayCaster& proxy, const Vec3d& x, const Vec3d& eye,
-                       const UlrParams& p, size_t need, std::vector<Candidate>& out, int64_t* rays) {
-  thread_local std::vector<Candidate> all;
+                       const UlrParams& p, size_t need, std::vector<Candidate>& out, int64_t* rays,
+                       std::vector<Candidate>& all) {
   all.clear();
   const Vec3d toEye = (x - eye);
   const double dEye = toEye.norm();
@@ -186,8 +194,8 @@ Vec3f EstimateBackground(const std::vector<TrainingView>& views, const RayCaster
 
 std::vector<std::pair<int, double>> UlrWeights(const std::vector<TrainingView>& views, const RayCaster& proxy,
                                                const Vec3d& x, const Vec3d& eye, const UlrParams& p) {
-  std::vector<Candidate> vis;
-  VisibleCandidates(views, proxy, x, eye, p, static_cast<size_t>(p.nearest ? 1 : p.k + 1), vis, nullptr);
+  std::vector<Candidate> vis, all;
+  VisibleCandidates(views, proxy, x, eye, p, static_cast<size_t>(p.nearest ? 1 : p.k + 1), vis, nullptr, all);
   std::vector<std::pair<int, double>> w;
   Weights(vis, p, w);
   for (auto& [i, _] : w) i = vis[i].view;
@@ -235,10 +243,14 @@ RenderedImage RenderUlr(const std::vector<TrainingView>& views, const RayCaster&
   const int tilesX = (W + p.tileSize - 1) / p.tileSize, tilesY = (H + p.tileSize - 1) / p.tileSize;
   std::vector<int64_t> tileRays(static_cast<size_t>(tilesX) * tilesY, 0), tileHits(tileRays.size(), 0);
   const uint8_t bg[3] = {ToByte(p.background[0]), ToByte(p.background[1]), ToByte(p.background[2])};
+  // Per thread, for this frame: no allocation per pixel once they have grown (a few per thread
+  // and frame).
+  ThreadLocal<PixelBuffers> perThread;
   ParallelForTiles(W, H, p.tileSize, [&](int x0, int y0, int x1, int y1) {
     const size_t tile = static_cast<size_t>(y0 / p.tileSize) * tilesX + x0 / p.tileSize;
-    thread_local std::vector<Candidate> vis;
-    thread_local std::vector<std::pair<int, double>> w;
+    PixelBuffers& buffers = perThread.Get();
+    std::vector<Candidate>& vis = buffers.vis;
+    std::vector<std::pair<int, double>>& w = buffers.w;
     for (int y = y0; y < y1; ++y)
       for (int x = x0; x < x1; ++x) {
         const int px = y * W + x;
@@ -247,7 +259,7 @@ RenderedImage RenderUlr(const std::vector<TrainingView>& views, const RayCaster&
         if (hit[px]) {
           ++tileHits[tile];
           VisibleCandidates(views, proxy, hitPos[px].cast<double>(), origin[px], p,
-                            static_cast<size_t>(p.nearest ? 1 : p.k + 1), vis, &tileRays[tile]);
+                            static_cast<size_t>(p.nearest ? 1 : p.k + 1), vis, &tileRays[tile], buffers.all);
           Weights(vis, p, w);
           if (!w.empty()) {
             c.setZero();

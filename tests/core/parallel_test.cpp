@@ -56,6 +56,46 @@ TEST(Parallel, ChunksCoverRangeOnceWithFixedBoundaries) {
   }
 }
 
+// ThreadLocal: threads working at the same time never share a T, one thread keeps its T within
+// an item, no more Ts are made than there are slots, and they die with the owner (not with the
+// threads, which TBB keeps until the process exits).
+namespace {
+struct Counted {
+  static std::atomic<int> alive;
+  std::atomic<int> users{0};
+  Counted() { ++alive; }
+  ~Counted() { --alive; }
+};
+std::atomic<int> Counted::alive{0};
+}  // namespace
+
+TEST(Parallel, ThreadLocalGivesEachThreadItsOwnAndDiesWithItsOwner) {
+  for (int threads : {1, 2}) {
+    ThreadLimit limit(threads);
+    ASSERT_EQ(Counted::alive.load(), 0);
+    {
+      ThreadLocal<Counted> local;
+      std::atomic<int> shared{0};
+      ParallelFor(2000, 1, [&](int64_t, int64_t) {
+        Counted& c = local.Get();
+        if (c.users.fetch_add(1) != 0) ++shared;
+        volatile double x = 0;
+        for (int k = 0; k < 2000; ++k) x = x + k;  // long enough for the threads to overlap
+        EXPECT_EQ(&local.Get(), &c);
+        c.users.fetch_sub(1);
+      });
+      EXPECT_EQ(shared.load(), 0);
+      EXPECT_GE(Counted::alive.load(), 1);
+      EXPECT_LE(Counted::alive.load(), ThreadSlots());
+      // Outside any loop the caller keeps one T too, within the slots.
+      Counted& mine = local.Get();
+      EXPECT_EQ(&local.Get(), &mine);
+      EXPECT_LE(Counted::alive.load(), ThreadSlots());
+    }
+    EXPECT_EQ(Counted::alive.load(), 0);
+  }
+}
+
 TEST(Parallel, TilesCoverImageOnce) {
   std::vector<std::atomic<int>> seen(37 * 21);
   ParallelForTiles(37, 21, 8, [&](int x0, int y0, int x1, int y1) {

@@ -2,6 +2,10 @@
 /// The one place smoe touches TBB. Per-item code knows nothing about threads.
 #include <cstdint>
 #include <functional>
+#include <memory>
+#include <vector>
+
+#include "smoe/core/error.h"
 
 namespace smoe {
 
@@ -40,5 +44,43 @@ class ThreadLimit {
 
 /// Number of worker threads currently allowed.
 int MaxThreads();
+
+/// The calling thread's slot in the TBB task arena it works in, in [0, ThreadSlots()): two
+/// threads working in one arena at the same time never share a slot (a slot may pass to another
+/// worker between tasks). A thread that has not used TBB yet is an external thread, which takes
+/// its arena's reserved slot 0 when it does, so it gets 0.
+int ThreadSlot();
+/// The number of slots of the calling thread's task arena (all cores, whatever ThreadLimit says:
+/// a limit caps the workers, not the slots).
+int ThreadSlots();
+
+/// Per-thread working memory owned by a call, as pbrt-v4's ThreadLocal: the call (or an object
+/// that outlives many calls, where the memory should persist between them) owns one, each thread
+/// gets its own T on its first Get(), and every T is destroyed with the owner. Not a function's
+/// thread_local: that lives as long as TBB's workers, i.e. until the process exits, and is freed
+/// at exit after the tools that watch it (png.cpp records a LeakSanitizer crash from that).
+/// One T per ThreadSlot(), so threads working at the same time never share one, but a T may
+/// serve another thread later and must not depend on which thread used it before; Get()'s
+/// reference must not be held across a wait for other parallel work (the waiting thread may run
+/// another item of the same loop in the same slot). Get() is thread safe; moving or destroying
+/// the owner is not.
+template <typename T>
+class ThreadLocal {
+ public:
+  ThreadLocal() : slots_(size_t(ThreadSlots())) {}
+  ThreadLocal(ThreadLocal&&) noexcept = default;
+  ThreadLocal& operator=(ThreadLocal&&) noexcept = default;
+  /// The calling thread's T (value-initialised on first use).
+  T& Get() {
+    const int slot = ThreadSlot();
+    SMOE_CHECK_LT(slot, int(slots_.size()));
+    std::unique_ptr<T>& p = slots_[size_t(slot)];
+    if (!p) p = std::make_unique<T>();
+    return *p;
+  }
+
+ private:
+  std::vector<std::unique_ptr<T>> slots_;
+};
 
 }  // namespace smoe

@@ -81,6 +81,7 @@
 /// the 8-bit result still differs from kObject's by at most 1.
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -190,18 +191,37 @@ bool LeafLogWeightBounds(const PreparedObject::LeafBounds& leaf, const float* c,
                          float enough = -std::numeric_limits<float>::infinity(),
                          float enoughX = -std::numeric_limits<float>::infinity());
 
+/// The working memory of the evaluations below, grown on first use and reused by later calls so
+/// that evaluating a group allocates nothing once it has grown: a loop over groups keeps one per
+/// thread (ThreadLocal<RegressionScratch>). Used by one call at a time; results never depend on
+/// what it was used for before. Empty until first used.
+class RegressionScratch {
+ public:
+  struct Impl;  ///< Defined and used by regression.cpp only.
+  RegressionScratch();
+  ~RegressionScratch();
+  RegressionScratch(RegressionScratch&&) noexcept;
+  RegressionScratch& operator=(RegressionScratch&&) noexcept;
+  Impl& impl();
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
 /// Evaluates the regression of one object at a group of points (best when they are close
 /// together, e.g. the pixels of a tile that hit the object); writes rgb[3 i + c] in [0, 1].
-/// An object without kernels gives `fallback`. Thread safe; scratch memory is per thread and
-/// reused, so there is no allocation per point.
+/// An object without kernels gives `fallback`. Thread safe with one scratch per thread; without
+/// one (null) the call allocates its own.
 void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const RegressionParams& params,
-                    const Vec3f& fallback, float* rgb, RegressionStats* stats = nullptr);
+                    const Vec3f& fallback, float* rgb, RegressionStats* stats = nullptr,
+                    RegressionScratch* scratch = nullptr);
 /// One point (convenience for tests and the fitter).
 Vec3f EvaluateObjectAt(const PreparedObject& obj, const Vec6f& u, const RegressionParams& params,
                        const Vec3f& fallback = Vec3f::Zero(), RegressionStats* stats = nullptr);
 /// The global SMoE (kNone): all kernels of all objects (of one layer), priors scaled by logShare.
 void EvaluateGlobal(const std::vector<PreparedObject>& objects, const PointsSoA& pts, const RegressionParams& params,
-                    const Vec3f& fallback, float* rgb, RegressionStats* stats = nullptr);
+                    const Vec3f& fallback, float* rgb, RegressionStats* stats = nullptr,
+                    RegressionScratch* scratch = nullptr);
 
 /// The parameters the residual layer is evaluated with, from the base layer's: culled within
 /// residualTolerance, and directions far from every residual kernel blending to no correction
@@ -218,8 +238,10 @@ void ReflectDirections(const PointsSoA& pts, const float* normals, int normalStr
 
 /// Both layers (header comment "Layers") at a group of points of object `object` (-1 with
 /// cull kNone: every object, as EvaluateGlobal); normals as ReflectDirections takes them (may be
-/// null when the model has no residual layer). Writes rgb[3 i + c] in [0, 1].
+/// null when the model has no residual layer). Writes rgb[3 i + c] in [0, 1]. Scratch as
+/// EvaluateObject's.
 void EvaluateLayers(const PreparedModel& model, int object, const PointsSoA& pts, const float* normals, int normalStride,
-                    const RegressionParams& params, const Vec3f& fallback, float* rgb, RegressionStats* stats = nullptr);
+                    const RegressionParams& params, const Vec3f& fallback, float* rgb, RegressionStats* stats = nullptr,
+                    RegressionScratch* scratch = nullptr);
 
 }  // namespace smoe

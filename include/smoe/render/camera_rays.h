@@ -28,6 +28,16 @@ struct PixelHit {
   Vec3f normal = Vec3f::Zero();  ///< Shading normal at the hit (Hit::shadingNormal); zero unless asked for.
   int objectId = -1;        ///< Proxy object hit.
 };
+/// One tile's rays in CastCamera: directions, pixel indices, and what Embree returned.
+struct CastBuffers {
+  std::vector<Vec3d> dirs;
+  std::vector<int> pix, object;
+  std::vector<float> distance;
+  std::vector<Vec3f> normal;
+  std::unique_ptr<bool[]> inside;  ///< GenerateRowDirections' mask of one row.
+  size_t insideSize = 0;
+};
+
 /// Casts every pixel-centre ray of a camera against the proxy, in tiles (coherent ray streams,
 /// TBB over tiles; rows of GenerateRowDirections and RayCaster::IntersectFromOrigin, the lean
 /// query), and calls onHit(hit, pixel index) for the rays that hit; thread safe callers only
@@ -38,14 +48,18 @@ template <typename OnHit>
 void CastCamera(const RayCaster& proxy, const Camera& cam, int tileSize, OnHit&& onHit, bool normals = false) {
   const int W = cam.width;
   const Vec3d origin = cam.Center();
+  // Per-thread buffers of a tile's size, for this call: no allocation per tile once they have
+  // grown (a few per thread and frame, which is nothing next to the frame).
+  ThreadLocal<CastBuffers> perThread;
   ParallelForTiles(cam.width, cam.height, tileSize, [&](int x0, int y0, int x1, int y1) {
-    // Per-thread buffers: no allocation per tile once they have grown.
-    thread_local std::vector<Vec3d> dirs;
-    thread_local std::vector<int> pix, object;
-    thread_local std::vector<float> distance;
-    thread_local std::vector<Vec3f> normal;
-    thread_local std::unique_ptr<bool[]> inside;
-    thread_local size_t insideSize = 0;
+    CastBuffers& b = perThread.Get();
+    std::vector<Vec3d>& dirs = b.dirs;
+    std::vector<int>& pix = b.pix;
+    std::vector<int>& object = b.object;
+    std::vector<float>& distance = b.distance;
+    std::vector<Vec3f>& normal = b.normal;
+    std::unique_ptr<bool[]>& inside = b.inside;
+    size_t& insideSize = b.insideSize;
     const size_t w = size_t(x1 - x0), cap = w * size_t(y1 - y0);
     if (dirs.size() < cap) dirs.resize(cap), pix.resize(cap), object.resize(cap), distance.resize(cap);
     if (normals && normal.size() < cap) normal.resize(cap);

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "smoe/core/camera.h"
+#include "smoe/core/parallel.h"
 #include "smoe/model/regression.h"
 #include "smoe/render/camera_rays.h"
 #include "smoe/scene/raycast.h"
@@ -38,12 +39,20 @@ struct SmoeRenderParams {
 std::vector<int> MatchObjects(const std::vector<std::string>& proxyObjects, const std::vector<std::string>& modelObjects,
                               bool warn = true);
 
-/// Per-pixel buffers of RenderSmoe, kept between frames by callers that render many (smoe
-/// render, the viewer): fresh ones are zeroed pages the kernel faults in, 90 MB at 1920x1080.
+/// Per-pixel buffers of RenderSmoe and its per-thread working memory, kept between frames by
+/// callers that render many (smoe render, the viewer): fresh per-pixel buffers are zeroed pages
+/// the kernel faults in, 90 MB at 1920x1080. Used by one RenderSmoe at a time.
 struct SmoeRenderScratch {
   std::vector<int> obj;
   std::vector<float> u, normal;
   std::vector<char> hit;
+  /// One tile's groups: pixel indices, objects, and the group's points, colours and normals.
+  struct Tile {
+    std::vector<int> pix, objects;
+    std::vector<float> soa, rgb, nsoa;
+  };
+  ThreadLocal<Tile> tiles;
+  ThreadLocal<RegressionScratch> regression;
 };
 
 /// Renders one camera. proxyToModel comes from MatchObjects. Deterministic (pixels independent;
