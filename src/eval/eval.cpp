@@ -256,7 +256,7 @@ EvalResult Evaluate(const std::string& renders, const std::string& datasetPath, 
         for (size_t k = 0; k < fg.size(); ++k) fg[k] = gt.objectIds[k] > 0;
       } else if (!gt.depthMeters.empty()) {
         fg.resize(gt.depthMeters.size());
-        for (size_t k = 0; k < fg.size(); ++k) fg[k] = gt.depthMeters[k] > 0 && gt.depthMeters[k] < 1e9f;
+        for (size_t k = 0; k < fg.size(); ++k) fg[k] = ValidDepth(gt.depthMeters[k]);
       } else if (!gt.mask.empty()) {
         fg = gt.mask;
       } else {

@@ -60,6 +60,12 @@ class SampleSource {
   std::vector<Vec3d> origin_;
 };
 
+// Largest remainders (Hamilton's method): seats shared in proportion to the weights, each
+// positive weight getting max(minimum, floor(q)) of its quota q = seats * w / sum(w) and then
+// one more in order of decreasing q - floor(q) (ties: lower index first) while seats remain;
+// weights <= 0 get none. Kernels per object (ShareKernels) and per block (Initialise).
+std::vector<int64_t> LargestRemainders(const std::vector<int64_t>& weights, int64_t seats, int64_t minimum = 0);
+
 // Subtracts origin from the positions of y (kY floats each).
 void Center(std::vector<float>& y, const Vec3d& origin);
 

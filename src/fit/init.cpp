@@ -113,24 +113,6 @@ void KernelsFromSeeds(const std::vector<float>& y, const std::vector<int>& seeds
   }
 }
 
-// Largest-remainder split of k over weights.
-std::vector<int> Split(const std::vector<int64_t>& w, int k) {
-  std::vector<int> out(w.size(), 0);
-  const double total = static_cast<double>(std::accumulate(w.begin(), w.end(), int64_t(0)));
-  if (total <= 0) return out;
-  std::vector<std::pair<double, size_t>> rem;
-  int used = 0;
-  for (size_t i = 0; i < w.size(); ++i) {
-    const double q = k * static_cast<double>(w[i]) / total;
-    out[i] = static_cast<int>(std::floor(q));
-    used += out[i];
-    rem.push_back({q - out[i], i});
-  }
-  std::stable_sort(rem.begin(), rem.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
-  for (size_t i = 0; used < k && i < rem.size(); ++i, ++used) ++out[rem[i].second];
-  return out;
-}
-
 }  // namespace
 
 void InitStats(ObjectFit& o) {
@@ -161,14 +143,14 @@ void Initialise(ObjectFit& o, int K, const SampleSource& src, const FitParams& p
   // Each layer draws its own random streams.
   const uint64_t stream = layer == 0 ? 0x1417 : 0x1418;
   if (K >= nb) {
-    const std::vector<int> kb = Split(o.trainCount, K);
+    const std::vector<int64_t> kb = LargestRemainders(o.trainCount, K);
     for (int i = 0; i < nb; ++i) {
       if (kb[i] == 0) continue;
       std::vector<float> y;
-      src.Read(o.blocks[i], 0, std::min<int64_t>(o.trainEnd[i], 16 * int64_t(kb[i]) + 64), y);
+      src.Read(o.blocks[i], 0, std::min<int64_t>(o.trainEnd[i], 16 * kb[i] + 64), y);
       Center(y, o.origin);
       Rng rng(p.seed, SeedFrom(stream, o.id, i));
-      const std::vector<int> seeds = KMeansPP(y, kb[i], scale, rng);
+      const std::vector<int> seeds = KMeansPP(y, static_cast<int>(kb[i]), scale, rng);
       KernelsFromSeeds(y, seeds, scale, o.reg, o.kernels, mass);
     }
   } else {

@@ -6,6 +6,8 @@
 #include "smoe/core/error.h"
 #include "smoe/fit/fit.h"
 
+#include "fit_internal.h"
+
 namespace smoe {
 
 void FitParams::Validate() const {
@@ -72,6 +74,28 @@ nlohmann::json FitParams::ToJson() const {
           {"encoding", storage.encoding == ModelEncoding::kQuantised ? "quantised" : "float32"}};
 }
 
+namespace fit {
+
+std::vector<int64_t> LargestRemainders(const std::vector<int64_t>& weights, int64_t seats, int64_t minimum) {
+  std::vector<int64_t> out(weights.size(), 0);
+  const double total = static_cast<double>(std::accumulate(weights.begin(), weights.end(), int64_t(0)));
+  if (total <= 0) return out;
+  std::vector<std::pair<double, size_t>> rem;
+  int64_t used = 0;
+  for (size_t i = 0; i < weights.size(); ++i) {
+    if (weights[i] <= 0) continue;
+    const double q = static_cast<double>(seats) * static_cast<double>(weights[i]) / total;
+    out[i] = std::max<int64_t>(minimum, static_cast<int64_t>(std::floor(q)));
+    used += out[i];
+    rem.push_back({q - std::floor(q), i});
+  }
+  std::stable_sort(rem.begin(), rem.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  for (size_t i = 0; used < seats && i < rem.size(); ++i, ++used) ++out[rem[i].second];
+  return out;
+}
+
+}  // namespace fit
+
 std::vector<int64_t> ShareKernels(const std::vector<int64_t>& samples, int64_t budget, int perObject, int64_t minimum) {
   const size_t n = samples.size();
   std::vector<int64_t> k(n, 0);
@@ -81,20 +105,7 @@ std::vector<int64_t> ShareKernels(const std::vector<int64_t>& samples, int64_t b
       if (samples[o] > 0) k[o] = std::min<int64_t>(perObject, cap(samples[o]));
     return k;
   }
-  const double total = static_cast<double>(std::accumulate(samples.begin(), samples.end(), int64_t(0)));
-  if (total <= 0) return k;
-  // Largest remainders (Hamilton's method) of budget * share, with the floor of one kernel.
-  std::vector<std::pair<double, size_t>> rem;
-  int64_t used = 0;
-  for (size_t o = 0; o < n; ++o) {
-    if (samples[o] <= 0) continue;
-    const double q = static_cast<double>(budget) * static_cast<double>(samples[o]) / total;
-    k[o] = std::max<int64_t>(minimum, static_cast<int64_t>(std::floor(q)));
-    used += k[o];
-    rem.push_back({q - std::floor(q), o});
-  }
-  std::stable_sort(rem.begin(), rem.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
-  for (size_t i = 0; used < budget && i < rem.size(); ++i, ++used) ++k[rem[i].second];
+  k = fit::LargestRemainders(samples, budget, minimum);
   for (size_t o = 0; o < n; ++o) k[o] = std::min(k[o], samples[o] > 0 ? (k[o] > 0 ? cap(samples[o]) : 0) : 0);
   return k;
 }

@@ -58,7 +58,16 @@ struct Local {
 
 }  // namespace
 
+void RefineParams::Validate() const {
+  if (epochs < 0) throw Error("refine: epochs {} must be >= 0", epochs);
+  if (!(learningRate > 0 && learningRate < 1)) throw Error("refine: learning rate {} must be in (0, 1)", learningRate);
+  if (batch < 1) throw Error("refine: batch {} must be >= 1 sample", batch);
+  if (!(truncation > 0 && std::isfinite(truncation)))
+    throw Error("refine: truncation {} must be a positive number of standard deviations", truncation);
+}
+
 RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>& y, const RefineParams& p) {
+  p.Validate();
   RefineResult res;
   const int K = static_cast<int>(kernels.size());
   const int64_t n = static_cast<int64_t>(y.size() / 9);

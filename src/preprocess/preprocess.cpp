@@ -54,11 +54,6 @@ void PreprocessParams::Validate() const {
 
 namespace {
 
-// Depths at or beyond this are Blender's background (1e10) or otherwise unusable.
-constexpr float kFarDepth = 1e9f;
-
-bool ValidDepth(float d) { return std::isfinite(d) && d > 0 && d < kFarDepth; }
-
 // Background estimate: a miss colour channel quantised to 16 bits (the histogram's bins). lround
 // of the clamped value without the libm call: the float product is exact in double, so adding
 // 0.5 there and truncating rounds half up exactly as lround does for values >= 0. NaN (an EXR can

@@ -50,8 +50,6 @@ Vec3f Bilinear(const TrainingView& v, const Vec2d& px) {
   return (1 - ty) * ((1 - tx) * at(x0, y0) + tx * at(x1, y0)) + ty * ((1 - tx) * at(x0, y1) + tx * at(x1, y1));
 }
 
-bool ValidDepth(float d) { return std::isfinite(d) && d > 0 && d < 1e9f; }
-
 // The oracle's visibility: the depth x would have in camera v agrees with v's depth map at x's
 // pixel (a shadow-map test; the relative tolerance absorbs pixel footprint and quantisation).
 bool VisibleByDepth(const TrainingView& v, const Vec3d& x, const Vec2d& px, double tol) {

@@ -1,4 +1,5 @@
 #include "smoe/fit/fit.h"
+#include "smoe/fit/refine.h"
 
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -371,6 +372,25 @@ TEST(Refine, LowersTrainingErrorAndIsDeterministic) {
   const std::string one = EncodeModel(FitSamples(dir, p).model);
   p.threads = 2;
   EXPECT_EQ(EncodeModel(FitSamples(dir, p).model), one);
+}
+
+// The defaults are valid; each bad field is refused with its name and value, also by RefineObject.
+TEST(Refine, ParamsValidateNamesTheField) {
+  EXPECT_NO_THROW(RefineParams().Validate());
+  RefineParams p;
+  p.epochs = -1;
+  EXPECT_NE(test::ErrorOf([&] { p.Validate(); }).find("epochs -1"), std::string::npos);
+  p = RefineParams();
+  p.learningRate = 0;
+  EXPECT_NE(test::ErrorOf([&] { p.Validate(); }).find("learning rate 0"), std::string::npos);
+  p = RefineParams();
+  p.batch = 0;
+  EXPECT_NE(test::ErrorOf([&] { p.Validate(); }).find("batch 0"), std::string::npos);
+  p = RefineParams();
+  p.truncation = std::nan("");
+  EXPECT_NE(test::ErrorOf([&] { p.Validate(); }).find("truncation nan"), std::string::npos);
+  std::vector<Kernel> none;
+  EXPECT_THROW(RefineObject(none, {}, p), Error);
 }
 
 }  // namespace

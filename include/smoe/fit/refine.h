@@ -13,6 +13,7 @@ struct RefineParams {
   double learningRate = 2e-3;  ///< Adam step, relative to each parameter's scale.
   int64_t batch = 2048;        ///< Samples per Adam step.
   double truncation = 3.0;     ///< Kernels whose position extent contains a sample take part.
+  void Validate() const;       ///< Throws smoe::Error naming the field and its value.
 };
 
 struct RefineResult {
@@ -21,7 +22,7 @@ struct RefineResult {
 };
 
 /// Refines kernels in place on samples y (9 floats each: x, d, c), in the kernels' coordinates.
-/// Deterministic for any thread count.
+/// Deterministic for any thread count. Validates p first.
 RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>& y, const RefineParams& p);
 
 }  // namespace smoe

@@ -4,6 +4,7 @@
 /// + EXR, LLFF folders (poses_bounds.npy + images/ or images_N/, src/io/llff.cpp) and COLMAP
 /// folders (images/ + sparse/0/, src/io/colmap.cpp). A RIG.json is a data set whose images do
 /// not exist yet; so is nerfstudio's camera_path.json (src/io/camera_path.cpp). Paths inside a data set are read as written, also outside its folder.
+#include <cmath>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -91,6 +92,13 @@ Dataset ReadDataset(const std::string& path, const DatasetFileChecks& checks, co
 /// to dataset.root (relative paths are written as they are when root is empty). Reading the
 /// file back gives the same data set (lightfield frames get file_path "exr/<name>.exr").
 void WriteTransforms(const Dataset& dataset, const std::string& path);
+
+/// Depth-map values at or beyond this are no surface: Blender writes 1e10 for the background.
+constexpr float kFarDepthMeters = 1e9f;
+/// A depth-map value that is a surface: finite, positive and nearer than kFarDepthMeters.
+inline bool ValidDepth(float depthMeters) {
+  return std::isfinite(depthMeters) && depthMeters > 0 && depthMeters < kFarDepthMeters;
+}
 
 /// One frame's pixels, all in display terms.
 struct FrameImages {
