@@ -105,9 +105,10 @@ find_path(ZSTD_INCLUDE_DIR zstd.h REQUIRED)
 find_library(ZSTD_LIBRARY zstd REQUIRED)
 smoe_stage(model DEPS smoe_core nlohmann_json::nlohmann_json PRIVATE_DEPS ${ZSTD_LIBRARY})
 target_include_directories(smoe_model PRIVATE ${ZSTD_INCLUDE_DIR})
-# The regression's kernel loops clamp before a float-to-int conversion (FastExp); GCC vectorises
-# them only when it may assume floating-point operations do not trap, which smoe never relies on.
-set_source_files_properties(${CMAKE_SOURCE_DIR}/src/model/regression.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
+# The regression's kernel loops (regression_kernels.cpp) clamp before a float-to-int conversion
+# (FastExp); GCC vectorises them only when it may assume floating-point operations do not trap,
+# which smoe never relies on.
+set_source_files_properties(${CMAKE_SOURCE_DIR}/src/model/regression_kernels.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 smoe_stage(fit DEPS smoe_model smoe_preprocess smoe_core)
 smoe_stage(render DEPS smoe_model smoe_preprocess smoe_scene smoe_io smoe_core)
 smoe_stage(eval DEPS smoe_io smoe_core)

@@ -13,36 +13,19 @@
 #include "smoe/core/error.h"
 #include "smoe/core/fast_math.h"
 #include "smoe/core/parallel.h"
+#include "regression_kernels.h"
 
 namespace smoe {
+using regression_detail::Acc;
+using regression_detail::AccumulateMode;
+using regression_detail::Clamp01;
+using regression_detail::kChunk;
+using regression_detail::kNegInf;
+using regression_detail::kScanLeaves;
+
 namespace {
 
-constexpr float kNegInf = -std::numeric_limits<float>::infinity();
 constexpr double kLog2Pi = 1.8378770664093454836;
-
-inline float Clamp01(float v) {
-  v = v < 0.0f ? 0.0f : v;
-  return v > 1.0f ? 1.0f : v;
-}
-
-// Per-point running accumulators of the streaming log-sum-exp.
-//   6-D gates (shift maxLw): sumW, r, g, b, and swc = sum_k w_k exp(-c_k) with c_k = logNorm_k -
-//   logNormX_k, which is the direction support D of regression.h without an exp per kernel:
-//   exp(lwx_k - |z_d|^2 / 2) = exp(lw_k - c_k), so D = swc e^maxLw / (sumWx e^maxLx).
-//   Position-marginal gates (shift maxLx): sumWx, and the direction-marginalised colour rx, gx, bx
-//   (accumulated only in the second pass, for the few points that need it).
-struct Acc {
-  std::vector<float> maxLw, sumW, r, g, b, swc;
-  std::vector<float> maxLx, sumWx, rx, gx, bx;
-  // lamb: the position-marginal weights; colours: also the direction-marginalised colours
-  // (only Accumulate's mode 2 reads or rescales them).
-  void Reset(int n, bool lamb, bool colours = false) {
-    auto init = [n](std::vector<float>& v, float x) { v.assign(n, x); };
-    init(maxLw, kNegInf), init(sumW, 0.f), init(r, 0.f), init(g, 0.f), init(b, 0.f), init(swc, 0.f);
-    if (lamb) init(maxLx, kNegInf), init(sumWx, 0.f);
-    if (colours) init(rx, 0.f), init(gx, 0.f), init(bx, 0.f);
-  }
-};
 
 // A group's 6-D box: position box Q, direction box R, and the same as centre and half extents
 // (h rounded up) for the interval bound.
@@ -56,7 +39,6 @@ struct Box6 {
 // The working memory of one evaluation at a time (regression.h: RegressionScratch); what it holds
 // between calls only saves allocations, never changes a result.
 struct RegressionScratch::Impl {
-  static constexpr int kChunk = 64;  // kernels evaluated per streaming step
   std::vector<float> lw, lwx;        // kChunk rows of ld >= n (Stream), 64-byte aligned inside
   std::vector<float> chunkMax, chunkMaxX;
   Acc acc, accExact;
@@ -97,283 +79,9 @@ RegressionScratch::Impl& RegressionScratch::impl() {
 namespace {
 using Scratch = RegressionScratch::Impl;
 
-// GCC clones the kernel loops per instruction set (AVX-512, AVX2, baseline). Clang, which only
-// the fuzz build uses (`make fuzz`), cannot clone function templates (clang 14), so there they
-// compile once for the baseline; the shuffles are spelled in each compiler's vector extension.
-#if defined(__clang__)
-#define SMOE_KERNEL_CLONES
-#define SMOE_SHUFFLE(v, ...) __builtin_shufflevector(v, v, __VA_ARGS__)
-#else
-#define SMOE_KERNEL_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
-#define SMOE_SHUFFLE(v, ...) __builtin_shuffle(v, BlockIdx{__VA_ARGS__})
-#endif
-
-// Log weights of kernels [0, m) at all n points (rows of ld floats). The body is written so that
-// the loop over points vectorises; target_clones lets it use AVX2 where the CPU has it.
-SMOE_KERNEL_CLONES
-void LogWeights(const KernelEval* ks, int m, const float* __restrict u, int n, int stride, float logOffset,
-                float* __restrict lw, float* __restrict lwx, int ld) {
-  const float* __restrict u0 = u;
-  const float* __restrict u1 = u + stride;
-  const float* __restrict u2 = u + 2 * stride;
-  const float* __restrict u3 = u + 3 * stride;
-  const float* __restrict u4 = u + 4 * stride;
-  const float* __restrict u5 = u + 5 * stride;
-  for (int j = 0; j < m; ++j) {
-    const KernelEval& k = ks[j];
-    float P[21];
-    for (int t = 0; t < 21; ++t) P[t] = k.P[t];
-    const float m0 = k.mu[0], m1 = k.mu[1], m2 = k.mu[2], m3 = k.mu[3], m4 = k.mu[4], m5 = k.mu[5];
-    float* __restrict out = lw + static_cast<size_t>(j) * ld;
-    float* __restrict outx = lwx + static_cast<size_t>(j) * ld;
-    const float ln = k.logNorm + logOffset, lnx = k.logNormX + logOffset;
-    for (int i = 0; i < n; ++i) {
-      const float e0 = u0[i] - m0, e1 = u1[i] - m1, e2 = u2[i] - m2;
-      const float e3 = u3[i] - m3, e4 = u4[i] - m4, e5 = u5[i] - m5;
-      const float z0 = P[0] * e0;
-      const float z1 = P[1] * e0 + P[2] * e1;
-      const float z2 = P[3] * e0 + P[4] * e1 + P[5] * e2;
-      const float z3 = P[6] * e0 + P[7] * e1 + P[8] * e2 + P[9] * e3;
-      const float z4 = P[10] * e0 + P[11] * e1 + P[12] * e2 + P[13] * e3 + P[14] * e4;
-      const float z5 = P[15] * e0 + P[16] * e1 + P[17] * e2 + P[18] * e3 + P[19] * e4 + P[20] * e5;
-      const float zx2 = z0 * z0 + z1 * z1 + z2 * z2;
-      const float zd2 = z3 * z3 + z4 * z4 + z5 * z5;
-      // Written also when the Lambertian fallback is off: a store is cheaper than the branch,
-      // which would keep the loop from vectorising.
-      out[i] = ln - 0.5f * (zx2 + zd2);
-      outx[i] = lnx - 0.5f * zx2;
-    }
-  }
-}
-
-// One kernel's contribution to the 6-D accumulators: gate weight times clamped expert.
-SMOE_KERNEL_CLONES
-void ExpertRow(const KernelEval& k, int n, const float* __restrict row, const float* __restrict maxLw,
-               const float* __restrict u0, const float* __restrict u1, const float* __restrict u2,
-               const float* __restrict u3, const float* __restrict u4, const float* __restrict u5,
-               float* __restrict sumW, float* __restrict ar, float* __restrict ag, float* __restrict ab,
-               float* __restrict swc) {
-  const float W0 = k.W[0], W1 = k.W[1], W2 = k.W[2], W3 = k.W[3], W4 = k.W[4], W5 = k.W[5];
-  const float W6 = k.W[6], W7 = k.W[7], W8 = k.W[8], W9 = k.W[9], W10 = k.W[10], W11 = k.W[11];
-  const float W12 = k.W[12], W13 = k.W[13], W14 = k.W[14], W15 = k.W[15], W16 = k.W[16], W17 = k.W[17];
-  const float b0 = k.b[0], b1 = k.b[1], b2 = k.b[2];
-  const float ec = k.expNegC;
-  for (int i = 0; i < n; ++i) {
-    const float w = FastExp(row[i] - maxLw[i]);
-    const float x0 = u0[i], x1 = u1[i], x2 = u2[i], x3 = u3[i], x4 = u4[i], x5 = u5[i];
-    const float mr = Clamp01(b0 + W0 * x0 + W1 * x1 + W2 * x2 + W3 * x3 + W4 * x4 + W5 * x5);
-    const float mg = Clamp01(b1 + W6 * x0 + W7 * x1 + W8 * x2 + W9 * x3 + W10 * x4 + W11 * x5);
-    const float mb = Clamp01(b2 + W12 * x0 + W13 * x1 + W14 * x2 + W15 * x3 + W16 * x4 + W17 * x5);
-    sumW[i] += w;
-    ar[i] += w * mr;
-    ag[i] += w * mg;
-    ab[i] += w * mb;
-    swc[i] += w * ec;
-  }
-}
-
-// One kernel's contribution to the position-marginal accumulators: the weight sum always, the
-// direction-marginalised colour only when Colours (a function of its own so GCC vectorises it).
-template <bool Colours>
-SMOE_KERNEL_CLONES
-void LambertianRow(const KernelEval& k, int n, const float* __restrict rowx, const float* __restrict maxLx,
-                   const float* __restrict u0, const float* __restrict u1, const float* __restrict u2,
-                   float* __restrict sumWx, float* __restrict rx, float* __restrict gx, float* __restrict bx) {
-  const float V0 = k.Wx[0], V1 = k.Wx[1], V2 = k.Wx[2], V3 = k.Wx[3], V4 = k.Wx[4], V5 = k.Wx[5];
-  const float V6 = k.Wx[6], V7 = k.Wx[7], V8 = k.Wx[8];
-  const float c0 = k.bx[0], c1 = k.bx[1], c2 = k.bx[2];
-  for (int i = 0; i < n; ++i) {
-    const float wx = FastExp(rowx[i] - maxLx[i]);
-    sumWx[i] += wx;
-    if (Colours) {
-      const float x0 = u0[i], x1 = u1[i], x2 = u2[i];
-      rx[i] += wx * Clamp01(c0 + V0 * x0 + V1 * x1 + V2 * x2);
-      gx[i] += wx * Clamp01(c1 + V3 * x0 + V4 * x1 + V5 * x2);
-      bx[i] += wx * Clamp01(c2 + V6 * x0 + V7 * x1 + V8 * x2);
-    }
-  }
-}
-
-// kBlock points [i0, i0 + kBlock) against kernels [0, m) of a chunk: the same sums as ExpertRow
-// (and LambertianRow<false> when lamb) in the same kernel order, but with the block's
-// accumulators and coordinates in local arrays the compiler keeps in vector registers, so each
-// kernel costs one load of its log-weight row instead of a pass over every accumulator.
-// A kernel whose log weights (6-D, and position-marginal when lamb) are more than `negligible`
-// nats below the block's running maxima at all kBlock points adds nothing that matters and is
-// skipped (+inf: never; the bvh cull's accounting of this is in EvaluateObjectBvh).
-constexpr int kBlock = RegressionStats::kBlockPoints;
-// max_l max(row[l] - mw[l], lamb ? rowx[l] - mx[l] : -inf) over a block, in GCC vectors with a
-// shuffle tree (the auto-vectoriser reduced through the stack, which stalled on store forwarding).
-// This and the other vector helpers below are always inlined into each target clone, so the
-// vector ABI of a call (what -Wpsabi warns about, also for the clones' resolver at the end of
-// this file) never arises.
-#pragma GCC diagnostic ignored "-Wpsabi"
-typedef float BlockVec __attribute__((vector_size(kBlock * sizeof(float))));
-typedef int BlockIdx __attribute__((vector_size(kBlock * sizeof(int))));
-// Lane-wise helpers for every GCC vector type of this file.
-template <typename V>
-__attribute__((always_inline)) inline V LoadVec(const float* p) {
-  V v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-template <typename V>
-__attribute__((always_inline)) inline V MaxVec(V a, V b) {
-  return a > b ? a : b;
-}
-template <typename V>
-__attribute__((always_inline)) inline V AbsVec(V v) {
-  return v < 0 ? -v : v;
-}
-__attribute__((always_inline)) inline float BlockMax(const float* row, const float* mw, const float* rowx,
-                                                     const float* mx, bool lamb) {
-  BlockVec t = LoadVec<BlockVec>(row) - LoadVec<BlockVec>(mw);
-  if (lamb) t = MaxVec(t, LoadVec<BlockVec>(rowx) - LoadVec<BlockVec>(mx));
-  t = MaxVec(t, SMOE_SHUFFLE(t, 8, 9, 10, 11, 12, 13, 14, 15, 0, 1, 2, 3, 4, 5, 6, 7));
-  t = MaxVec(t, SMOE_SHUFFLE(t, 4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3));
-  t = MaxVec(t, SMOE_SHUFFLE(t, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1));
-  t = MaxVec(t, SMOE_SHUFFLE(t, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0));
-  return t[0];
-}
-SMOE_KERNEL_CLONES
-int AccumulateBlock(const KernelEval* ks, int m, int i0, int ld, const float* __restrict lw, const float* __restrict lwx,
-                    bool lamb, float negligible, const float* __restrict u0, const float* __restrict u1,
-                    const float* __restrict u2, const float* __restrict u3, const float* __restrict u4,
-                    const float* __restrict u5, const float* __restrict maxLw, const float* __restrict maxLx,
-                    float* __restrict sumW, float* __restrict ar, float* __restrict ag, float* __restrict ab,
-                    float* __restrict swc, float* __restrict sumWx) {
-  constexpr int B = kBlock;
-  float x0[B], x1[B], x2[B], x3[B], x4[B], x5[B], mw[B], mx[B];
-  float sw[B], r[B], g[B], b[B], sc[B], swx[B];
-  for (int l = 0; l < B; ++l) {
-    x0[l] = u0[i0 + l], x1[l] = u1[i0 + l], x2[l] = u2[i0 + l];
-    x3[l] = u3[i0 + l], x4[l] = u4[i0 + l], x5[l] = u5[i0 + l];
-    mw[l] = maxLw[i0 + l], mx[l] = lamb ? maxLx[i0 + l] : 0.f;
-    sw[l] = sumW[i0 + l], r[l] = ar[i0 + l], g[l] = ag[i0 + l], b[l] = ab[i0 + l], sc[l] = swc[i0 + l];
-    swx[l] = lamb ? sumWx[i0 + l] : 0.f;
-  }
-  // The kernels to add: all, or (skips) the live ones, listed without a branch per kernel (a
-  // skip branch mispredicted too often to pay off).
-  int live[Scratch::kChunk];
-  int nLive = 0;
-  if (negligible < std::numeric_limits<float>::infinity()) {
-    for (int j = 0; j < m; ++j) {
-      live[nLive] = j;
-      const size_t o = static_cast<size_t>(j) * ld + i0;
-      nLive += BlockMax(lw + o, mw, lwx + o, mx, lamb) >= -negligible;
-    }
-  } else {
-    for (int j = 0; j < m; ++j) live[j] = j;
-    nLive = m;
-  }
-  for (int t = 0; t < nLive; ++t) {
-    const int j = live[t];
-    const KernelEval& k = ks[j];
-    const float* __restrict row = lw + static_cast<size_t>(j) * ld + i0;
-    const float* __restrict rowx = lwx + static_cast<size_t>(j) * ld + i0;
-    const float W0 = k.W[0], W1 = k.W[1], W2 = k.W[2], W3 = k.W[3], W4 = k.W[4], W5 = k.W[5];
-    const float W6 = k.W[6], W7 = k.W[7], W8 = k.W[8], W9 = k.W[9], W10 = k.W[10], W11 = k.W[11];
-    const float W12 = k.W[12], W13 = k.W[13], W14 = k.W[14], W15 = k.W[15], W16 = k.W[16], W17 = k.W[17];
-    const float b0 = k.b[0], b1 = k.b[1], b2 = k.b[2], ec = k.expNegC;
-    for (int l = 0; l < B; ++l) {
-      const float w = FastExp(row[l] - mw[l]);
-      const float mr = Clamp01(b0 + W0 * x0[l] + W1 * x1[l] + W2 * x2[l] + W3 * x3[l] + W4 * x4[l] + W5 * x5[l]);
-      const float mg = Clamp01(b1 + W6 * x0[l] + W7 * x1[l] + W8 * x2[l] + W9 * x3[l] + W10 * x4[l] + W11 * x5[l]);
-      const float mb = Clamp01(b2 + W12 * x0[l] + W13 * x1[l] + W14 * x2[l] + W15 * x3[l] + W16 * x4[l] + W17 * x5[l]);
-      sw[l] += w, r[l] += w * mr, g[l] += w * mg, b[l] += w * mb, sc[l] += w * ec;
-    }
-    if (lamb)
-      for (int l = 0; l < B; ++l) swx[l] += FastExp(rowx[l] - mx[l]);
-  }
-  for (int l = 0; l < B; ++l) {
-    sumW[i0 + l] = sw[l], ar[i0 + l] = r[l], ag[i0 + l] = g[l], ab[i0 + l] = b[l], swc[i0 + l] = sc[l];
-    if (lamb) sumWx[i0 + l] = swx[l];
-  }
-  return m - nLive;
-}
-
-// Adds rows of log weights into the accumulators (rescaling where a new maximum appears).
-// Raw __restrict pointers tell the compiler that rows and accumulators never alias, so the
-// loops over points vectorise.
-SMOE_KERNEL_CLONES
-// mode 0: 6-D only; 1: also the position-marginal weights (direction support); 2: also the
-// direction-marginalised colours.
-// Returns the kernel-block pairs AccumulateBlock skipped as negligible.
-int64_t Accumulate(const KernelEval* ks, int m, const float* __restrict u, int n, int stride, int mode,
-                   float negligible, const float* __restrict lw, const float* __restrict lwx, int ld,
-                   float* __restrict chunkMax, float* __restrict chunkMaxX, Acc& a) {
-  const bool lamb = mode > 0;
-  float* __restrict maxLw = a.maxLw.data();
-  float* __restrict sumW = a.sumW.data();
-  float* __restrict ar = a.r.data();
-  float* __restrict ag = a.g.data();
-  float* __restrict ab = a.b.data();
-  float* __restrict maxLx = a.maxLx.data();
-  float* __restrict sumWx = a.sumWx.data();
-  float* __restrict rx = a.rx.data();
-  float* __restrict gx = a.gx.data();
-  float* __restrict bx = a.bx.data();
-  float* __restrict swc = a.swc.data();
-  for (int i = 0; i < n; ++i) chunkMax[i] = maxLw[i];
-  for (int j = 0; j < m; ++j)
-    for (int i = 0; i < n; ++i) chunkMax[i] = std::max(chunkMax[i], lw[static_cast<size_t>(j) * ld + i]);
-  for (int i = 0; i < n; ++i) {
-    if (chunkMax[i] > maxLw[i]) {
-      const float s = maxLw[i] == kNegInf ? 0.f : FastExp(maxLw[i] - chunkMax[i]);
-      sumW[i] *= s, ar[i] *= s, ag[i] *= s, ab[i] *= s, swc[i] *= s;
-      maxLw[i] = chunkMax[i];
-    }
-  }
-  if (lamb) {
-    for (int i = 0; i < n; ++i) chunkMaxX[i] = maxLx[i];
-    for (int j = 0; j < m; ++j)
-      for (int i = 0; i < n; ++i) chunkMaxX[i] = std::max(chunkMaxX[i], lwx[static_cast<size_t>(j) * ld + i]);
-    for (int i = 0; i < n; ++i) {
-      if (chunkMaxX[i] > maxLx[i]) {
-        const float s = maxLx[i] == kNegInf ? 0.f : FastExp(maxLx[i] - chunkMaxX[i]);
-        sumWx[i] *= s;
-        if (mode == 2) rx[i] *= s, gx[i] *= s, bx[i] *= s;
-        maxLx[i] = chunkMaxX[i];
-      }
-    }
-  }
-  const float* __restrict u0 = u;
-  const float* __restrict u1 = u + stride;
-  const float* __restrict u2 = u + 2 * stride;
-  const float* __restrict u3 = u + 3 * stride;
-  const float* __restrict u4 = u + 4 * stride;
-  const float* __restrict u5 = u + 5 * stride;
-  // Full blocks of kBlock points take every kernel of the chunk with the accumulators held in
-  // registers (AccumulateBlock); the remaining points and the direction-marginalised colours
-  // (mode 2, the rare second pass) go kernel by kernel.
-  const int full = mode == 2 ? 0 : n / kBlock * kBlock;
-  int64_t skipped = 0;
-  // Testing for negligible kernels costs about a quarter of accumulating them, so a block is
-  // tested only where the block before it (the neighbouring pixels) skipped some, and every
-  // fourth block regardless, to find where skipping starts.
-  const float inf = std::numeric_limits<float>::infinity();
-  int last = 1;
-  for (int i0 = 0, q = 0; i0 < full; i0 += kBlock, ++q) {
-    const bool test = negligible < inf && (last > 0 || q % 4 == 0);
-    last = AccumulateBlock(ks, m, i0, ld, lw, lwx, mode == 1, test ? negligible : inf, u0, u1, u2, u3, u4, u5, maxLw,
-                           maxLx, sumW, ar, ag, ab, swc, sumWx);
-    skipped += last;
-  }
-  if (full == n) return skipped;
-  const int rest = n - full;
-  for (int j = 0; j < m; ++j) {
-    const KernelEval& k = ks[j];
-    const size_t row = static_cast<size_t>(j) * ld + full;
-    ExpertRow(k, rest, lw + row, maxLw + full, u0 + full, u1 + full, u2 + full, u3 + full, u4 + full, u5 + full,
-              sumW + full, ar + full, ag + full, ab + full, swc + full);
-    if (mode == 1)
-      LambertianRow<false>(k, rest, lwx + row, maxLx + full, u0 + full, u1 + full, u2 + full, sumWx + full, rx + full,
-                           gx + full, bx + full);
-    else if (mode == 2)
-      LambertianRow<true>(k, rest, lwx + row, maxLx + full, u0 + full, u1 + full, u2 + full, sumWx + full, rx + full,
-                          gx + full, bx + full);
-  }
-  return skipped;
+// The first pass of a group: the direction support too when the Lambertian fallback is on.
+AccumulateMode SupportMode(bool lambertian) {
+  return lambertian ? AccumulateMode::kSupport : AccumulateMode::kGates;
 }
 
 // Streams kernel ranges through the accumulators in chunks of kChunk kernels; fragmented ranges
@@ -381,12 +89,12 @@ int64_t Accumulate(const KernelEval* ks, int m, const float* __restrict u, int n
 // points) is full. Returns kernel-point evaluations (log weights computed; a block's negligible
 // kernels, see AccumulateBlock, count as evaluated; they are added to *skipped).
 int64_t Stream(Scratch& s, const KernelEval* ks, const std::vector<std::pair<int, int>>& ranges, const float* u, int n,
-               int stride, float logOffset, int mode, Acc& acc,
+               int stride, float logOffset, AccumulateMode mode, Acc& acc,
                float negligible = std::numeric_limits<float>::infinity(), int64_t* skipped = nullptr) {
   // Rows of log weights start on 64-byte boundaries (ld a multiple of 16 floats), so each block
   // of 16 points reads one cache line per kernel.
   const int ld = (n + 15) / 16 * 16;
-  const size_t need = static_cast<size_t>(Scratch::kChunk) * ld + 16;
+  const size_t need = static_cast<size_t>(kChunk) * ld + 16;
   if (s.lw.size() < need) s.lw.resize(need), s.lwx.resize(need);
   auto aligned = [](std::vector<float>& v) {
     const uintptr_t p = reinterpret_cast<uintptr_t>(v.data());
@@ -395,12 +103,12 @@ int64_t Stream(Scratch& s, const KernelEval* ks, const std::vector<std::pair<int
   float* const lw = aligned(s.lw);
   float* const lwx = aligned(s.lwx);
   if (s.chunkMax.size() < static_cast<size_t>(n)) s.chunkMax.resize(n), s.chunkMaxX.resize(n);
-  s.gather.resize(Scratch::kChunk);
+  s.gather.resize(kChunk);
   int64_t evals = 0;
   auto run = [&](const KernelEval* chunk, int m) {
-    LogWeights(chunk, m, u, n, stride, logOffset, lw, lwx, ld);
+    regression_detail::LogWeights(chunk, m, u, n, stride, logOffset, lw, lwx, ld);
     const int64_t sk =
-        Accumulate(chunk, m, u, n, stride, mode, negligible, lw, lwx, ld, s.chunkMax.data(), s.chunkMaxX.data(), acc);
+        regression_detail::Accumulate(chunk, m, u, n, stride, mode, negligible, lw, lwx, ld, s.chunkMax.data(), s.chunkMaxX.data(), acc);
     if (skipped) *skipped += sk;
     evals += static_cast<int64_t>(m) * n;
   };
@@ -408,13 +116,13 @@ int64_t Stream(Scratch& s, const KernelEval* ks, const std::vector<std::pair<int
   for (const auto& [first, count] : ranges) {
     int c = 0;
     // Whole chunks straight from the kernel array when nothing is pending.
-    while (pending == 0 && count - c >= Scratch::kChunk) {
-      run(ks + first + c, Scratch::kChunk);
-      c += Scratch::kChunk;
+    while (pending == 0 && count - c >= kChunk) {
+      run(ks + first + c, kChunk);
+      c += kChunk;
     }
     for (; c < count; ++c) {
       s.gather[pending++] = ks[first + c];
-      if (pending == Scratch::kChunk) run(s.gather.data(), pending), pending = 0;
+      if (pending == kChunk) run(s.gather.data(), pending), pending = 0;
     }
   }
   if (pending > 0) run(s.gather.data(), pending);
@@ -422,8 +130,8 @@ int64_t Stream(Scratch& s, const KernelEval* ks, const std::vector<std::pair<int
 }
 
 // Final colour of point i (Lambertian blend as in regression.h). Returns false, writing nothing,
-// when the blend is needed but the direction-marginalised colours were not accumulated (mode 1).
-bool Finish(const Acc& a, int i, const RegressionParams& p, int mode, const Vec3f& fallback, float* out,
+// when the blend is needed but the direction-marginalised colours were not accumulated (kSupport).
+bool Finish(const Acc& a, int i, const RegressionParams& p, AccumulateMode mode, const Vec3f& fallback, float* out,
             RegressionStats* stats) {
   if (!(a.sumW[i] > 0.f)) {
     out[0] = fallback[0], out[1] = fallback[1], out[2] = fallback[2];
@@ -431,7 +139,7 @@ bool Finish(const Acc& a, int i, const RegressionParams& p, int mode, const Vec3
   }
   const float inv = 1.f / a.sumW[i];
   float c[3] = {a.r[i] * inv, a.g[i] * inv, a.b[i] * inv};
-  if (mode > 0 && a.sumWx[i] > 0.f && a.swc[i] > 0.f) {
+  if (mode != AccumulateMode::kGates && a.sumWx[i] > 0.f && a.swc[i] > 0.f) {
     // log D = log(ratio) + shift (sumWx >= 1: its largest kernel adds exactly 1).
     const float ratio = a.swc[i] / a.sumWx[i], shift = a.maxLw[i] - a.maxLx[i];
     const float s2 = static_cast<float>(p.lambertianStart * p.lambertianStart);
@@ -445,7 +153,7 @@ bool Finish(const Acc& a, int i, const RegressionParams& p, int mode, const Vec3
       for (int ch = 0; ch < 3; ++ch) c[ch] += alpha * (p.neutralColour[ch] - c[ch]);
       if (stats) ++stats->lambertianPoints;
     } else if (alpha > 0.f) {
-      if (mode == 1) return false;
+      if (mode == AccumulateMode::kSupport) return false;
       const float invx = 1.f / a.sumWx[i];
       c[0] += alpha * (a.rx[i] * invx - c[0]);
       c[1] += alpha * (a.gx[i] * invx - c[1]);
@@ -476,7 +184,7 @@ int64_t FinishAll(Scratch& s, const KernelEval* ks, const std::vector<std::pair<
   for (int i = 0; i < pts.n; ++i) {
     if (skip && (*skip)[i]) continue;
     const int o = idx ? (*idx)[i] : i;
-    if (!Finish(acc, i, p, lamb ? 1 : 0, fallback, rgb + 3 * o, stats)) s.subLIdx.push_back(i);
+    if (!Finish(acc, i, p, SupportMode(lamb), fallback, rgb + 3 * o, stats)) s.subLIdx.push_back(i);
   }
   if (s.subLIdx.empty()) return 0;
   const std::vector<int> need = s.subLIdx;
@@ -484,73 +192,15 @@ int64_t FinishAll(Scratch& s, const KernelEval* ks, const std::vector<std::pair<
   const int m = static_cast<int>(need.size());
   const std::vector<float> sub = s.subL;
   s.accLamb.Reset(m, true, true);
-  const int64_t evals = Stream(s, ks, ranges, sub.data(), m, m, logOffset, 2, s.accLamb);
+  const int64_t evals = Stream(s, ks, ranges, sub.data(), m, m, logOffset, AccumulateMode::kMarginalColours, s.accLamb);
   for (int t = 0; t < m; ++t) {
     const int o = idx ? (*idx)[need[t]] : need[t];
-    Finish(s.accLamb, t, p, 2, fallback, rgb + 3 * o, stats);
+    Finish(s.accLamb, t, p, AccumulateMode::kMarginalColours, fallback, rgb + 3 * o, stats);
   }
   return evals;
 }
 
 }  // namespace
-
-// LeafLogWeightBounds (regression.h): one lane per kernel so the loops vectorise. Two lower
-// bounds of each Mahalanobis distance are combined (the larger is used):
-//   isotropic: the box's distance to the kernel's mean over the largest marginal eigenvalue
-//     (kernel_bvh.h's argument for single kernels);
-//   interval: through the kernel's whitening z = L^-1 (u - mu) (lower-triangular, so its first
-//     three rows are the position marginal's whitening), |z_r| over the box is at least
-//     |z_r(c)| - sum_j |L^-1_rj| h_j (interval arithmetic), and the sum of the squares of those
-//     lower bounds bounds |z|^2 from below. It follows each kernel's anisotropy and
-//     position-direction correlation, so it is much tighter for the flat, elongated kernels
-//     surfaces produce.
-// Float rounding is covered by shrinking each |z_r| bound by 1e-5 of the magnitudes summed.
-// Written with GCC vector extensions (one vector per leaf row): the auto-vectoriser left these
-// loops scalar. (-Wpsabi is silenced above BlockMax, see there.)
-namespace {
-constexpr int kLanes = KernelBvh::kLeafSize;
-typedef float LeafVec __attribute__((vector_size(kLanes * sizeof(float))));
-__attribute__((always_inline)) inline LeafVec Splat(float x) { return LeafVec{} + x; }
-}  // namespace
-
-SMOE_KERNEL_CLONES
-bool LeafLogWeightBounds(const PreparedObject::LeafBounds& bs, const float* __restrict c, const float* __restrict h,
-                         float* __restrict b, float* __restrict bx, float enough, float enoughX) {
-  const LeafVec zero = Splat(0.f);
-  LeafVec ev[6];
-  for (int j = 0; j < 6; ++j) ev[j] = Splat(c[j]) - LoadVec<LeafVec>(bs.mu[j]);
-  LeafVec ox = zero, od = zero;
-  for (int j = 0; j < 3; ++j) {
-    const LeafVec gx = MaxVec(AbsVec(ev[j]) - h[j], zero), gd = MaxVec(AbsVec(ev[3 + j]) - h[3 + j], zero);
-    ox += gx * gx, od += gd * gd;
-  }
-  const LeafVec kx = ox * LoadVec<LeafVec>(bs.invVarX), kd = od * LoadVec<LeafVec>(bs.invVarD);
-  const LeafVec peak = LoadVec<LeafVec>(bs.logPeak), peakX = LoadVec<LeafVec>(bs.logPeakX);
-  LeafVec vb = peak - 0.5f * MaxVec(kx, kd), vbx = peakX - 0.5f * kx;
-  // When the isotropic bounds alone are low enough for every lane, they are the answer.
-  const auto high = (vb >= enough) | (vbx >= enoughX);
-  bool low = true;
-  for (int l = 0; l < kLanes; ++l) low = low && high[l] == 0;
-  if (!low) {
-    LeafVec m6 = zero, m3 = zero;
-    for (int r = 0, t0 = 0; r < 6; t0 += ++r) {
-      LeafVec cen = zero, rad = zero, mag = zero;
-      for (int j = 0; j <= r; ++j) {
-        const LeafVec P = LoadVec<LeafVec>(bs.P[t0 + j]);
-        const LeafVec pe = P * ev[j];
-        cen += pe, rad += AbsVec(P) * h[j], mag += AbsVec(pe);
-      }
-      const LeafVec g = MaxVec(zero, AbsVec(cen) - rad * (1.f + 1e-5f) - 1e-5f * mag);
-      m6 += g * g;
-      if (r == 2) m3 = m6;
-    }
-    vb = peak - 0.5f * MaxVec(MaxVec(kx, kd), m6 * (1.f - 1e-5f));
-    vbx = peakX - 0.5f * MaxVec(kx, m3 * (1.f - 1e-5f));
-  }
-  std::memcpy(b, &vb, sizeof vb);
-  std::memcpy(bx, &vbx, sizeof vbx);
-  return low;
-}
 
 CullMode ParseCullMode(const std::string& s) {
   if (s == "bvh") return CullMode::kBvh;
@@ -731,92 +381,17 @@ constexpr float kTinyNats = 16.f;  // kernels this far below a budget total are 
 
 }  // namespace
 
+
 namespace {
-// Subtrees of at most this many leaves are scanned by LeafScan instead of being descended.
-constexpr int kScanLeaves = 64;
 
-// The node bound of kernel_bvh.h for the leaves [l0, l0 + m), m <= kScanLeaves, at once (one lane
-// per leaf): writes the leaves whose bound exceeds their budget to reached (leaf indices; returns
-// their count) and adds the skipped ones' weights relative to the totals, exp(bound - total), to
-// sums[0] (6-D) and sums[1] (position marginals), as the node traversal adds them. Whole blocks
-// of kPad leaves (KernelBvhLeaves is padded past its end) in GCC vectors, and the skipped
-// weights summed in registers: plain loops of m iterations ran mostly in their scalar
-// remainders, and per-leaf results passed through memory stalled on store forwarding (a wide
-// store read back as scalars).
-typedef float ScanVec __attribute__((vector_size(KernelBvhLeaves::kPad * sizeof(float))));
-typedef int ScanInt __attribute__((vector_size(KernelBvhLeaves::kPad * sizeof(int))));
-__attribute__((always_inline)) inline ScanVec FastExpScan(ScanVec x) { return FastExpLanes<ScanVec, ScanInt>(x); }
-
-SMOE_KERNEL_CLONES
-int LeafScan(const KernelBvhLeaves& L, int l0, int m, const Bounds3f& Q, const Bounds3f& R, float budget,
-             float budgetX, float total, float totalX, bool lamb, int* __restrict reached, double* sums) {
-  constexpr int B = KernelBvhLeaves::kPad;
-  const ScanVec zero = ScanVec{} + 0.f;
-  ScanInt lane;
-  for (int l = 0; l < B; ++l) lane[l] = l;
-  ScanVec sumE = zero, sumEx = zero;
-  int count = 0;
-  // The whitened bound of kernel_bvh.h needs Q as centre qc and half extents qh.
-  float qc[3], qh[3];
-  for (int j = 0; j < 3; ++j) qc[j] = 0.5f * (Q.min[j] + Q.max[j]), qh[j] = 0.5f * (Q.max[j] - Q.min[j]);
-  for (int t0 = 0; t0 < m; t0 += B) {
-    const size_t o = size_t(l0 + t0);
-    // Squared box gaps of the mean boxes to Q (g) and of the direction boxes to R (h).
-    ScanVec g = zero, h = zero, wb = zero;
-    for (int j = 0; j < 3; ++j) {
-      const ScanVec gx = MaxVec(MaxVec(LoadVec<ScanVec>(&L.meanMin[j][o]) - Q.max[j], Q.min[j] - LoadVec<ScanVec>(&L.meanMax[j][o])), zero);
-      const ScanVec gd = MaxVec(MaxVec(LoadVec<ScanVec>(&L.dirMin[j][o]) - R.max[j], R.min[j] - LoadVec<ScanVec>(&L.dirMax[j][o])), zero);
-      g += gx * gx, h += gd * gd;
-    }
-    // Per whitened coordinate r: W_r Q is W_r qc +- sum_j |W_rj| qh_j; its gap to the means'
-    // interval, shrunk by 1e-5 of the magnitudes involved (far more than float rounding). The
-    // squared gaps sum to a lower bound of every kernel's position Mahalanobis distance.
-    for (int r = 0; r < 3; ++r) {
-      const ScanVec w0 = LoadVec<ScanVec>(&L.white[3 * r][o]), w1 = LoadVec<ScanVec>(&L.white[3 * r + 1][o]);
-      const ScanVec w2 = LoadVec<ScanVec>(&L.white[3 * r + 2][o]);
-      const ScanVec lo = LoadVec<ScanVec>(&L.whiteMin[r][o]), hi = LoadVec<ScanVec>(&L.whiteMax[r][o]);
-      const ScanVec c0 = w0 * qc[0], c1 = w1 * qc[1], c2 = w2 * qc[2];
-      const ScanVec pc = c0 + c1 + c2;
-      const ScanVec pr = AbsVec(w0) * qh[0] + AbsVec(w1) * qh[1] + AbsVec(w2) * qh[2];
-      const ScanVec mag = AbsVec(c0) + AbsVec(c1) + AbsVec(c2) + pr + MaxVec(AbsVec(lo), AbsVec(hi));
-      const ScanVec gap = MaxVec(MaxVec(lo - (pc + pr), (pc - pr) - hi) - 1e-5f * mag, zero);
-      wb += gap * gap;
-    }
-    const ScanVec dx = MaxVec(g * LoadVec<ScanVec>(&L.invVarX[o]), wb), dd = h * LoadVec<ScanVec>(&L.invVarD[o]);
-    const ScanVec b = LoadVec<ScanVec>(&L.peak[o]) - 0.5f * MaxVec(dx, dd);
-    const ScanVec bx = LoadVec<ScanVec>(&L.peakX[o]) - 0.5f * dx;
-    const ScanInt live = lane < m - t0;  // lanes past m are padding
-    const ScanInt skip = (b <= budget) & ((bx <= budgetX) | (lamb ? 0 : -1)) & live;
-    sumE += skip ? FastExpScan(b - total) : zero;
-    if (lamb) sumEx += skip ? FastExpScan(bx - totalX) : zero;
-    const ScanInt keep = ~skip & live;
-    for (int l = 0; l < B; ++l)
-      if (keep[l]) reached[count++] = int(o) + l;
-  }
-  // Lane sums in a fixed order; at most 64 terms of at most 1 each (float rounding < 4e-6
-  // relative, far inside the caller's 1e-3 headroom).
-  double se = 0, sex = 0;
-  for (int l = 0; l < B; ++l) se += sumE[l], sex += sumEx[l];
-  sums[0] += se, sums[1] += sex;
-  return count;
-}
-}  // namespace
-
-// The kBvh cull of regression.h for one group of points (a tile's pixels of one object).
-void EvaluateObjectBvh(Scratch& s, const PreparedObject& obj, const PointsSoA& pts, const RegressionParams& params,
-                       const Vec3f& fallback, float* rgb, RegressionStats& local) {
+// Pass A: kernels of the leaves whose box (union of truncated extents) overlaps the group's
+// positions (stamped, so that pass B skips them), except those whose 6-D interval bound is
+// firstPassRadius^2 / 2 nats below the largest such bound (typically far out in direction):
+// these are deferred to pass B's candidates with that bound instead of being evaluated now.
+// Fills s.ranges (kernels to evaluate now, in runs) and s.candidates (the deferred ones).
+void FirstPass(Scratch& s, const PreparedObject& obj, const Box6& G, const RegressionParams& params) {
   const bool lamb = params.lambertianFallback;
-  const int mode = lamb ? 1 : 0;
   const KernelBvh& bvh = obj.bvh;
-  const int K = static_cast<int>(obj.kernels.size());
-  const int n = pts.n;
-  const Box6 G = BoxOf(pts);
-  if (s.stamp.size() < bvh.nodes.size()) s.stamp.assign(bvh.nodes.size(), 0), s.stampValue = 0;
-  if (++s.stampValue == 0) std::fill(s.stamp.begin(), s.stamp.end(), 0), s.stampValue = 1;
-  // Pass A: kernels of the leaves whose box (union of truncated extents) overlaps the group's
-  // positions (stamped, so that pass B skips them), except those whose 6-D interval bound is
-  // firstPassRadius^2 / 2 nats below the largest such bound (typically far out in direction):
-  // these are deferred to pass B's candidates with that bound instead of being evaluated now.
   const float deferHalfR2 = static_cast<float>(0.5 * params.firstPassRadius * params.firstPassRadius);
   float maxB = kNegInf, maxBx = kNegInf;
   {
@@ -850,32 +425,20 @@ void EvaluateObjectBvh(Scratch& s, const PreparedObject& obj, const PointsSoA& p
         s.ranges.push_back({k, 1});
     }
   s.leafBounds.clear();
-  // A share kBlockShare of the tolerance goes to the kernels that AccumulateBlock skips where
-  // they are negligible at all 16 points of a block: such a kernel's weight at point i is below
-  // e^-negligible e^maxLw_i <= e^-negligible W_i (the running maximum only grows, and W_i >=
-  // e^maxLw_i), and at most K kernels are streamed for a point, so these skips sum to at most
-  // K e^-negligible W_i = kBlockShare * tol * W_i. The culling below gets the rest. (1e-3 nats
-  // more cover the float rounding of the log weights' differences, |log weight| < 1e3.)
-  constexpr double kBlockShare = 1.0 / 16;
-  const float negligible = static_cast<float>(std::log(K / (kBlockShare * params.colorTolerance)) + 1e-3);
-  Acc& acc = s.acc;
-  acc.Reset(n, lamb);
-  local.kernelEvals += Stream(s, obj.kernels.data(), s.ranges, pts.u, n, pts.stride, 0.f, mode, acc, negligible,
-                              &local.negligibleBlocks);
-  // Everything skipped must sum to at most tol * W_floor (in 6-D and, with the fallback, for the
-  // position marginals): half of it for the skipped nodes, the rest for single kernels (below).
-  const double logTol = std::log(params.colorTolerance * (1 - kBlockShare));
-  const double neg = -std::numeric_limits<double>::infinity();
-  const double total = logTol + BudgetFloor(acc.sumW, acc.maxLw, n, s.logW, s.sorted) - std::log(2.0);
-  const double totalX = lamb ? logTol + BudgetFloor(acc.sumWx, acc.maxLx, n, s.logWx, s.sorted) - std::log(2.0) : 0.0;
+}
+
+// Pass B: skip nodes whose bound fits their share (the nodes' half of the budget shared
+// equally by at most leafCount skipped nodes) and collect the kernels of the other leaves not
+// in pass A. Kernels whose bounds are kTinyNats below the totals in both b and bx are always
+// skipped and counted as e^-kTinyNats of the totals each (an upper bound that needs no exp;
+// most kernels the traversal reaches are tiny). Skipped weight is kept relative to the totals
+// (each term is at most 1); the caller converts it back to logs. Bounds are compared in float; the
+// 1e-3 margins cover its rounding (|bound| < 1e3, so the float error is below 1e-4 nats).
+// Returns the skipped weight relative to exp(total) and exp(totalX) (6-D, position marginals).
+std::pair<double, double> SecondPass(Scratch& s, const PreparedObject& obj, const Box6& G, double total, double totalX,
+                                     bool lamb) {
+  const KernelBvh& bvh = obj.bvh;
   const float totalF = static_cast<float>(total), totalXF = static_cast<float>(totalX);
-  // Pass B: skip nodes whose bound fits their share (the nodes' half of the budget shared
-  // equally by at most leafCount skipped nodes) and collect the kernels of the other leaves not
-  // in pass A. Kernels whose bounds are kTinyNats below the totals in both b and bx are always
-  // skipped and counted as e^-kTinyNats of the totals each (an upper bound that needs no exp;
-  // most kernels the traversal reaches are tiny). Skipped weight is kept relative to the totals
-  // (each term is at most 1); converted back to logs below. Bounds are compared in float; the
-  // 1e-3 margins cover its rounding (|bound| < 1e3, so the float error is below 1e-4 nats).
   const double logLeaves = std::log(static_cast<double>(bvh.leafCount));
   const float nodeBudget = static_cast<float>(total - logLeaves - 1e-3);
   const float nodeBudgetX = static_cast<float>(totalX - logLeaves - 1e-3);
@@ -920,7 +483,8 @@ void EvaluateObjectBvh(Scratch& s, const PreparedObject& obj, const PointsSoA& p
         const int l0 = nd.leafBegin, m = nd.leafEnd - nd.leafBegin;
         int reached[kScanLeaves];
         double sums[2] = {skipRel, skipRelX};
-        const int r = LeafScan(bvh.leaves, l0, m, G.Q, G.R, nodeBudget, nodeBudgetX, totalF, totalXF, lamb, reached, sums);
+        const int r = regression_detail::LeafScan(bvh.leaves, l0, m, G.Q, G.R, nodeBudget, nodeBudgetX, totalF, totalXF,
+                                                  lamb, reached, sums);
         skipRel = sums[0], skipRelX = sums[1];
         for (int t = 0; t < r; ++t) reach(bvh.leaves.node[size_t(reached[t])]);
       } else {
@@ -931,6 +495,44 @@ void EvaluateObjectBvh(Scratch& s, const PreparedObject& obj, const PointsSoA& p
   const double eTiny = std::exp(-static_cast<double>(kTinyNats));
   skipRel += static_cast<double>(tiny) * eTiny;
   skipRelX += lamb ? static_cast<double>(tiny) * eTiny : 0.0;
+  return {skipRel, skipRelX};
+}
+
+}  // namespace
+
+// The kBvh cull of regression.h for one group of points (a tile's pixels of one object).
+void EvaluateObjectBvh(Scratch& s, const PreparedObject& obj, const PointsSoA& pts, const RegressionParams& params,
+                       const Vec3f& fallback, float* rgb, RegressionStats& local) {
+  const bool lamb = params.lambertianFallback;
+  const AccumulateMode mode = SupportMode(lamb);
+  const KernelBvh& bvh = obj.bvh;
+  const int K = static_cast<int>(obj.kernels.size());
+  const int n = pts.n;
+  const Box6 G = BoxOf(pts);
+  if (s.stamp.size() < bvh.nodes.size()) s.stamp.assign(bvh.nodes.size(), 0), s.stampValue = 0;
+  if (++s.stampValue == 0) std::fill(s.stamp.begin(), s.stamp.end(), 0), s.stampValue = 1;
+  FirstPass(s, obj, G, params);
+  // A share kBlockShare of the tolerance goes to the kernels that AccumulateBlock skips where
+  // they are negligible at all 16 points of a block: such a kernel's weight at point i is below
+  // e^-negligible e^maxLw_i <= e^-negligible W_i (the running maximum only grows, and W_i >=
+  // e^maxLw_i), and at most K kernels are streamed for a point, so these skips sum to at most
+  // K e^-negligible W_i = kBlockShare * tol * W_i. The culling below gets the rest. (1e-3 nats
+  // more cover the float rounding of the log weights' differences, |log weight| < 1e3.)
+  constexpr double kBlockShare = 1.0 / 16;
+  const float negligible = static_cast<float>(std::log(K / (kBlockShare * params.colorTolerance)) + 1e-3);
+  Acc& acc = s.acc;
+  acc.Reset(n, lamb);
+  local.kernelEvals += Stream(s, obj.kernels.data(), s.ranges, pts.u, n, pts.stride, 0.f, mode, acc, negligible,
+                              &local.negligibleBlocks);
+  // Everything skipped must sum to at most tol * W_floor (in 6-D and, with the fallback, for the
+  // position marginals): half of it for the skipped nodes, the rest for single kernels (below).
+  const double logTol = std::log(params.colorTolerance * (1 - kBlockShare));
+  const double neg = -std::numeric_limits<double>::infinity();
+  const double total = logTol + BudgetFloor(acc.sumW, acc.maxLw, n, s.logW, s.sorted) - std::log(2.0);
+  const double totalX = lamb ? logTol + BudgetFloor(acc.sumWx, acc.maxLx, n, s.logWx, s.sorted) - std::log(2.0) : 0.0;
+  const float totalF = static_cast<float>(total), totalXF = static_cast<float>(totalX);
+  const auto [skipRelB, skipRelXB] = SecondPass(s, obj, G, total, totalX, lamb);
+  double skipRel = skipRelB, skipRelX = skipRelXB;
   // The kernels get what the skipped nodes and tiny kernels left of the budget (2 in units of
   // exp(total): the nodes used at most 1), spent on the candidates with the smallest bounds, so
   // that as many kernels as possible are skipped while their summed bounds fit (1e-3 headroom
@@ -1033,7 +635,7 @@ void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const Regre
     const bool lamb = params.lambertianFallback;
     s.acc.Reset(n, lamb);
     s.ranges.assign(1, {0, K});
-    local.kernelEvals += Stream(s, obj.kernels.data(), s.ranges, pts.u, n, pts.stride, 0.f, lamb ? 1 : 0, s.acc);
+    local.kernelEvals += Stream(s, obj.kernels.data(), s.ranges, pts.u, n, pts.stride, 0.f, SupportMode(lamb), s.acc);
     local.kernelEvals += FinishAll(s, obj.kernels.data(), s.ranges, pts, nullptr, 0.f, params, fallback, rgb, s.acc, &local);
   }
   if (stats) stats->Add(local);
@@ -1056,24 +658,24 @@ void EvaluateGlobal(const std::vector<PreparedObject>& objects, const PointsSoA&
   s.acc.Reset(n, lamb);
   RegressionStats local;
   local.points = n;
-  auto streamAll = [&](const float* u, int m, int stride, int mode, Acc& acc) {
+  auto streamAll = [&](const float* u, int m, int stride, AccumulateMode mode, Acc& acc) {
     for (const PreparedObject& o : objects) {
       if (o.kernels.empty() || !std::isfinite(o.logShare)) continue;
       const std::vector<std::pair<int, int>> all{{0, static_cast<int>(o.kernels.size())}};
       local.kernelEvals += Stream(s, o.kernels.data(), all, u, m, stride, static_cast<float>(o.logShare), mode, acc);
     }
   };
-  streamAll(pts.u, n, pts.stride, lamb ? 1 : 0, s.acc);
+  streamAll(pts.u, n, pts.stride, SupportMode(lamb), s.acc);
   std::vector<int> need;
   for (int i = 0; i < n; ++i)
-    if (!Finish(s.acc, i, params, lamb ? 1 : 0, fallback, rgb + 3 * i, &local)) need.push_back(i);
+    if (!Finish(s.acc, i, params, SupportMode(lamb), fallback, rgb + 3 * i, &local)) need.push_back(i);
   if (!need.empty()) {
     std::vector<float> sub;
     GatherPoints(pts, need, sub);
     const int m = static_cast<int>(need.size());
     s.accLamb.Reset(m, true, true);
-    streamAll(sub.data(), m, m, 2, s.accLamb);
-    for (int t = 0; t < m; ++t) Finish(s.accLamb, t, params, 2, fallback, rgb + 3 * need[t], &local);
+    streamAll(sub.data(), m, m, AccumulateMode::kMarginalColours, s.accLamb);
+    for (int t = 0; t < m; ++t) Finish(s.accLamb, t, params, AccumulateMode::kMarginalColours, fallback, rgb + 3 * need[t], &local);
   }
   if (stats) stats->Add(local);
 }

@@ -178,7 +178,7 @@ class BaselineRenderer : public ViewRenderer {
     return RenderUlr(train_, *caster_, cam, up_, dg);
   }
   nlohmann::json ViewFields(const RenderedImage& img) const override {
-    return {{"visibility_rays", img.stats.kernelEvals}, {"hit_pixels", img.hitPixels}};
+    return {{"visibility_rays", img.visibilityRays}, {"hit_pixels", img.hitPixels}};
   }
   double KernelsPerPixel(const RenderedImage&) const override { return 0.0; }
   std::string Summary(const nlohmann::json& timing) const override {

@@ -105,14 +105,15 @@ RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, con
       }
     if (p.raycastOnly) return;
     const bool global = p.regression.cull == CullMode::kNone;
-    // kNone evaluates all objects together, so one group holds every hit pixel of the tile.
-    if (global && !objects.empty()) objects.assign(1, -2);
+    // kNone evaluates all objects together, so one group holds every hit pixel of the tile
+    // (kEveryObject is no object ID, and pixels without kernels are left out below either way).
+    if (global && !objects.empty()) objects.assign(1, kEveryObject);
     for (int o : objects) {
       pix.clear();
       for (int y = y0; y < y1; ++y)
         for (int x = x0; x < x1; ++x) {
           const int px = y * W + x;
-          if (obj[px] >= 0 && (o == -2 || obj[px] == o)) pix.push_back(px);
+          if (obj[px] >= 0 && (o == kEveryObject || obj[px] == o)) pix.push_back(px);
         }
       const int n = static_cast<int>(pix.size());
       soa.resize(static_cast<size_t>(6) * n);
@@ -125,7 +126,7 @@ RenderedImage RenderSmoe(const PreparedModel& model, const RayCaster& proxy, con
           for (int j = 0; j < 3; ++j) nsoa[static_cast<size_t>(j) * n + i] = normal[static_cast<size_t>(pix[i]) * 3 + j];
       }
       const PointsSoA pts{soa.data(), n, n};
-      EvaluateLayers(model, global ? -1 : o, pts, residual ? nsoa.data() : nullptr, n, p.regression, p.background,
+      EvaluateLayers(model, o, pts, residual ? nsoa.data() : nullptr, n, p.regression, p.background,
                      rgb.data(), &tileStats[tile], &regression);
       for (int i = 0; i < n; ++i)
         for (int c = 0; c < 3; ++c) img.rgb[static_cast<size_t>(pix[i]) * 3 + c] = ToByte(rgb[3 * i + c]);

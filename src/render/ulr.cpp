@@ -270,7 +270,7 @@ RenderedImage RenderUlr(const std::vector<TrainingView>& views, const RayCaster&
   const auto t2 = Clock::now();
   img.raycastMs = std::chrono::duration<double, std::milli>(t1 - t0).count();
   img.shadeMs = std::chrono::duration<double, std::milli>(t2 - t1).count();
-  for (size_t t = 0; t < tileRays.size(); ++t) img.stats.kernelEvals += tileRays[t], img.hitPixels += tileHits[t];
+  for (size_t t = 0; t < tileRays.size(); ++t) img.visibilityRays += tileRays[t], img.hitPixels += tileHits[t];
   return img;
 }
 

@@ -236,8 +236,11 @@ RegressionParams ResidualParams(const RegressionParams& base);
 /// SoA, stride n); normals as SoA, normal j of point i at normals[j * normalStride + i].
 void ReflectDirections(const PointsSoA& pts, const float* normals, int normalStride, float* out);
 
-/// Both layers (header comment "Layers") at a group of points of object `object` (-1 with
-/// cull kNone: every object, as EvaluateGlobal); normals as ReflectDirections takes them (may be
+/// EvaluateLayers' object for cull kNone: every object at once, as EvaluateGlobal.
+constexpr int kEveryObject = -1;
+
+/// Both layers (header comment "Layers") at a group of points of object `object` (kEveryObject
+/// with cull kNone); normals as ReflectDirections takes them (may be
 /// null when the model has no residual layer). Writes rgb[3 i + c] in [0, 1]. Scratch as
 /// EvaluateObject's.
 void EvaluateLayers(const PreparedModel& model, int object, const PointsSoA& pts, const float* normals, int normalStride,

@@ -17,7 +17,8 @@ struct RenderedImage {
   std::vector<uint8_t> rgb;  ///< 8-bit display sRGB.
   double raycastMs = 0, shadeMs = 0;
   int64_t hitPixels = 0;
-  RegressionStats stats;
+  RegressionStats stats;      ///< SMoE: the regression's counts.
+  int64_t visibilityRays = 0;  ///< ULR and nearest: cameras tested for seeing a pixel's point (ray or depth).
   double KernelsPerPixel() const { return hitPixels > 0 ? double(stats.kernelEvals) / double(hitPixels) : 0.0; }
 };
 

@@ -70,7 +70,7 @@ Vec3f EstimateBackground(const std::vector<TrainingView>& views, const RayCaster
 std::vector<std::pair<int, double>> UlrWeights(const std::vector<TrainingView>& views, const RayCaster& proxy,
                                                const Vec3d& x, const Vec3d& eye, const UlrParams& p);
 
-/// Renders one camera (RenderedImage::stats.kernelEvals counts visibility tests). With
+/// Renders one camera (RenderedImage::visibilityRays counts visibility tests). With
 /// p.depthGeometry, oracle must give the camera's depth map (camera.width x camera.height) and the
 /// training views must carry theirs; the proxy is not used.
 RenderedImage RenderUlr(const std::vector<TrainingView>& views, const RayCaster& proxy, const Camera& camera,
