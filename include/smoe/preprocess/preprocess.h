@@ -65,7 +65,7 @@ ViewSamples ReprojectView(const Dataset& dataset, int frame, const RayCaster& pr
 
 /// The out-of-core bucket layout's cost of a bucket of n estimated samples: the padding its
 /// median-cut blocks would get (taken for 6 % more samples, the estimate's error) plus a quarter
-/// block per bucket (preprocess.cpp, BucketLayout).
+/// block per bucket (bucket_layout.cpp, BucketLayout).
 int64_t BucketPaddingCost(int64_t n, int64_t blockSamples);
 /// The bucket layout's cut of an object's non-empty cells, in octree order with their estimated
 /// samples, into consecutive runs (one bucket each): every run within `target` samples (a single
