@@ -95,7 +95,7 @@ smoe_stage(capture DEPS smoe_scene smoe_io smoe_core)
 # give the same bytes in each: no fused multiply-adds (the AVX-512 clone could contract, the
 # others cannot), and no trapping maths, so that GCC vectorises its selects and float-to-int
 # conversions (values are unchanged; smoe never reads floating-point exception flags).
-set_source_files_properties(${CMAKE_SOURCE_DIR}/src/preprocess/samples.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-trapping-math")
+set_source_files_properties(${CMAKE_SOURCE_DIR}/src/io/samples.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-trapping-math")
 # GenerateRowDirections (camera.cpp) is cloned the same way: no fused multiply-adds there either.
 set_source_files_properties(${CMAKE_SOURCE_DIR}/src/core/camera.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 smoe_stage(preprocess DEPS smoe_scene smoe_io smoe_core PRIVATE_DEPS OpenMeshCore OpenMeshTools)
@@ -109,10 +109,10 @@ target_include_directories(smoe_model PRIVATE ${ZSTD_INCLUDE_DIR})
 # (FastExp); GCC vectorises them only when it may assume floating-point operations do not trap,
 # which smoe never relies on.
 set_source_files_properties(${CMAKE_SOURCE_DIR}/src/model/regression_kernels.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
-smoe_stage(fit DEPS smoe_model smoe_preprocess smoe_core)
-smoe_stage(render DEPS smoe_model smoe_preprocess smoe_scene smoe_io smoe_core)
+smoe_stage(fit DEPS smoe_model smoe_io smoe_core)
+smoe_stage(render DEPS smoe_model smoe_scene smoe_io smoe_core)
 smoe_stage(eval DEPS smoe_io smoe_core)
-smoe_stage(export DEPS smoe_model smoe_preprocess smoe_core)
+smoe_stage(export DEPS smoe_model smoe_io smoe_core)
 # cpp-httplib (libcpp-httplib-dev) serves the viewer (src/view/server.cpp only).
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 smoe_stage(view DEPS smoe_render smoe_io smoe_core PRIVATE_DEPS PkgConfig::HTTPLIB)

@@ -9,7 +9,7 @@
 
 #include "smoe/core/rng.h"
 #include "smoe/preprocess/partition.h"
-#include "smoe/preprocess/samples.h"
+#include "smoe/io/samples.h"
 
 namespace smoe {
 namespace {

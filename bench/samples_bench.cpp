@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "smoe/core/rng.h"
-#include "smoe/preprocess/samples.h"
+#include "smoe/io/samples.h"
 
 namespace smoe {
 namespace {

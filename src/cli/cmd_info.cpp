@@ -19,7 +19,7 @@
 #include "smoe/io/dataset.h"
 #include "smoe/io/pose_compare.h"
 #include "smoe/preprocess/proxy.h"
-#include "smoe/preprocess/samples.h"
+#include "smoe/io/samples.h"
 #include "smoe/scene/builtin.h"
 #include "smoe/scene/gltf.h"
 #include "smoe/scene/mesh_io.h"

@@ -15,7 +15,7 @@
 #include "smoe/core/error.h"
 #include "smoe/core/fs.h"
 #include "smoe/core/interrupt.h"
-#include "smoe/preprocess/samples.h"
+#include "smoe/io/samples.h"
 
 namespace smoe {
 namespace {

@@ -11,7 +11,7 @@
 #include "smoe/model/kernel.h"
 #include "smoe/model/kernel_bvh.h"
 #include "smoe/model/regression.h"
-#include "smoe/preprocess/samples.h"
+#include "smoe/io/samples.h"
 
 namespace smoe::fit {
 

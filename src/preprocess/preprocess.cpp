@@ -1,7 +1,7 @@
 // Preprocessing (PIPELINE.md "Stages", preprocess): every training pixel becomes a 9-D sample
 // (position on the proxy, unit direction towards the camera, display-sRGB colour) of the proxy
 // object it lands on; samples are partitioned per object into balanced blocks (partition.cpp)
-// and written as a SAMPLES folder (samples.cpp).
+// and written as a SAMPLES folder (io/samples.cpp).
 //
 // Out of core: views are reprojected in small parallel batches and appended, in view order, to
 // spatial buckets in one spill file (cells of a grid over each object's proxy bounds, cut into

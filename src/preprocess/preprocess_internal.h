@@ -18,7 +18,7 @@
 #include "smoe/core/buffer.h"
 #include "smoe/io/dataset.h"
 #include "smoe/preprocess/preprocess.h"
-#include "smoe/preprocess/samples.h"
+#include "smoe/io/samples.h"
 #include "smoe/scene/raycast.h"
 #include "smoe/scene/scene.h"
 

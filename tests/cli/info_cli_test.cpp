@@ -10,7 +10,7 @@
 #include <set>
 
 #include "smoe/preprocess/proxy.h"
-#include "smoe/preprocess/samples.h"
+#include "smoe/io/samples.h"
 #include "smoe/scene/gltf.h"
 #include "smoe/scene/mesh_gen.h"
 #include "test_util.h"

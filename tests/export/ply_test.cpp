@@ -12,7 +12,7 @@
 #include "smoe/core/error.h"
 #include "smoe/core/fs.h"
 #include "smoe/core/rng.h"
-#include "smoe/preprocess/samples.h"
+#include "smoe/io/samples.h"
 #include "test_util.h"
 
 namespace smoe {

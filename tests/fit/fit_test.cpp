@@ -13,7 +13,7 @@
 #include "smoe/core/rng.h"
 #include "smoe/model/model_io.h"
 #include "smoe/model/regression.h"
-#include "smoe/preprocess/samples.h"
+#include "smoe/io/samples.h"
 #include "test_util.h"
 
 namespace smoe {

@@ -1,11 +1,11 @@
-// A SAMPLES folder (preprocess/samples.cpp): the input is [u16 little-endian n][n bytes of
+// A SAMPLES folder (io/samples.cpp): the input is [u16 little-endian n][n bytes of
 // index.json][blocks-000.bin]. The index is read, then every block whole (checksummed), as a
 // one-sample prefix and as a window (both unverified); samples returned must be finite, with
 // colours in [0, 1], unit directions and unit or zero normals.
 #include <cmath>
 
 #include "fuzz_util.h"
-#include "smoe/preprocess/samples.h"
+#include "smoe/io/samples.h"
 
 namespace {
 void CheckSamples(const std::vector<smoe::Sample>& samples) {

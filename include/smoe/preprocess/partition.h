@@ -20,7 +20,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "smoe/preprocess/samples.h"
+#include "smoe/io/samples.h"
 
 namespace smoe {
 

@@ -7,7 +7,7 @@
 
 #include "smoe/io/dataset.h"
 #include "smoe/preprocess/partition.h"
-#include "smoe/preprocess/samples.h"
+#include "smoe/io/samples.h"
 #include "smoe/scene/raycast.h"
 #include "smoe/scene/scene.h"
 

@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "smoe/core/camera.h"
-#include "smoe/preprocess/samples.h"
+#include "smoe/io/samples.h"
 
 namespace smoe {
 

@@ -1,4 +1,4 @@
-#include "smoe/preprocess/samples.h"
+#include "smoe/io/samples.h"
 
 #include <gtest/gtest.h>
 

@@ -25,7 +25,7 @@
 // names and renamed at Finish; index.json is written last, atomically, so a folder with an index
 // is complete. Reads use std::ifstream with explicit bounds: the index is checked against the file
 // sizes before any block is read, and a full block read verifies the checksum.
-#include "smoe/preprocess/samples.h"
+#include "smoe/io/samples.h"
 
 #include <unistd.h>
 
