@@ -1,4 +1,4 @@
-// Gradient refinement of a fitted model (issue 4, item 5): Adam on the colour mean-squared error
+// Gradient refinement of a fitted model: Adam on the colour mean-squared error
 // of the SMoE regression itself. EM maximises the likelihood of the joint density, not the
 // reconstruction error, so a few epochs of gradient descent on the error usually gain PSNR.
 //

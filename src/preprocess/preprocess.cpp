@@ -169,8 +169,8 @@ SamplesIndex Preprocess(const Dataset& ds, const Scene& proxyScene, const Prepro
   // the frames read is not a .png (OpenImageIO reads it), and 256 bytes per proxy triangle
   // (mesh and Embree's BVH, ~100 bytes measured). The measured value (plus 32 MiB of allocator
   // slack) only sizes what does not change the output: the views in flight and when bucket
-  // bytes are flushed. (A fixed 176 MiB before 2026-12-19 left a PNG data set at --memory 256M
-  // a plan of 80 MiB, and a peak RSS of 66 MiB.)
+  // bytes are flushed. (A fixed allowance of 176 MiB instead left a PNG data set at --memory
+  // 256M a plan of 80 MiB, for a peak RSS of 66 MiB.)
   const bool readsDepth = params.depth == DepthSource::Dataset;
   bool pngOnly = true;
   for (int f : frames) {

@@ -1,5 +1,5 @@
 #pragma once
-/// Fitting per-object SMoE models to SAMPLES by minibatch (stepwise) EM (issue 4), in two
+/// Fitting per-object SMoE models to SAMPLES by minibatch (stepwise) EM, in two
 /// layers (kernel.h, regression.h "Layers"): a base layer over (x, d, c), then a residual layer
 /// over (x, r, (c - base + 1) / 2) with r the view direction reflected about the proxy normal.
 ///

@@ -1,5 +1,5 @@
 #pragma once
-/// A compact bounding-volume hierarchy over the kernels of one object (issue 5, item 2).
+/// A compact bounding-volume hierarchy over the kernels of one object.
 ///
 /// Built over kernels' position means by median splits of the longest axis; leaves hold up to
 /// kLeafSize consecutive kernels (the caller stores kernels in the BVH's order, so a leaf is a

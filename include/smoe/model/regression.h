@@ -1,5 +1,8 @@
 #pragma once
-/// The SMoE regression (PIPELINE.md "Background"), precomputed for evaluation at many points.
+/// The SMoE regression (Verhack et al., "Steered Mixture-of-Experts for Light Field Images and
+/// Video: Representation and Coding", IEEE Transactions on Multimedia, 2020: the gates and
+/// experts of a Gaussian mixture over (position, direction, colour); PIPELINE.md "Background"),
+/// precomputed for evaluation at many points.
 ///
 ///   gate    g_k(u) = pi_k N(u; mu_u,k, S_uu,k) / sum_j pi_j N(u; mu_u,j, S_uu,j)
 ///   expert  m_k(u) = mu_c,k + S_cu,k S_uu,k^-1 (u - mu_u,k), clamped to [0, 1] per channel
@@ -9,14 +12,14 @@
 /// expert (not only the sum) keeps a linear expert from extrapolating far outside its kernel,
 /// and it bounds |m_k - c| <= 1, which the safe culling below relies on.
 ///
-/// Per kernel, PrepareObject precomputes (issue 4, item 1): P = L^-1 where L L^T = S_uu is the
+/// Per kernel, PrepareObject precomputes: P = L^-1 where L L^T = S_uu is the
 /// Cholesky factor (so the squared Mahalanobis distance is |P (u - mu_u)|^2), the log
 /// normaliser log pi - 3 log 2pi - log det L, the gain S_cu S_uu^-1 (3x6) and offset. Because P
 /// is lower triangular with x before d, z = P e splits into z_x = z[0,3), the Mahalanobis
 /// vector of the position marginal, and z_d = z[3,6), that of the direction given the
 /// position: |z|^2 = |z_x|^2 + |z_d|^2.
 ///
-/// Culling (RegressionParams::cull, issue 5 item 2), for a group of points of one object:
+/// Culling (RegressionParams::cull), for a group of points of one object:
 ///   kObject  every kernel of the object (the exact reference);
 ///   kBvh     first the kernels whose truncated position extent (extentRadius standard
 ///            deviations along each axis) overlaps the group's position box, except those whose

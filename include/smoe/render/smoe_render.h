@@ -1,5 +1,5 @@
 #pragma once
-/// The SMoE renderer (issue 5; PIPELINE.md "Background"): for every pixel the camera ray is
+/// The SMoE renderer (PIPELINE.md "Background"): for every pixel the camera ray is
 /// cast against the proxy with Embree (coherent rays per tile), the hit gives the position x,
 /// the object and d = -ray direction, and the regression of that object's kernels is evaluated
 /// at u = (x, d) (smoe/model/regression.h: culling modes, the safe bound and the Lambertian

@@ -1,6 +1,6 @@
 #pragma once
-/// Image-based baselines rendered from the same training views, proxy and cameras as SMoE
-/// (issue 6, item 2), so differences come from the representation alone:
+/// Image-based baselines rendered from the same training views, proxy and cameras as SMoE, so
+/// differences come from the representation alone:
 ///   ulr      unstructured lumigraph rendering (Buehler, Bosse, McMillan, Gortler, Cohen 2001,
 ///            "Unstructured Lumigraph Rendering", sec. 3): per pixel the proxy hit point x is
 ///            projected into the training cameras; each camera i that sees x (inside its image and

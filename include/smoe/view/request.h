@@ -1,5 +1,5 @@
 #pragma once
-/// The viewer's frame requests (`smoe view`, issue 24): GET /frame?eye=X,Y,Z&look_at=X,Y,Z
+/// The viewer's frame requests (`smoe view`): GET /frame?eye=X,Y,Z&look_at=X,Y,Z
 /// &up=X,Y,Z&fov=DEG&res=WxH&format=jpeg|png&quality=Q&method=M&cull=C, or camera=NAME for a
 /// camera of the data set (its own size unless res is given). The client sends cameras and
 /// options, never paths; every value is checked as a command-line flag would be, and anything
