@@ -11,7 +11,7 @@
 #include "smoe/model/kernel.h"
 #include "smoe/model/kernel_bvh.h"
 #include "smoe/model/regression.h"
-#include "smoe/preprocess/samples.h"
+#include "smoe/io/samples.h"
 
 namespace smoe::fit {
 
@@ -48,7 +48,8 @@ class SampleSource {
   static constexpr int kBaseGroup = 64;  // stored indices per group of the base layer's evaluation
   // The base layer's colour at samples y (kY floats each, base space) of an object, with their
   // stored indices (ascending).
-  void BaseColour(int objectId, const float* y, const int64_t* stored, int64_t count, float* rgb) const;
+  void BaseColour(int objectId, const float* y, const int64_t* stored, int64_t count, float* rgb,
+                  RegressionScratch& scratch) const;
   // Base-space samples to residual space, given their normals and base colours.
   static void ToResidual(float* y, const float* n, const float* base, int64_t count);
   std::string folder_;
@@ -58,6 +59,12 @@ class SampleSource {
   const std::vector<PreparedObject>* base_ = nullptr;
   std::vector<Vec3d> origin_;
 };
+
+// Largest remainders (Hamilton's method): seats shared in proportion to the weights, each
+// positive weight getting max(minimum, floor(q)) of its quota q = seats * w / sum(w) and then
+// one more in order of decreasing q - floor(q) (ties: lower index first) while seats remain;
+// weights <= 0 get none. Kernels per object (ShareKernels) and per block (Initialise).
+std::vector<int64_t> LargestRemainders(const std::vector<int64_t>& weights, int64_t seats, int64_t minimum = 0);
 
 // Subtracts origin from the positions of y (kY floats each).
 void Center(std::vector<float>& y, const Vec3d& origin);

@@ -1,5 +1,8 @@
 #pragma once
-/// The SMoE regression (PIPELINE.md "Background"), precomputed for evaluation at many points.
+/// The SMoE regression (Verhack et al., "Steered Mixture-of-Experts for Light Field Images and
+/// Video: Representation and Coding", IEEE Transactions on Multimedia, 2020: the gates and
+/// experts of a Gaussian mixture over (position, direction, colour); PIPELINE.md "Background"),
+/// precomputed for evaluation at many points.
 ///
 ///   gate    g_k(u) = pi_k N(u; mu_u,k, S_uu,k) / sum_j pi_j N(u; mu_u,j, S_uu,j)
 ///   expert  m_k(u) = mu_c,k + S_cu,k S_uu,k^-1 (u - mu_u,k), clamped to [0, 1] per channel
@@ -9,14 +12,14 @@
 /// expert (not only the sum) keeps a linear expert from extrapolating far outside its kernel,
 /// and it bounds |m_k - c| <= 1, which the safe culling below relies on.
 ///
-/// Per kernel, PrepareObject precomputes (issue 4, item 1): P = L^-1 where L L^T = S_uu is the
+/// Per kernel, PrepareObject precomputes: P = L^-1 where L L^T = S_uu is the
 /// Cholesky factor (so the squared Mahalanobis distance is |P (u - mu_u)|^2), the log
 /// normaliser log pi - 3 log 2pi - log det L, the gain S_cu S_uu^-1 (3x6) and offset. Because P
 /// is lower triangular with x before d, z = P e splits into z_x = z[0,3), the Mahalanobis
 /// vector of the position marginal, and z_d = z[3,6), that of the direction given the
 /// position: |z|^2 = |z_x|^2 + |z_d|^2.
 ///
-/// Culling (RegressionParams::cull, issue 5 item 2), for a group of points of one object:
+/// Culling (RegressionParams::cull), for a group of points of one object:
 ///   kObject  every kernel of the object (the exact reference);
 ///   kBvh     first the kernels whose truncated position extent (extentRadius standard
 ///            deviations along each axis) overlaps the group's position box, except those whose
@@ -81,6 +84,7 @@
 /// the 8-bit result still differs from kObject's by at most 1.
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -190,18 +194,37 @@ bool LeafLogWeightBounds(const PreparedObject::LeafBounds& leaf, const float* c,
                          float enough = -std::numeric_limits<float>::infinity(),
                          float enoughX = -std::numeric_limits<float>::infinity());
 
+/// The working memory of the evaluations below, grown on first use and reused by later calls so
+/// that evaluating a group allocates nothing once it has grown: a loop over groups keeps one per
+/// thread (ThreadLocal<RegressionScratch>). Used by one call at a time; results never depend on
+/// what it was used for before. Empty until first used.
+class RegressionScratch {
+ public:
+  struct Impl;  ///< Defined and used by regression.cpp only.
+  RegressionScratch();
+  ~RegressionScratch();
+  RegressionScratch(RegressionScratch&&) noexcept;
+  RegressionScratch& operator=(RegressionScratch&&) noexcept;
+  Impl& impl();
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
 /// Evaluates the regression of one object at a group of points (best when they are close
 /// together, e.g. the pixels of a tile that hit the object); writes rgb[3 i + c] in [0, 1].
-/// An object without kernels gives `fallback`. Thread safe; scratch memory is per thread and
-/// reused, so there is no allocation per point.
+/// An object without kernels gives `fallback`. Thread safe with one scratch per thread; without
+/// one (null) the call allocates its own.
 void EvaluateObject(const PreparedObject& obj, const PointsSoA& pts, const RegressionParams& params,
-                    const Vec3f& fallback, float* rgb, RegressionStats* stats = nullptr);
+                    const Vec3f& fallback, float* rgb, RegressionStats* stats = nullptr,
+                    RegressionScratch* scratch = nullptr);
 /// One point (convenience for tests and the fitter).
 Vec3f EvaluateObjectAt(const PreparedObject& obj, const Vec6f& u, const RegressionParams& params,
                        const Vec3f& fallback = Vec3f::Zero(), RegressionStats* stats = nullptr);
 /// The global SMoE (kNone): all kernels of all objects (of one layer), priors scaled by logShare.
 void EvaluateGlobal(const std::vector<PreparedObject>& objects, const PointsSoA& pts, const RegressionParams& params,
-                    const Vec3f& fallback, float* rgb, RegressionStats* stats = nullptr);
+                    const Vec3f& fallback, float* rgb, RegressionStats* stats = nullptr,
+                    RegressionScratch* scratch = nullptr);
 
 /// The parameters the residual layer is evaluated with, from the base layer's: culled within
 /// residualTolerance, and directions far from every residual kernel blending to no correction
@@ -216,10 +239,15 @@ RegressionParams ResidualParams(const RegressionParams& base);
 /// SoA, stride n); normals as SoA, normal j of point i at normals[j * normalStride + i].
 void ReflectDirections(const PointsSoA& pts, const float* normals, int normalStride, float* out);
 
-/// Both layers (header comment "Layers") at a group of points of object `object` (-1 with
-/// cull kNone: every object, as EvaluateGlobal); normals as ReflectDirections takes them (may be
-/// null when the model has no residual layer). Writes rgb[3 i + c] in [0, 1].
+/// EvaluateLayers' object for cull kNone: every object at once, as EvaluateGlobal.
+constexpr int kEveryObject = -1;
+
+/// Both layers (header comment "Layers") at a group of points of object `object` (kEveryObject
+/// with cull kNone); normals as ReflectDirections takes them (may be
+/// null when the model has no residual layer). Writes rgb[3 i + c] in [0, 1]. Scratch as
+/// EvaluateObject's.
 void EvaluateLayers(const PreparedModel& model, int object, const PointsSoA& pts, const float* normals, int normalStride,
-                    const RegressionParams& params, const Vec3f& fallback, float* rgb, RegressionStats* stats = nullptr);
+                    const RegressionParams& params, const Vec3f& fallback, float* rgb, RegressionStats* stats = nullptr,
+                    RegressionScratch* scratch = nullptr);
 
 }  // namespace smoe

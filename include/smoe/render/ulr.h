@@ -1,6 +1,6 @@
 #pragma once
-/// Image-based baselines rendered from the same training views, proxy and cameras as SMoE
-/// (issue 6, item 2), so differences come from the representation alone:
+/// Image-based baselines rendered from the same training views, proxy and cameras as SMoE, so
+/// differences come from the representation alone:
 ///   ulr      unstructured lumigraph rendering (Buehler, Bosse, McMillan, Gortler, Cohen 2001,
 ///            "Unstructured Lumigraph Rendering", sec. 3): per pixel the proxy hit point x is
 ///            projected into the training cameras; each camera i that sees x (inside its image and
@@ -70,7 +70,7 @@ Vec3f EstimateBackground(const std::vector<TrainingView>& views, const RayCaster
 std::vector<std::pair<int, double>> UlrWeights(const std::vector<TrainingView>& views, const RayCaster& proxy,
                                                const Vec3d& x, const Vec3d& eye, const UlrParams& p);
 
-/// Renders one camera (RenderedImage::stats.kernelEvals counts visibility tests). With
+/// Renders one camera (RenderedImage::visibilityRays counts visibility tests). With
 /// p.depthGeometry, oracle must give the camera's depth map (camera.width x camera.height) and the
 /// training views must carry theirs; the proxy is not used.
 RenderedImage RenderUlr(const std::vector<TrainingView>& views, const RayCaster& proxy, const Camera& camera,
