@@ -2,7 +2,10 @@
 // Controls: drag to orbit, shift-drag or right-drag to pan, wheel to zoom, W A S D Q E to fly,
 // K to add the current camera to the path; while the camera moves it asks for a third of the
 // resolution and refines to the full one 250 ms after it stops; one frame in flight at a time.
-// The stats end with the number of frames shown (tests/view/browser_test.py reads it). The images
+// The stats end with the number of frames shown (tests/view/browser_test.py reads it).
+// window.smoeStats records, for scripts (bench/view_latency.py), when each camera change happened
+// and when each frame was requested, answered, decoded and shown (performance.now(), ms); nothing
+// on the page changes and the frame loop never waits for it. The images
 // are not draggable: a drag on one would start the browser's drag and drop, which cancels the
 // pointer (the orbit stopped after a few pixels).
 #include "smoe/view/server.h"
@@ -57,6 +60,17 @@ const rot = (v, k, a) => add(add(mul(v, Math.cos(a)), mul(cross(k, v), Math.sin(
 let info = null, cam = { eye: [0, 0.5, 2.5], target: [0, 0, 0], up: [0, 1, 0], fov: 50, w: 512, h: 512 };
 let snapped = "", inflight = false, pending = null, idleTimer = null, path = [];
 let nFrames = 0;  // frames shown since the page loaded (the stats' last line)
+// Timestamps for scripts, the last STATS_KEEP of each kind. inputs: {seq, kind, t: handler ran, ts:
+// the event's timeStamp}; every camera change increments seq. frames: {seq: the last camera change
+// the request carries, preview, res, sent, headers: fetch resolved, body: bytes in, decoded:
+// img.decode() resolved, shown: the first animation frame after that (the frame that paints it),
+// or superseded: a newer image replaced it first; server: render, raycast, shade, encode (ms), bytes}.
+// A frame reflects input i when its seq >= i's seq. take() returns both lists and empties them.
+const STATS_KEEP = 4000;
+let camSeq = 0;
+window.smoeStats = { inputs: [], frames: [],
+  take() { const o = { inputs: this.inputs, frames: this.frames }; this.inputs = []; this.frames = []; return o; } };
+function keep(list, x) { list.push(x); if (list.length > STATS_KEEP) list.splice(0, list.length - STATS_KEEP); }
 
 function params(preview) {
   const q = new URLSearchParams();
@@ -76,14 +90,22 @@ function params(preview) {
 function frame(preview) {
   if (inflight) { pending = preview; return; }
   inflight = true;
-  const t0 = performance.now();
-  fetch("/frame?" + params(preview)).then(async (r) => {
+  const t0 = performance.now(), q = params(preview);
+  const st = { seq: camSeq, preview, res: q.get("res"), sent: t0 };
+  fetch("/frame?" + q).then(async (r) => {
     if (!r.ok) throw new Error(await r.text());
     const h = (k) => r.headers.get("X-Smoe-" + k);
+    st.headers = performance.now();
     const blob = await r.blob();
-    const old = $("view").src;
-    $("view").src = URL.createObjectURL(blob);
+    st.body = performance.now();
+    Object.assign(st, { render: +h("Render-Ms"), raycast: +h("Raycast-Ms"), shade: +h("Shade-Ms"),
+                        encode: +h("Encode-Ms"), bytes: blob.size });
+    keep(smoeStats.frames, st);
+    const img = $("view"), old = img.src;
+    img.src = URL.createObjectURL(blob);
     if (old.startsWith("blob:")) URL.revokeObjectURL(old);
+    img.decode().then(() => { st.decoded = performance.now(); requestAnimationFrame(() => { st.shown = performance.now(); }); },
+                      () => { st.superseded = true; });
     $("stats").textContent = `${h("Method")} ${preview ? "(moving)" : ""}\nframe   ${(performance.now() - t0).toFixed(1)} ms\n` +
       `ray cast ${h("Raycast-Ms")} ms\nshade   ${h("Shade-Ms")} ms\nencode  ${h("Encode-Ms")} ms\n` +
       `kernels/pixel ${h("Kernels-Per-Pixel")}\nframes  ${++nFrames}`;
@@ -95,7 +117,8 @@ function frame(preview) {
 }
 
 // A camera move: a preview now, the full resolution once the camera rests.
-function moved() {
+function moved(kind, e) {
+  keep(smoeStats.inputs, { seq: ++camSeq, kind, t: performance.now(), ts: e ? e.timeStamp : null });
   if (snapped) { snapped = ""; $("camera").value = ""; $("gt").style.display = "none"; }
   frame(true);
   clearTimeout(idleTimer);
@@ -106,6 +129,7 @@ function snap(i) {
   const c = info.cameras[i];
   cam = { eye: c.eye, target: c.look_at, up: c.up, fov: c.fov, w: c.width, h: c.height };
   snapped = c.name;
+  keep(smoeStats.inputs, { seq: ++camSeq, kind: "snap", t: performance.now(), ts: null });
   $("camera").value = c.name;
   if (c.split === "test" && c.ground_truth) {
     $("gt").src = "/groundtruth?camera=" + encodeURIComponent(c.name); $("gt").style.display = "block";  // not "": the stylesheet hides #gt
@@ -135,12 +159,12 @@ $("view").addEventListener("pointermove", (e) => {
     if (Math.abs(dot(norm(nv), norm(cam.up))) < 0.995) v = nv;  // not over the pole
     cam.eye = add(cam.target, v);
   }
-  moved();
+  moved(drag.pan ? "pan" : "orbit", e);
 });
 $("view").addEventListener("wheel", (e) => {
   e.preventDefault();
   cam.eye = add(cam.target, mul(sub(cam.eye, cam.target), Math.exp(e.deltaY * 0.001)));
-  moved();
+  moved("wheel", e);
 }, { passive: false });
 document.addEventListener("keydown", (e) => {
   if (e.target.tagName === "SELECT") return;
@@ -148,7 +172,7 @@ document.addEventListener("keydown", (e) => {
   const step = 0.03 * Math.hypot(...sub(cam.target, cam.eye));
   const m = { w: mul(fwd, step), s: mul(fwd, -step), d: mul(right, step), a: mul(right, -step),
               e: mul(norm(cam.up), step), q: mul(norm(cam.up), -step) }[e.key.toLowerCase()];
-  if (m) { cam.eye = add(cam.eye, m); cam.target = add(cam.target, m); moved(); }
+  if (m) { cam.eye = add(cam.eye, m); cam.target = add(cam.target, m); moved("key", e); }
   if (e.key.toLowerCase() === "k") addKey();
 });
 
