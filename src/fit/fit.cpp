@@ -334,17 +334,17 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
   }
   int baseIters = runLayer(0, baseOffset, baseTime, 0);
 
-  if (p.refine > 0) {
-    // Refinement of the base layer on a prefix of every block's training part (uniform: blocks
-    // are shuffled).
-    result.refinePsnrBefore = result.log.empty() ? result.initialPsnr : result.log.back().validationPsnr;
+  // Gradient refinement of the base layer (fit.h, step 5b) on a prefix of every block's training
+  // part (uniform: the samples of a block are shuffled). Returns the training MSE per epoch.
+  const auto refineBase = [&](int epochs, double* initialMse) {
     const double rfrac = std::min(1.0, static_cast<double>(p.refineSamples) /
                                            static_cast<double>(std::max<int64_t>(1, nonRepeat)));
     RefineParams rp;
-    rp.epochs = p.refine;
+    rp.epochs = epochs;
     rp.learningRate = p.refineRate;
-    result.refineEpochMse.assign(p.refine, 0.0);
-    double weightSum = 0;
+    rp.seed = p.seed;
+    std::vector<double> epochMse(epochs, 0.0);
+    double weightSum = 0, init = 0;
     for (ObjectFit& o : objs) {
       if (o.kernels.empty()) continue;
       std::vector<float> y;
@@ -354,13 +354,19 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
       const RefineResult rr = RefineObject(o.kernels, y, rp);
       const double w = static_cast<double>(y.size() / kY);
       weightSum += w;
-      result.refineInitialMse += w * rr.initialMse;
-      for (int e = 0; e < p.refine; ++e) result.refineEpochMse[e] += w * rr.epochMse[e];
+      init += w * rr.initialMse;
+      for (int e = 0; e < epochs; ++e) epochMse[e] += w * rr.epochMse[e];
     }
     if (weightSum > 0) {
-      result.refineInitialMse /= weightSum;
-      for (double& m : result.refineEpochMse) m /= weightSum;
+      init /= weightSum;
+      for (double& m : epochMse) m /= weightSum;
     }
+    if (initialMse) *initialMse = init;
+    return epochMse;
+  };
+  if (p.refine > 0) {
+    result.refinePsnrBefore = result.log.empty() ? result.initialPsnr : result.log.back().validationPsnr;
+    result.refineEpochMse = refineBase(p.refine, &result.refineInitialMse);
     const auto [vp, sp] = psnr(false);
     result.refinePsnrAfter = byViews ? vp : sp;
   }
@@ -450,7 +456,14 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
       InitStats(o);
     }
     src.UseBaseSpace();
-    baseIters += runLayer(0, baseOffset + baseIters, 0.0, p.finalIters);
+    if (p.refine > 0) {
+      // EM iterations would pull a refined base layer back toward the likelihood optimum (on
+      // ethiopian_head they undid 0.9 of the 1.2 dB refinement gained); it is refined further instead.
+      result.finalRefineEpochs = FinalRefineEpochs(p.refine);
+      result.finalRefineEpochMse = refineBase(result.finalRefineEpochs, nullptr);
+    } else {
+      baseIters += runLayer(0, baseOffset + baseIters, 0.0, p.finalIters);
+    }
     if (residual) {
       for (ObjectFit& o : objs) std::swap(o.kernels, o.base);  // kernels: residual layer, base: base layer
       prepareBase();

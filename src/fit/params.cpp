@@ -146,7 +146,9 @@ nlohmann::json FitLogJson(const FitResult& r, const FitParams& p) {
           {"refine", {{"validation_psnr_before", r.refinePsnrBefore},
                       {"validation_psnr_after", r.refinePsnrAfter},
                       {"initial_training_mse", r.refineInitialMse},
-                      {"epoch_training_mse", r.refineEpochMse}}}};
+                      {"epoch_training_mse", r.refineEpochMse},
+                      {"final_epochs", r.finalRefineEpochs},
+                      {"final_epoch_training_mse", r.finalRefineEpochMse}}}};
 }
 
 }  // namespace smoe

@@ -4,18 +4,23 @@
 //
 // Per kernel the free parameters are theta = (a, mu_u, P, W, b) with
 //   l_k(u) = a_k - |P_k (u - mu_k)|^2 / 2     (a_k = log pi_k + log det P_k - 3 log 2 pi)
-//   m_k(u) = clamp(W_k u + b_k, 0, 1),  g = softmax(l),  c(u) = sum_k g_k m_k(u),
+//   m_k(u) = clamp(b_k + W_k (u - o_k), 0, 1),  g = softmax(l),  c(u) = sum_k g_k m_k(u),
+// o_k the kernel's mean before refinement, held fixed: the expert is centred on the kernel, so
+// b_k is its colour there and a step in W_k does not also shift that colour by W_k o_k (with
+// u in object coordinates, |o_k| is a hundred kernel widths, and uncentred steps on W only
+// moved the offset, raising the training error on ethiopian_head). W's steps are scaled by the
+// inverse kernel spread, so one step changes the colour one standard deviation away by the rate.
 // P lower triangular (the inverse Cholesky factor of Sigma_uu). For a sample (u, y) with
 // r = c - y and loss |r|^2 the gradients are (chain rule through the softmax):
 //   dL/dl_k = 2 g_k (m_k - c) . r,            dL/da_k = dL/dl_k,
 //   dL/dmu_k = dL/dl_k P_k^T z_k,             dL/dP_k = -dL/dl_k (z_k e_k^T) (lower part),
-//   dL/dW_k = 2 g_k (r o s_k) u^T,            dL/db_k = 2 g_k (r o s_k),
+//   dL/dW_k = 2 g_k (r o s_k) (u - o_k)^T,    dL/db_k = 2 g_k (r o s_k),
 // with e_k = u - mu_k, z_k = P_k e_k and s_k the 0/1 mask of unclamped expert channels.
 // Sums run over the kernels whose position extent (truncation standard deviations) contains the
 // sample, like the E-step. Gradients are summed over fixed chunks of the minibatch in chunk
 // order, so the result does not depend on the thread count. Adam (Kingma & Ba 2015) with
 // per-parameter step scales (kernel spread for means, |P_ii| for the rows of P, 1 for the rest).
-// Back to a Gaussian: Sigma_uu = (P^T P)^-1, Sigma_cu = W Sigma_uu, mu_c = W mu_u + b, the
+// Back to a Gaussian: Sigma_uu = (P^T P)^-1, Sigma_cu = W Sigma_uu, mu_c = b + W (mu_u - o), the
 // conditional colour covariance is kept, and pi_k ∝ exp(a_k) / det P_k.
 #include "smoe/fit/refine.h"
 
@@ -23,10 +28,12 @@
 #include <array>
 #include <algorithm>
 #include <cmath>
+#include <numeric>
 
 #include "smoe/core/error.h"
 #include "smoe/core/interrupt.h"
 #include "smoe/core/parallel.h"
+#include "smoe/core/rng.h"
 #include "smoe/model/kernel_bvh.h"
 
 namespace smoe {
@@ -52,6 +59,7 @@ inline double& At(Theta& t, int j) {
 }
 
 struct Local {
+  Vec6d origin; // o_k: the expert's fixed centre
   Mat3d condC;  // conditional colour covariance, kept
   double scale[kParams];
 };
@@ -91,21 +99,38 @@ RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>
     t.a = std::log(kn.prior) + logDetP - 3.0 * 1.8378770664093454836;
     t.mu = kn.mean.head<6>();
     t.W = llt.solve(kn.cov.block<6, 3>(0, 6)).transpose();
-    t.b = kn.mean.tail<3>() - t.W * t.mu;
+    t.b = kn.mean.tail<3>();
+    loc[k].origin = t.mu;
     loc[k].condC = kn.cov.bottomRightCorner<3, 3>() - t.W * kn.cov.block<6, 3>(0, 6);
     Local& l = loc[k];
     l.scale[0] = 1;
     for (int j = 0; j < 6; ++j) l.scale[1 + j] = std::sqrt(Suu(j, j));
     for (int r = 0, o = 0; r < 6; ++r)
       for (int c = 0; c <= r; ++c) l.scale[7 + o++] = std::abs(P(r, r));
-    for (int j = 28; j < kParams; ++j) l.scale[j] = 1;
+    for (int j = 28; j < 46; ++j) l.scale[j] = 1.0 / std::sqrt(Suu((j - 28) % 6, (j - 28) % 6));
+    for (int j = 46; j < kParams; ++j) l.scale[j] = 1;
   }
   std::vector<double> m1(static_cast<size_t>(K) * kParams, 0.0), m2(m1.size(), 0.0);
   const double beta1 = 0.9, beta2 = 0.999, eps = 1e-8;
-  int64_t step = 0;
 
   // Loss and (optionally) gradient over samples [s0, s1); returns the summed squared error.
-  auto pass = [&](int64_t s0, int64_t s1, std::vector<double>* grad) {
+  // Minibatches are drawn from a seeded permutation of the samples: y comes block by block, and
+  // batches of neighbouring samples gave each kernel one burst of gradient per epoch, which
+  // Adam's momentum then carried on for tens of steps without data (overshooting).
+  std::vector<int64_t> perm(static_cast<size_t>(n));
+  std::iota(perm.begin(), perm.end(), int64_t(0));
+  {
+    Rng rng(p.seed, 0x726566696e65ULL);  // "refine"
+    for (int64_t i = n - 1; i > 0; --i) {
+      const int64_t j = static_cast<int64_t>(rng.UniformDouble() * static_cast<double>(i + 1));
+      std::swap(perm[size_t(i)], perm[size_t(std::min(j, i))]);
+    }
+  }
+  std::vector<char> touched(static_cast<size_t>(K), 0);
+  std::vector<int64_t> steps(static_cast<size_t>(K), 0);
+  // Loss and (optionally) gradient over samples [s0, s1) of the permutation (the identity when
+  // shuffled is false); returns the summed squared error.
+  auto pass = [&](int64_t s0, int64_t s1, std::vector<double>* grad, bool shuffled) {
     // Position extents and a BVH over them (rebuilt: the kernels move).
     std::vector<KernelExtent> ext(K);
     std::vector<Mat6d> Pm(K);
@@ -139,7 +164,7 @@ RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>
         auto* part = grad ? &parts[c] : nullptr;
         const int64_t a = s0 + c * kChunk, b = std::min(s1, a + kChunk);
         for (int64_t s = a; s < b; ++s) {
-          const float* ys = y.data() + 9 * s;
+          const float* ys = y.data() + 9 * (shuffled ? perm[size_t(s)] : s);
           Vec6d u;
           for (int j = 0; j < 6; ++j) u[j] = ys[j];
           const Vec3d target(ys[6], ys[7], ys[8]);
@@ -162,7 +187,7 @@ RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>
             z[i] = Pm[cand[i]].triangularView<Eigen::Lower>() * e[i];
             l[i] = t.a - 0.5 * z[i].squaredNorm();
             mx = std::max(mx, l[i]);
-            const Vec3d raw = t.W * u + t.b;
+            const Vec3d raw = t.b + t.W * (u - loc[cand[i]].origin);
             mc[i] = raw.cwiseMax(0.0).cwiseMin(1.0);
             mask[i] = (raw.array() > 0.0 && raw.array() < 1.0).cast<double>();
           }
@@ -189,8 +214,9 @@ RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>
             for (int rr = 0, o = 0; rr < 6; ++rr)
               for (int cc = 0; cc <= rr; ++cc) gk[7 + o++] -= dl * z[i][rr] * e[i][cc];
             const Vec3d dm = 2.0 * g[i] * (r.array() * mask[i]).matrix();
+            const Vec6d uo = u - loc[k].origin;
             for (int rr = 0; rr < 3; ++rr) {
-              for (int cc = 0; cc < 6; ++cc) gk[28 + rr * 6 + cc] += dm[rr] * u[cc];
+              for (int cc = 0; cc < 6; ++cc) gk[28 + rr * 6 + cc] += dm[rr] * uo[cc];
               gk[46 + rr] += dm[rr];
             }
           }
@@ -203,25 +229,31 @@ RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>
     for (double v : sse) total += v;
     if (grad) {
       std::fill(grad->begin(), grad->end(), 0.0);
+      std::fill(touched.begin(), touched.end(), 0);
       for (const auto& part : parts)
-        for (const auto& [k, gk] : part)
+        for (const auto& [k, gk] : part) {
+          touched[size_t(k)] = 1;
           for (int j = 0; j < kParams; ++j) (*grad)[static_cast<size_t>(k) * kParams + j] += gk[j];
+        }
     }
     return total;
   };
 
-  res.initialMse = pass(0, n, nullptr) / (3.0 * static_cast<double>(n));
+  res.initialMse = pass(0, n, nullptr, false) / (3.0 * static_cast<double>(n));
   std::vector<double> grad(static_cast<size_t>(K) * kParams);
   for (int ep = 0; ep < p.epochs; ++ep) {
     ThrowIfInterrupted();
     for (int64_t s0 = 0; s0 < n; s0 += p.batch) {
       const int64_t s1 = std::min(n, s0 + p.batch);
-      pass(s0, s1, &grad);
-      ++step;
+      pass(s0, s1, &grad, true);
       const double inv = 1.0 / static_cast<double>(s1 - s0);
-      const double c1 = 1.0 - std::pow(beta1, static_cast<double>(step)), c2 = 1.0 - std::pow(beta2, static_cast<double>(step));
+      // Sparse Adam: only kernels that saw samples in this batch step, with their own step count
+      // in the bias correction (Kingma & Ba 2015, Alg. 1, per parameter block).
       ParallelFor(K, 256, [&](int64_t k0, int64_t k1) {
         for (int64_t k = k0; k < k1; ++k) {
+          if (!touched[size_t(k)]) continue;
+          const double t = static_cast<double>(++steps[size_t(k)]);
+          const double c1 = 1.0 - std::pow(beta1, t), c2 = 1.0 - std::pow(beta2, t);
           for (int j = 0; j < kParams; ++j) {
             const size_t i = static_cast<size_t>(k) * kParams + j;
             const double gj = grad[i] * inv;
@@ -237,7 +269,7 @@ RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>
         }
       });
     }
-    res.epochMse.push_back(pass(0, n, nullptr) / (3.0 * static_cast<double>(n)));
+    res.epochMse.push_back(pass(0, n, nullptr, false) / (3.0 * static_cast<double>(n)));
   }
   res.finalMse = res.epochMse.empty() ? res.initialMse : res.epochMse.back();
   if (p.epochs == 0) return res;
@@ -260,7 +292,7 @@ RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>
     Kernel& kn = kernels[k];
     kn.prior = std::max(w[k] / total, 1e-30);
     kn.mean.head<6>() = th[k].mu;
-    kn.mean.tail<3>() = th[k].W * th[k].mu + th[k].b;
+    kn.mean.tail<3>() = th[k].b + th[k].W * (th[k].mu - loc[k].origin);
     kn.cov.topLeftCorner<6, 6>() = 0.5 * (Suu + Suu.transpose());
     const Eigen::Matrix<double, 3, 6> Scu = th[k].W * Suu;
     kn.cov.block<3, 6>(6, 0) = Scu;

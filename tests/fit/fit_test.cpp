@@ -383,6 +383,47 @@ TEST(Refine, LowersTrainingErrorAndIsDeterministic) {
   EXPECT_EQ(EncodeModel(FitSamples(dir, p).model), one);
 }
 
+// Samples that arrive sorted along the surface (as a block-by-block read gives them) must still
+// be refined steadily: minibatches of neighbouring samples gave each kernel one burst of gradient
+// per epoch, which Adam's momentum carried on without data: the training error rose epoch after
+// epoch on ethiopian_head, and converged 250 times more slowly here. A row of kernels along x,
+// a fast sine target, samples sorted by x.
+TEST(Refine, SortedSamplesStillLowerTheErrorEveryEpoch) {
+  const int K = 64;
+  std::vector<Kernel> kernels(K);
+  for (int k = 0; k < K; ++k) {
+    Kernel& kn = kernels[k];
+    kn.prior = 1.0 / K;
+    kn.mean.setZero();
+    kn.mean[0] = -1.0 + (k + 0.5) * 2.0 / K;
+    kn.mean[5] = 1;
+    kn.mean.tail<3>().setConstant(0.5);
+    kn.cov = Mat9d::Identity() * 0.01;
+    kn.cov(0, 0) = std::pow(1.0 / K, 2);
+  }
+  std::vector<float> y;
+  Rng rng(3);
+  const int n = 200000;
+  std::vector<float> xs(n);
+  for (float& x : xs) x = 2.f * rng.Uniform() - 1.f;
+  std::sort(xs.begin(), xs.end());
+  for (float x : xs) {
+    const float d0 = 0.2f * (rng.Uniform() - 0.5f);
+    const float vals[9] = {x, 0.1f * (rng.Uniform() - 0.5f), 0, d0, 0, std::sqrt(1 - d0 * d0),
+                           0.5f + 0.4f * std::sin(31 * x), 0.5f + 0.3f * std::cos(23 * x), 0.5f + 0.5f * d0};
+    y.insert(y.end(), vals, vals + 9);
+  }
+  RefineParams p;
+  p.epochs = 5;
+  const RefineResult r = RefineObject(kernels, y, p);
+  ASSERT_EQ(r.epochMse.size(), 5u);
+  EXPECT_LT(r.epochMse[0], r.initialMse);
+  for (int e = 1; e < 5; ++e) EXPECT_LT(r.epochMse[e], r.epochMse[e - 1]) << "epoch " << e;
+  // Shuffled minibatches with sparse Adam: 0.0425 -> 1.1e-5 in five epochs; the batches in the
+  // given order with dense Adam reached 0.0027 (0.064 of the start).
+  EXPECT_LT(r.finalMse, 0.01 * r.initialMse);
+}
+
 // The defaults are valid; each bad field is refused with its name and value, also by RefineObject.
 TEST(Refine, ParamsValidateNamesTheField) {
   EXPECT_NO_THROW(RefineParams().Validate());

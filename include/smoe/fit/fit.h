@@ -53,6 +53,9 @@
 ///     order of error), taking half the statistical mass of the kernel most responsible there.
 ///  5. Optional gradient refinement of the base layer (refine > 0 epochs, refine.h): Adam on the
 ///     colour error of the regression over up to refineSamples training samples, after its EM.
+///     EM maximises the joint likelihood, not the colour error: on ethiopian_head (12,000 base
+///     kernels, all 3.5 M samples, refineRate 1e-3) six epochs took the test views' foreground
+///     PSNR from 23.53 to 25.23 dB.
 ///  6. Validation and stopping: SAMPLES made with held-out views (preprocess --holdout-views,
 ///     blocks marked validation) give the validation PSNR on those views' samples, which are
 ///     exactly the pixels `smoe render` casts onto the proxy from those cameras (at most
@@ -77,9 +80,12 @@
 ///     0.02: 25.78 dB, but 1.6 times the fit time on mixer_cycles for that 0.1 dB, so 0.01 stays;
 ///     the base layer alone at its best floor (0.1): 23.84 dB.
 ///  8. With held-out views, once both layers have stopped, the held-out views join the training
-///     blocks for finalIters more iterations of the base layer, then (its colour errors
-///     recomputed) of the residual layer, so that the model is made from every view; the
-///     validation PSNR reported is the one before (after, those views are no longer held out).
+///     blocks for finalIters more iterations of the base layer (with refine > 0:
+///     FinalRefineEpochs(refine) epochs of refinement instead, as EM would undo it), then (its
+///     colour errors recomputed) of the residual layer, so that the model is made from every
+///     view; the validation PSNR reported is the one before (after, those views are no longer
+///     held out).
+#include <algorithm>
 #include <cstdint>
 #include <functional>
 #include <nlohmann/json.hpp>
@@ -163,7 +169,12 @@ struct FitResult {
   double refinePsnrBefore = 0, refinePsnrAfter = 0;  ///< Validation PSNR around the refinement.
   std::vector<double> refineEpochMse;                ///< Training MSE (per channel) per epoch, summed over objects.
   double refineInitialMse = 0;
+  int finalRefineEpochs = 0;                         ///< Step 8's refinement epochs of the base layer.
+  std::vector<double> finalRefineEpochMse;           ///< Their training MSE (held-out views included).
 };
+
+/// Step 8's refinement epochs after `refine` epochs on the training views: a third, at least one.
+inline int FinalRefineEpochs(int refine) { return refine > 0 ? std::max(1, (refine + 2) / 3) : 0; }
 
 /// Fits a model to a SAMPLES folder. onIteration (optional) is called after every iteration.
 FitResult FitSamples(const std::string& samplesFolder, const FitParams& params,

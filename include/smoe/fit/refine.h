@@ -13,6 +13,7 @@ struct RefineParams {
   double learningRate = 2e-3;  ///< Adam step, relative to each parameter's scale.
   int64_t batch = 2048;        ///< Samples per Adam step.
   double truncation = 3.0;     ///< Kernels whose position extent contains a sample take part.
+  uint64_t seed = 0;           ///< Order of the samples in the minibatches.
   void Validate() const;       ///< Throws smoe::Error naming the field and its value.
 };
 
