@@ -12,6 +12,7 @@
 #include <csignal>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 
 #include <fmt/format.h>
@@ -138,6 +139,18 @@ void EncodeMp4(const std::vector<std::string>& frames, const std::string& out, c
       throw Error("{}: ffmpeg failed{}{}", out, failure.empty() ? "" : " (" + failure + ")",
                   message.empty() ? "" : ": " + message);
   });
+}
+
+std::string EncodeFolderMp4(const std::string& folder, const std::vector<std::string>& frameStems,
+                            const VideoParams& params) {
+  namespace fs = std::filesystem;
+  std::string dir = fs::path(folder).lexically_normal().string();
+  while (dir.size() > 1 && dir.back() == '/') dir.pop_back();
+  std::vector<std::string> frames;
+  for (const std::string& stem : frameStems) frames.push_back((fs::path(dir) / (stem + ".png")).string());
+  const std::string out = dir + ".mp4";
+  EncodeMp4(frames, out, params);
+  return out;
 }
 
 }  // namespace smoe

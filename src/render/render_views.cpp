@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <set>
 
 #include <fmt/format.h>
 
@@ -321,6 +322,46 @@ std::unique_ptr<ViewRenderer> MakeViewRenderer(const RenderViewsParams& p, const
     case RenderMethod::Nearest: return std::make_unique<BaselineRenderer>(p, t0);
   }
   throw Error("unknown render method");
+}
+
+std::vector<NamedCamera> SplitViews(const Dataset& ds, const std::string& path, const std::string& split,
+                                    const std::optional<std::pair<int, int>>& res) {
+  std::vector<NamedCamera> views;
+  for (int f : ds.Split(split)) {
+    Camera c = ds.frames[size_t(f)].camera;
+    if (res) c = Rescaled(c, res->first, res->second);
+    views.push_back({ds.frames[size_t(f)].name, c});
+  }
+  if (views.empty()) throw Error("{}: the {} split has no cameras", path, split);
+  return views;
+}
+
+void RefuseOutOverInputs(const RenderViewsParams& p, const std::string& outDir) {
+  // Renders named like the views would overwrite a data set's images (and eval would then score
+  // the ground truth against itself), or mix with a SAMPLES folder.
+  std::error_code ec;
+  const fs::path out = fs::weakly_canonical(outDir, ec);
+  if (ec) return;
+  const auto refuse = [&](const fs::path& folder, const std::string& what) {
+    std::error_code e;
+    if (fs::weakly_canonical(folder, e) == out && !e)
+      throw Error("--out {} is the folder of {}: rendering there would overwrite or mix with it; choose another folder",
+                  outDir, what);
+  };
+  for (const std::string& path : {p.dataset, p.training}) {
+    if (path.empty() || !fs::exists(path, ec)) continue;
+    const Dataset ds = ReadDataset(path, false, p.datasetOptions);
+    std::set<std::string> folders;
+    for (const Frame& f : ds.frames)
+      if (!f.imagePath.empty() && fs::exists(f.imagePath, ec)) folders.insert(fs::path(f.imagePath).parent_path().string());
+    for (const std::string& folder : folders) refuse(folder, "the images of the data set " + path);
+  }
+  if (!p.input.empty() && fs::is_directory(p.input, ec)) refuse(p.input, "the input " + p.input);
+}
+
+bool IsRendersEntry(const std::string& name, bool isFolder) {
+  return !isFolder && (name == "timing.json" || name[0] == '.' ||
+                       (name.size() > 4 && name.compare(name.size() - 4, 4, ".png") == 0));
 }
 
 RenderViewsResult RenderViews(const RenderViewsParams& p, const std::vector<NamedCamera>& views, const std::string& outDir) {

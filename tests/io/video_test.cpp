@@ -50,6 +50,20 @@ TEST(Video, EncodesAnMp4FromFramesInTheGivenOrder) {
   EXPECT_EQ(files, 1);
 }
 
+TEST(Video, AFolderOfFramesGivesTheVideoBesideIt) {
+  ASSERT_TRUE(HaveFfmpeg()) << "ffmpeg is missing: scripts/install-deps.sh installs it";
+  const std::string dir = test::TempDir() + "/RENDERS";
+  MakeDirectories(dir);
+  Frames(dir, 3);
+  const std::string out = EncodeFolderMp4(dir + "//", {"view_2", "view_0"});
+  EXPECT_EQ(out, dir + ".mp4");
+  std::string probe;
+  ASSERT_EQ(test::Run("ffprobe -v error -count_frames -select_streams v:0 -show_entries stream=nb_read_frames -of "
+                      "csv=p=0 " + out, &probe), 0) << probe;
+  EXPECT_EQ(probe, "2\n");
+  EXPECT_NE(ErrorOf([&] { EncodeFolderMp4(dir, {"view_9"}); }).find("view_9.png"), std::string::npos);
+}
+
 TEST(Video, ErrorsNameTheFrameOrTheOutputAndLeaveNoFile) {
   const std::string dir = test::TempDir();
   std::vector<std::string> frames = Frames(dir, 3);

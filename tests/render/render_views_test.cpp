@@ -63,6 +63,37 @@ TEST(RenderViews, AFrameOfTheRendererIsTheImageWritten) {
   }
 }
 
+TEST(RenderViews, CamerasOfASplitAndOutputsThatWouldOverwriteInputs) {
+  // A rig written as a data set, one image file present (only its folder matters).
+  const std::string dir = test::TempDir();
+  RigParams rig;
+  rig.type = RigType::Orbit, rig.count = 5, rig.holdout = 2, rig.width = 16, rig.height_px = 12;
+  WriteTransforms(MakeRig(rig), dir + "/ds/transforms.json");
+  MakeDirectories(dir + "/ds/images");
+  WriteFileAtomically(dir + "/ds/images/0000.png", "");
+  const Dataset ds = ReadDataset(dir + "/ds", false);
+  const std::vector<NamedCamera> test = SplitViews(ds, "DS", "test", std::pair<int, int>{8, 6});
+  ASSERT_EQ(test.size(), 2u);
+  EXPECT_EQ(test[1].name, ds.frames[size_t(ds.Split("test")[1])].name);
+  EXPECT_EQ(test[1].camera.width, 8);
+  EXPECT_EQ(test[1].camera.height, 6);
+  EXPECT_NE(ErrorOf([] { SplitViews(Dataset{}, "DS", "test"); }).find("DS: the test split has no cameras"),
+            std::string::npos);
+
+  RenderViewsParams p;
+  p.method = RenderMethod::Ulr;
+  p.training = dir + "/ds";
+  EXPECT_EQ(ErrorOf([&] { RefuseOutOverInputs(p, dir + "/renders"); }), "(no error)");
+  EXPECT_NE(ErrorOf([&] { RefuseOutOverInputs(p, dir + "/ds/images/"); }).find("is the folder of the images of"),
+            std::string::npos);
+  p.method = RenderMethod::Points, p.input = dir + "/ds";
+  EXPECT_NE(ErrorOf([&] { RefuseOutOverInputs(p, dir + "/./ds"); }).find("is the folder of the input"), std::string::npos);
+
+  for (const char* ours : {"r_0.png", "timing.json", ".tmp-r_0.png"}) EXPECT_TRUE(IsRendersEntry(ours, false)) << ours;
+  EXPECT_FALSE(IsRendersEntry("images", true));
+  EXPECT_FALSE(IsRendersEntry("notes.txt", false));
+}
+
 TEST(RenderViews, ParametersNameWhatIsWrong) {
   const auto errorOf = [](const std::function<void(RenderViewsParams&)>& edit) {
     RenderViewsParams p;

@@ -22,4 +22,9 @@ bool HaveFfmpeg();
 /// smoe::Error naming the frame or the output, with ffmpeg's last message, on failure.
 void EncodeMp4(const std::vector<std::string>& pngFrames, const std::string& out, const VideoParams& params = {});
 
+/// Encodes folder/<stem>.png, in the order of frameStems, into the video beside the folder
+/// (FOLDER.mp4; trailing slashes of folder ignored) and returns that path. Throws as EncodeMp4.
+std::string EncodeFolderMp4(const std::string& folder, const std::vector<std::string>& frameStems,
+                            const VideoParams& params = {});
+
 }  // namespace smoe

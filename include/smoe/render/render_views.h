@@ -98,6 +98,20 @@ struct RenderViewsResult {
   std::vector<std::string> notes;  ///< Further lines worth printing (e.g. the culling bound's misses).
 };
 
+/// The views of a data set's split, named by their frames, rescaled to res when given
+/// (intrinsics scaled). Throws smoe::Error naming path (the data set as given) when the split
+/// has no frames.
+std::vector<NamedCamera> SplitViews(const Dataset& ds, const std::string& path, const std::string& split,
+                                    const std::optional<std::pair<int, int>>& res = std::nullopt);
+
+/// Throws smoe::Error when outDir is the folder of params' inputs: the images of its data sets
+/// (dataset, training) or its INPUT folder (SAMPLES). Reads the data sets that exist.
+void RefuseOutOverInputs(const RenderViewsParams& params, const std::string& outDir);
+
+/// True for the entries RenderViews writes into its folder (<name>.png, timing.json, hidden
+/// temporaries): BuildFolderAtomically's `ours` for a RENDERS folder.
+bool IsRendersEntry(const std::string& name, bool isFolder);
+
 /// Renders every view into outDir (created): <name>.png and timing.json, written as each is
 /// complete (callers wanting all-or-nothing build outDir with BuildFolderAtomically).
 RenderViewsResult RenderViews(const RenderViewsParams& params, const std::vector<NamedCamera>& views,
