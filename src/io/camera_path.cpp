@@ -22,6 +22,7 @@
 #include <fmt/format.h>
 
 #include "dataset_internal.h"
+#include "json_fields.h"
 #include "smoe/core/error.h"
 
 namespace smoe::io_detail {
@@ -36,10 +37,9 @@ Dataset ParseCameraPath(const nlohmann::json& j, const std::string& file) {
   const double w = JsonNumber(j, "render_width", where), h = JsonNumber(j, "render_height", where);
   if (w < 1 || h < 1 || w > 65536 || h > 65536 || w != std::floor(w) || h != std::floor(h))
     throw Error("{}: render_width x render_height {}x{} must be whole numbers in [1, 65536]", where, w, h);
-  if (j.contains("camera_type") && !j["camera_type"].is_null()) {
-    const std::string type = JsonString(j, "camera_type", where);
-    if (type != "perspective")
-      throw Error("{}: camera_type '{}' is not supported (only perspective camera paths are read)", where, type);
+  if (const auto type = JsonOptString(j, "camera_type", where)) {
+    if (*type != "perspective")
+      throw Error("{}: camera_type '{}' is not supported (only perspective camera paths are read)", where, *type);
   }
   const auto it = j.find("camera_path");
   if (!it->is_array() || it->empty()) throw Error("{}: 'camera_path' must be a non-empty list of cameras", where);

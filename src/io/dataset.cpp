@@ -23,6 +23,7 @@
 #include <tuple>
 
 #include "dataset_internal.h"
+#include "json_fields.h"
 #include "smoe/core/error.h"
 #include "smoe/core/fs.h"
 #include "smoe/io/image.h"
@@ -31,13 +32,6 @@ namespace smoe {
 namespace io_detail {
 namespace fs = std::filesystem;
 using nlohmann::json;
-
-namespace {
-std::string Abbrev(const json& v) {
-  std::string s = v.dump();
-  return s.size() > 60 ? s.substr(0, 57) + "..." : s;
-}
-}  // namespace
 
 json ReadJsonObject(const std::string& path) {
   const std::string text = ReadFile(path);
@@ -49,45 +43,6 @@ json ReadJsonObject(const std::string& path) {
   }
   if (!j.is_object()) throw Error("'{}': expected a JSON object at the top level", path);
   return j;
-}
-
-std::optional<double> JsonOptNumber(const json& obj, const char* key, const std::string& where) {
-  const auto it = obj.find(key);
-  if (it == obj.end() || it->is_null()) return std::nullopt;
-  if (!it->is_number()) throw Error("{}: '{}' must be a number, got {}", where, key, Abbrev(*it));
-  const double v = it->get<double>();
-  if (!std::isfinite(v)) throw Error("{}: '{}' is not finite", where, key);
-  return v;
-}
-
-double JsonNumber(const json& obj, const char* key, const std::string& where) {
-  const auto v = JsonOptNumber(obj, key, where);
-  if (!v) throw Error("{}: missing '{}'", where, key);
-  return *v;
-}
-
-std::string JsonString(const json& obj, const char* key, const std::string& where) {
-  const auto it = obj.find(key);
-  if (it == obj.end() || it->is_null()) throw Error("{}: missing '{}'", where, key);
-  if (!it->is_string()) throw Error("{}: '{}' must be a string, got {}", where, key, Abbrev(*it));
-  return it->get<std::string>();
-}
-
-Mat4d JsonMatrix4(const json& value, const std::string& where) {
-  if (!value.is_array() || value.size() != 4)
-    throw Error("{}: expected a 4x4 matrix (4 rows of 4 numbers), got {}", where, Abbrev(value));
-  Mat4d m;
-  for (int r = 0; r < 4; ++r) {
-    const json& row = value[size_t(r)];
-    if (!row.is_array() || row.size() != 4)
-      throw Error("{}: row {} of the 4x4 matrix must hold 4 numbers, got {}", where, r, Abbrev(row));
-    for (int c = 0; c < 4; ++c) {
-      const json& v = row[size_t(c)];
-      if (!v.is_number()) throw Error("{}: matrix element [{}][{}] is not a number: {}", where, r, c, Abbrev(v));
-      m(r, c) = v.get<double>();
-    }
-  }
-  return m;
 }
 
 Mat4d RigidPose(const Mat4d& m, const std::string& where, bool* scaled) {
@@ -181,12 +136,10 @@ void ReadIntrinsics(const json& obj, Intrinsics& in, const std::string& where) {
   num("k4", in.k[3]);
   num("p1", in.p[0]);
   num("p2", in.p[1]);
-  const auto it = obj.find("camera_model");
-  if (it != obj.end() && !it->is_null()) in.model = JsonString(obj, "camera_model", where);
+  if (auto model = JsonOptString(obj, "camera_model", where)) in.model = model;
   // smoe's own name where nerfstudio's differs (WriteIntrinsics: an equisolid fisheye is written
   // as nerfstudio's OPENCV_FISHEYE with the series of its projection as k1..k4).
-  const auto own = obj.find("smoe_camera_model");
-  if (own != obj.end() && !own->is_null()) in.smoeModel = JsonString(obj, "smoe_camera_model", where);
+  if (auto own = JsonOptString(obj, "smoe_camera_model", where)) in.smoeModel = own;
 }
 
 int ImageDimension(double v, const char* key, const std::string& where) {
@@ -257,19 +210,14 @@ Camera MakeCamera(const Intrinsics& in, const Mat4d& pose, const std::string& wh
 
 // Data-set wide extensions of our transforms.json (PIPELINE.md).
 void ReadExtensions(const json& j, Dataset& d, const std::string& where) {
-  if (auto it = j.find("background"); it != j.end() && !it->is_null()) {
-    if (!it->is_array() || it->size() != 3) throw Error("{}: 'background' must be 3 numbers, got {}", where, Abbrev(*it));
-    Vec3f bg;
-    for (int c = 0; c < 3; ++c) {
-      const json& v = (*it)[size_t(c)];
-      if (!v.is_number() || !(v.get<double>() >= 0 && v.get<double>() <= 1))
-        throw Error("{}: 'background' must hold display sRGB values in [0, 1], got {}", where, Abbrev(*it));
-      bg[c] = v.get<float>();
-    }
-    d.background = bg;
+  if (const json* it = JsonFind(j, "background", where)) {
+    const Vec3d bg = JsonVec3(j, "background", where);
+    if (!(bg.minCoeff() >= 0 && bg.maxCoeff() <= 1))
+      throw Error("{}: field 'background' must hold display sRGB values in [0, 1], got {}", where, JsonAbbrev(*it));
+    d.background = bg.cast<float>();
   }
-  if (auto it = j.find("depth_type"); it != j.end() && !it->is_null()) {
-    const std::string t = JsonString(j, "depth_type", where);
+  if (const auto type = JsonOptString(j, "depth_type", where)) {
+    const std::string& t = *type;
     if (t == "planar")
       d.depthType = DepthType::Planar;
     else if (t == "euclidean")
@@ -282,26 +230,15 @@ void ReadExtensions(const json& j, Dataset& d, const std::string& where) {
     d.depthUnit = *u;
     d.depthUnitGiven = true;
   }
-  if (auto it = j.find("objects"); it != j.end() && !it->is_null()) {
-    if (!it->is_array()) throw Error("{}: 'objects' must be a list of names", where);
-    for (size_t i = 0; i < it->size(); ++i) {
-      if (!(*it)[i].is_string()) throw Error("{}: objects[{}] is not a string", where, i);
-      d.objects.push_back((*it)[i].get<std::string>());
-    }
-  }
-  if (auto it = j.find("scene"); it != j.end() && !it->is_null()) d.scene = JsonString(j, "scene", where);
-  if (auto it = j.find("ply_file_path"); it != j.end() && !it->is_null()) {
-    const std::string p = JsonString(j, "ply_file_path", where);
-    if (!p.empty()) d.plyFilePath = Resolve(d.root, p);
-  }
+  if (JsonFind(j, "objects", where)) d.objects = JsonStringArray(j, "objects", where);
+  if (auto scene = JsonOptString(j, "scene", where)) d.scene = *scene;
+  if (auto ply = JsonOptString(j, "ply_file_path", where); ply && !ply->empty()) d.plyFilePath = Resolve(d.root, *ply);
   if (auto it = j.find("rig"); it != j.end()) d.rig = *it;
 }
 
 std::optional<std::string> OptPath(const json& fr, const char* key, const std::string& where) {
-  const auto it = fr.find(key);
-  if (it == fr.end() || it->is_null()) return std::nullopt;
-  std::string s = JsonString(fr, key, where);
-  if (s.empty()) return std::nullopt;
+  std::optional<std::string> s = JsonOptString(fr, key, where);
+  if (s && s->empty()) return std::nullopt;
   return s;
 }
 
@@ -338,10 +275,9 @@ std::vector<std::string> ReadFrames(const json& j, const std::string& file, cons
     if (auto p = OptPath(fr, "mask_path", where)) f.maskPath = Resolve(root, *p);
     if (auto p = OptPath(fr, "object_id_file_path", where)) f.objectIdPath = Resolve(root, *p);
 
-    const auto m = fr.find("transform_matrix");
-    if (m == fr.end()) throw Error("{}: missing 'transform_matrix'", where);
     bool scaled = false;
-    const Mat4d pose = RigidPose(JsonMatrix4(*m, where + ": transform_matrix"), where, &scaled);
+    const Mat4d pose =
+        RigidPose(JsonMatrix4(JsonField(fr, "transform_matrix", where), where + ": transform_matrix"), where, &scaled);
     if (scaled) Warn("{}: transform_matrix carries scale or shear; using its nearest rotation", where);
 
     Intrinsics in = top;

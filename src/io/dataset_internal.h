@@ -13,15 +13,6 @@ namespace smoe::io_detail {
 /// Parses a JSON file; throws smoe::Error naming the file (missing, malformed, not an object).
 nlohmann::json ReadJsonObject(const std::string& path);
 
-/// Finite number at obj[key]; throws naming `where` and the key when absent or not a number.
-double JsonNumber(const nlohmann::json& obj, const char* key, const std::string& where);
-/// As JsonNumber, nullopt when the key is absent or null.
-std::optional<double> JsonOptNumber(const nlohmann::json& obj, const char* key, const std::string& where);
-/// String at obj[key]; throws naming `where` and the key when absent or not a string.
-std::string JsonString(const nlohmann::json& obj, const char* key, const std::string& where);
-/// 4x4 matrix from 4 rows of 4 numbers (row-major nested arrays); throws naming `where`.
-Mat4d JsonMatrix4(const nlohmann::json& value, const std::string& where);
-
 /// Rigid camera-to-world pose from an affine 4x4 matrix: the rotation is the nearest rotation to
 /// the 3x3 part (polar decomposition, which also removes scale), the translation is kept.
 /// Throws naming `where` for non-finite, non-affine, singular or mirroring matrices. Sets

@@ -26,6 +26,7 @@
 #include <set>
 
 #include "dataset_internal.h"
+#include "json_fields.h"
 #include "smoe/core/error.h"
 
 namespace smoe::io_detail {
@@ -90,7 +91,7 @@ Camera AddonIntrinsics(const json& j, const std::string& file, DepthType& depthT
   cam.cy = 0.5 * cam.height;
   // Pixels per sensor millimetre under Blender's sensor fit (AUTO unless stated).
   std::string fit = "AUTO";
-  if (cj.contains("sensor_fit")) fit = JsonString(cj, "sensor_fit", cwhere);
+  if (auto given = JsonOptString(cj, "sensor_fit", cwhere)) fit = *given;
   double pxPerMm;
   if (fit == "AUTO")
     pxPerMm = std::max(cam.width, cam.height) / sensorW;
@@ -170,9 +171,7 @@ Dataset ParseLightfield(const json& j, const std::string& file) {
     f.imagePath = (fs::path(d.root) / "exr" / (f.filePath + ".exr")).string();
     f.depthPath = f.imagePath;
 
-    const auto m = fr.find("world_matrix");
-    if (m == fr.end()) throw Error("{}: missing 'world_matrix'", where);
-    const Mat4d blender = JsonMatrix4(*m, where + ": world_matrix");
+    const Mat4d blender = JsonMatrix4(JsonField(fr, "world_matrix", where), where + ": world_matrix");
     const Mat4d rigid = RigidPose(blender, where);
     // Column normalisation must agree with the nearest rotation, or the matrix has shear.
     Mat3d normalised = blender.topLeftCorner<3, 3>();

@@ -38,6 +38,7 @@
 #include <limits>
 #include <map>
 
+#include "json_fields.h"
 #include "smoe/core/error.h"
 #include "smoe/core/fs.h"
 #include "smoe/core/parallel.h"
@@ -45,6 +46,7 @@
 namespace smoe {
 namespace fs = std::filesystem;
 using nlohmann::json;
+using namespace io_detail;  // the index.json field readers (json_fields.h)
 
 namespace {
 
@@ -140,61 +142,6 @@ std::string IndexPath(const std::string& folder) { return (fs::path(folder) / "i
 std::string FilePath(const std::string& folder, const std::string& name) { return (fs::path(folder) / name).string(); }
 
 std::string Hex64(uint64_t v) { return fmt::format("{:016x}", v); }
-
-// ---- index.json reading helpers: every failure names the file and the element ----
-
-const json& Field(const json& j, const char* key, const std::string& where) {
-  if (!j.is_object()) throw Error("{}: must be a JSON object", where);
-  auto it = j.find(key);
-  if (it == j.end()) throw Error("{}: missing field '{}'", where, key);
-  return *it;
-}
-
-int64_t GetInt(const json& j, const char* key, const std::string& where, int64_t lo = 0,
-               int64_t hi = std::numeric_limits<int64_t>::max()) {
-  const json& v = Field(j, key, where);
-  if (!v.is_number_integer()) throw Error("{}: field '{}' must be an integer", where, key);
-  // Unsigned values beyond int64 do not fit: treat them as out of range.
-  if (v.is_number_unsigned() && v.get<uint64_t>() > uint64_t(std::numeric_limits<int64_t>::max()))
-    throw Error("{}: field '{}' = {} is out of range [{}, {}]", where, key, v.dump(), lo, hi);
-  const int64_t x = v.get<int64_t>();
-  if (x < lo || x > hi) throw Error("{}: field '{}' = {} is out of range [{}, {}]", where, key, x, lo, hi);
-  return x;
-}
-
-double GetNumber(const json& v, const std::string& where) {
-  if (!v.is_number()) throw Error("{}: must be a number", where);
-  const double x = v.get<double>();
-  if (!std::isfinite(x)) throw Error("{}: must be finite", where);
-  return x;
-}
-
-Vec3f GetVec3(const json& j, const char* key, const std::string& where) {
-  const json& v = Field(j, key, where);
-  if (!v.is_array() || v.size() != 3) throw Error("{}: field '{}' must be an array of 3 numbers", where, key);
-  Vec3f r;
-  for (int i = 0; i < 3; ++i) r[i] = float(GetNumber(v[size_t(i)], fmt::format("{}: {}[{}]", where, key, i)));
-  return r;
-}
-
-std::vector<int64_t> GetIntArray(const json& v, const std::string& where) {
-  if (!v.is_array()) throw Error("{}: must be an array of integers", where);
-  std::vector<int64_t> r;
-  for (size_t i = 0; i < v.size(); ++i) {
-    if (!v[i].is_number_integer() || (v[i].is_number_unsigned() && v[i].get<uint64_t>() > uint64_t(INT64_MAX)))
-      throw Error("{}[{}]: must be an integer", where, i);
-    r.push_back(v[i].get<int64_t>());
-    if (r.back() < 0) throw Error("{}[{}]: must not be negative", where, i);
-  }
-  return r;
-}
-
-std::vector<double> GetNumberArray(const json& v, const std::string& where) {
-  if (!v.is_array()) throw Error("{}: must be an array of numbers", where);
-  std::vector<double> r;
-  for (size_t i = 0; i < v.size(); ++i) r.push_back(GetNumber(v[i], fmt::format("{}[{}]", where, i)));
-  return r;
-}
 
 bool AllOf(const std::string& s, int (*pred)(int)) {
   return std::all_of(s.begin(), s.end(), [pred](char c) { return pred(static_cast<unsigned char>(c)) != 0; });
@@ -581,34 +528,22 @@ SamplesIndex ReadSamplesIndex(const std::string& folder) {
   if (!j.is_object()) throw Error("{}: not a JSON object", path);
   if (!j.contains("format") || !j["format"].is_string() || j["format"].get<std::string>() != kFormatName)
     throw Error("{}: not a smoe SAMPLES index (field 'format' must be \"{}\")", path, kFormatName);
-  const int64_t version = GetInt(j, "version", path, 1, std::numeric_limits<int>::max());
+  const int64_t version = JsonInt(j, "version", path, 1, std::numeric_limits<int>::max());
   if (version > kSamplesVersion)
     throw Error("{}: format version {} is newer than this smoe ({})", path, version, kSamplesVersion);
   const int recordBytes = version >= 3 ? kSampleBytes : kSampleBytesV2;
-  if (j.contains("sample_bytes") && GetInt(j, "sample_bytes", path) != recordBytes)
-    throw Error("{}: field 'sample_bytes' = {} but version {} stores {} bytes per sample", path, j["sample_bytes"].dump(),
-                version, recordBytes);
+  if (const auto given = JsonOptInt(j, "sample_bytes", path); given && *given != recordBytes)
+    throw Error("{}: field 'sample_bytes' = {} but version {} stores {} bytes per sample", path, *given, version,
+                recordBytes);
 
   SamplesIndex index;
   index.version = int(version);
   index.sampleBytes = recordBytes;
-  if (j.contains("validation_views")) {
-    const json& v = j["validation_views"];
-    if (!v.is_array()) throw Error("{}: field 'validation_views' must be an array of file paths", path);
-    for (size_t i = 0; i < v.size(); ++i) {
-      if (!v[i].is_string()) throw Error("{}: validation_views[{}] must be a string", path, i);
-      index.validationViews.push_back(v[i].get<std::string>());
-    }
-  }
-  const json& objects = Field(j, "objects", path);
-  if (!objects.is_array()) throw Error("{}: field 'objects' must be an array of names", path);
-  for (size_t i = 0; i < objects.size(); ++i) {
-    if (!objects[i].is_string()) throw Error("{}: objects[{}] must be a string", path, i);
-    index.objects.push_back(objects[i].get<std::string>());
-  }
-  index.background = GetVec3(j, "background", path);
+  if (JsonFind(j, "validation_views", path)) index.validationViews = JsonStringArray(j, "validation_views", path);
+  index.objects = JsonStringArray(j, "objects", path);
+  index.background = JsonVec3(j, "background", path).cast<float>();
 
-  const json& blocks = Field(j, "blocks", path);
+  const json& blocks = JsonField(j, "blocks", path);
   if (!blocks.is_array()) throw Error("{}: field 'blocks' must be an array", path);
   if (blocks.size() > size_t(std::numeric_limits<int>::max())) throw Error("{}: too many blocks", path);
   std::map<std::string, int64_t> fileSizes;
@@ -616,31 +551,31 @@ SamplesIndex ReadSamplesIndex(const std::string& folder) {
     const std::string where = fmt::format("{}: block {}", path, b);
     const json& jb = blocks[b];
     BlockInfo info;
-    info.objectId = int(GetInt(jb, "object", where, 0, std::numeric_limits<int>::max()));
+    info.objectId = int(JsonInt(jb, "object", where, 0, std::numeric_limits<int>::max()));
     if (info.objectId >= int(index.objects.size()))
       throw Error("{}: object ID {} is out of range (the index names {} objects)", where, info.objectId,
                   index.objects.size());
-    const json& jbounds = Field(jb, "bounds", where);
-    info.bounds.min = GetVec3(jbounds, "min", where + ": bounds");
-    info.bounds.max = GetVec3(jbounds, "max", where + ": bounds");
+    const json& jbounds = JsonField(jb, "bounds", where);
+    info.bounds.min = JsonVec3(jbounds, "min", where + ": bounds").cast<float>();
+    info.bounds.max = JsonVec3(jbounds, "max", where + ": bounds").cast<float>();
     if (info.bounds.Empty()) throw Error("{}: bounds min > max", where);
     const int64_t kMaxCount = std::numeric_limits<int64_t>::max() / recordBytes;
-    info.count = GetInt(jb, "count", where, 1, kMaxCount);
-    info.paddingCount = GetInt(jb, "padding", where, 0, info.count);
-    const json& jfile = Field(jb, "file", where);
+    info.count = JsonInt(jb, "count", where, 1, kMaxCount);
+    info.paddingCount = JsonInt(jb, "padding", where, 0, info.count);
+    const json& jfile = JsonField(jb, "file", where);
     if (!jfile.is_string() || !PlainFileName(jfile.get<std::string>()))
       throw Error("{}: field 'file' must be a file name inside the SAMPLES folder, got {}", where, jfile.dump());
     info.file = jfile.get<std::string>();
-    info.offset = GetInt(jb, "offset", where);
-    info.bytes = GetInt(jb, "bytes", where);
+    info.offset = JsonInt(jb, "offset", where);
+    info.bytes = JsonInt(jb, "bytes", where);
     if (info.bytes != info.count * recordBytes)
       throw Error("{}: {} bytes for {} samples (expected {} x {} = {})", where, info.bytes, info.count, info.count,
                   recordBytes, info.count * recordBytes);
-    if (jb.contains("validation")) {
-      if (!jb["validation"].is_boolean()) throw Error("{}: field 'validation' must be true or false", where);
-      info.validation = jb["validation"].get<bool>();
+    if (const json* v = JsonFind(jb, "validation", where)) {
+      if (!v->is_boolean()) throw Error("{}: field 'validation' must be true or false, got {}", where, JsonAbbrev(*v));
+      info.validation = v->get<bool>();
     }
-    const json& jsum = Field(jb, "checksum", where);
+    const json& jsum = JsonField(jb, "checksum", where);
     const std::string sum = jsum.is_string() ? jsum.get<std::string>() : std::string();
     if (sum.size() != 16 || !AllOf(sum, ::isxdigit))
       throw Error("{}: field 'checksum' must be 16 hex digits, got {}", where, jsum.dump());
@@ -661,40 +596,39 @@ SamplesIndex ReadSamplesIndex(const std::string& folder) {
     index.blocks.push_back(info);
   }
 
-  if (j.contains("counts")) {
-    const json& c = j["counts"];
+  if (const json* counts = JsonFind(j, "counts", path)) {
+    const json& c = *counts;
     const std::string where = path + ": counts";
     const int64_t stored = index.StoredSamples(), padding = index.PaddingSamples();
-    if (GetInt(c, "blocks", where) != int64_t(index.blocks.size()) || GetInt(c, "samples", where) != stored ||
-        GetInt(c, "padding", where) != padding)
+    if (JsonInt(c, "blocks", where) != int64_t(index.blocks.size()) || JsonInt(c, "samples", where) != stored ||
+        JsonInt(c, "padding", where) != padding)
       throw Error("{} disagree with the blocks ({} blocks, {} samples, {} padding)", where, index.blocks.size(), stored,
                   padding);
   }
 
-  if (j.contains("stats")) {
-    const json& s = j["stats"];
+  if (const json* stats = JsonFind(j, "stats", path)) {
+    const json& s = *stats;
     const std::string where = path + ": stats";
     SampleStats& st = index.stats;
-    if (s.contains("samples_per_object")) {
-      st.samplesPerObject = GetIntArray(s["samples_per_object"], where + ": samples_per_object");
+    if (JsonFind(s, "samples_per_object", where)) {
+      st.samplesPerObject = JsonIntArray(s, "samples_per_object", where);
       if (!st.samplesPerObject.empty() && st.samplesPerObject.size() != index.objects.size())
         throw Error("{}: samples_per_object has {} entries for {} objects", where, st.samplesPerObject.size(),
                     index.objects.size());
     }
-    if (s.contains("training_pixels")) st.trainingPixels = GetInt(s, "training_pixels", where);
-    if (s.contains("held_out_pixels")) st.heldOutPixels = GetInt(s, "held_out_pixels", where);
-    if (s.contains("skipped")) {
-      const json& k = s["skipped"];
+    if (auto n = JsonOptInt(s, "training_pixels", where)) st.trainingPixels = *n;
+    if (auto n = JsonOptInt(s, "held_out_pixels", where)) st.heldOutPixels = *n;
+    if (const json* k = JsonFind(s, "skipped", where)) {
       const std::string w = where + ": skipped";
-      if (k.contains("miss")) st.skippedMiss = GetInt(k, "miss", w);
-      if (k.contains("masked")) st.skippedMasked = GetInt(k, "masked", w);
-      if (k.contains("invalid_depth")) st.skippedInvalidDepth = GetInt(k, "invalid_depth", w);
-      if (k.contains("outside_fov")) st.skippedOutsideFov = GetInt(k, "outside_fov", w);
+      if (auto n = JsonOptInt(*k, "miss", w)) st.skippedMiss = *n;
+      if (auto n = JsonOptInt(*k, "masked", w)) st.skippedMasked = *n;
+      if (auto n = JsonOptInt(*k, "invalid_depth", w)) st.skippedInvalidDepth = *n;
+      if (auto n = JsonOptInt(*k, "outside_fov", w)) st.skippedOutsideFov = *n;
     }
-    if (s.contains("directions_per_area"))
-      st.directionsPerArea = GetNumberArray(s["directions_per_area"], where + ": directions_per_area");
+    if (JsonFind(s, "directions_per_area", where))
+      st.directionsPerArea = JsonNumberArray(s, "directions_per_area", where);
   }
-  if (j.contains("params")) index.params = j["params"];
+  if (const json* params = JsonFind(j, "params", path)) index.params = *params;
   return index;
 }
 
