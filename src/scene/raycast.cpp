@@ -1,6 +1,8 @@
 // Embree 3 ray casting of a smoe::Scene (the only file that includes Embree).
 // In: a Scene (world-space triangle meshes). Out: closest hits with the hit point, geometric and
-// interpolated shading normals, interpolated TEXCOORD_0/1, object, triangle and material.
+// interpolated shading normals, interpolated TEXCOORD_0/1, object, triangle and material; the
+// object or surface point nearest to a point (rtcPointQuery, Ericson 2005, "Real-Time Collision
+// Detection", 5.1.5 for the closest point on a triangle).
 // One RTC_GEOMETRY_TYPE_TRIANGLE per object with triangles; geometry IDs map to object indices
 // through a table. Embree reports errors through a device callback, which must not throw through
 // Embree's C frames: it records the message and the wrapper throws smoe::Error after the call.
@@ -11,8 +13,10 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <limits>
 #include <mutex>
 #include <string>
+#include <utility>
 
 #include "smoe/core/error.h"
 
@@ -377,6 +381,109 @@ std::optional<int> RayCaster::NearestObject(const Vec3f& p, float maxDistance) c
   impl_->Check("rtcPointQuery");
   if (q.object < 0) return std::nullopt;
   return q.object;
+}
+
+namespace {
+
+// The closest point in double for exact distances (ClosestPoint). It differs from the float
+// ClosestPointOnTriangle above only for zero-area triangles, answered here with the nearest
+// point of their edges; NearestObject keeps the float one, with which reprojection's SAMPLES
+// were made.
+Vec3d ClosestPointOnSegment(const Vec3d& p, const Vec3d& a, const Vec3d& b) {
+  const Vec3d ab = b - a;
+  const double len2 = ab.squaredNorm();
+  const double t = len2 > 0.0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+  return a + t * ab;
+}
+
+Vec3d ClosestPointOnTriangle(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
+  const Vec3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0.0 && d2 <= 0.0) return a;
+  const Vec3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0.0 && d4 <= d3) return b;
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) {
+    const double den = d1 - d3;
+    return a + (den > 0.0 ? d1 / den : 0.0) * ab;
+  }
+  const Vec3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0.0 && d5 <= d6) return c;
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) {
+    const double den = d2 - d6;
+    return a + (den > 0.0 ? d2 / den : 0.0) * ac;
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0) {
+    const double den = (d4 - d3) + (d5 - d6);
+    return b + (den > 0.0 ? (d4 - d3) / den : 0.0) * (c - b);
+  }
+  const double sum = va + vb + vc;
+  if (!(sum > 0.0)) {
+    const Vec3d q0 = ClosestPointOnSegment(p, a, b), q1 = ClosestPointOnSegment(p, b, c),
+                q2 = ClosestPointOnSegment(p, c, a);
+    const double e0 = (q0 - p).squaredNorm(), e1 = (q1 - p).squaredNorm(), e2 = (q2 - p).squaredNorm();
+    return e0 <= e1 && e0 <= e2 ? q0 : (e1 <= e2 ? q1 : q2);
+  }
+  const double v = vb / sum, w = vc / sum;
+  return a + v * ab + w * ac;
+}
+
+struct ClosestQuery {
+  const Scene* scene;
+  const std::vector<int>* objectOfGeometry;
+  Vec3d p;
+  double magnitude;  // largest |coordinate| of p
+  SurfacePoint best;
+};
+
+// Embree prunes its BVH with the query point rounded to float and box distances computed in
+// float, so the search radius is the exact distance padded far beyond float rounding (1e-5
+// relative, against 6e-8 for one rounding) and rounded up: no triangle that is nearer in double
+// is ever pruned, at the cost of a few more candidates.
+float SearchRadius(double distance, double magnitude) {
+  return std::nextafter(float(distance + 1e-5 * (distance + magnitude)), std::numeric_limits<float>::infinity());
+}
+
+bool ClosestCallback(RTCPointQueryFunctionArguments* args) {
+  auto* q = static_cast<ClosestQuery*>(args->userPtr);
+  const int object = (*q->objectOfGeometry)[args->geomID];
+  const int triangle = int(args->primID);
+  const TriangleMesh& m = q->scene->objects[size_t(object)].mesh;
+  const uint32_t* tri = &m.indices[3 * size_t(triangle)];
+  const Vec3d c = ClosestPointOnTriangle(q->p, m.positions[tri[0]].cast<double>(), m.positions[tri[1]].cast<double>(),
+                                         m.positions[tri[2]].cast<double>());
+  const double d2 = (c - q->p).squaredNorm();
+  SurfacePoint& b = q->best;
+  const bool tie = d2 == b.squaredDistance && std::make_pair(object, triangle) < std::make_pair(b.objectId, b.triangle);
+  if (!(d2 < b.squaredDistance) && !tie) return false;
+  b = {c, d2, object, triangle};
+  args->query->radius = SearchRadius(std::sqrt(d2), q->magnitude);
+  return true;
+}
+
+}  // namespace
+
+std::optional<SurfacePoint> RayCaster::ClosestPoint(const Vec3d& p) const {
+  const Vec3f pf = p.cast<float>();
+  if (!pf.allFinite() || impl_->objectOfGeometry.empty()) return std::nullopt;
+  ClosestQuery q{&scene_, &impl_->objectOfGeometry, p, p.cwiseAbs().maxCoeff(), {}};
+  q.best.squaredDistance = std::numeric_limits<double>::infinity();
+  RTCPointQuery query;
+  query.x = pf.x();
+  query.y = pf.y();
+  query.z = pf.z();
+  query.time = 0.f;
+  query.radius = std::numeric_limits<float>::infinity();
+  RTCPointQueryContext ctx;
+  rtcInitPointQueryContext(&ctx);
+  rtcPointQuery(impl_->scene, &query, &ctx, ClosestCallback, &q);
+  impl_->Check("rtcPointQuery");
+  if (q.best.objectId < 0) return std::nullopt;
+  return q.best;
 }
 
 }  // namespace smoe

@@ -24,6 +24,14 @@ struct Hit {
   int material = -1;          ///< Scene material index (-1 = default material).
 };
 
+/// The point of a scene's surface nearest to a query point.
+struct SurfacePoint {
+  Vec3d position;               ///< World space.
+  double squaredDistance = 0;   ///< From the query point.
+  int objectId = -1;            ///< Index into Scene::objects.
+  int triangle = -1;            ///< Triangle index within the object mesh.
+};
+
 /// Owns the Embree device and scene. Thread safe for queries after construction.
 class RayCaster {
  public:
@@ -49,6 +57,11 @@ class RayCaster {
   /// Object whose surface is closest to p, if within maxDistance (rtcPointQuery); ties go to the
   /// lower object index.
   std::optional<int> NearestObject(const Vec3f& p, float maxDistance) const;
+  /// Point of any object's surface nearest to p (nullopt when the scene has no triangles or p is
+  /// not finite in float). Embree's rtcPointQuery only searches: distances are exact in double
+  /// on the float vertices, so the distance is the minimum over every triangle; ties go to the
+  /// lower (object, triangle).
+  std::optional<SurfacePoint> ClosestPoint(const Vec3d& p) const;
 
   const Scene& scene() const { return scene_; }
   /// Bounds of every object's vertices, by object index (empty for an object without vertices).
