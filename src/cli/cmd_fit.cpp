@@ -52,7 +52,7 @@ void AddFitCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--memory", o.memory, "cache decoded samples in memory below this size (K, M, G)")->capture_default_str();
   cmd->add_option("--resume", o.resume, "continue from a saved MODEL.smoe");
-  cmd->add_option("--refine", p.refine, "epochs of gradient refinement (Adam on the colour error) after EM")
+  cmd->add_option("--refine", p.refine, "epochs of gradient refinement (Adam on the colour error) after EM (0 = off)")
       ->capture_default_str();
   cmd->add_option("--refine-rate", p.refineRate, "refinement step, relative to each parameter's scale")->capture_default_str();
   cmd->add_option("--refine-samples", p.refineSamples, "training samples the refinement uses")->capture_default_str();

@@ -14,6 +14,7 @@
 #include "smoe/core/error.h"
 #include "smoe/core/interrupt.h"
 #include "smoe/core/parallel.h"
+#include "smoe/core/progress.h"
 #include "smoe/fit/refine.h"
 #include "smoe/model/model_io.h"
 
@@ -81,6 +82,33 @@ void FillBase(const PreparedObject& base, ValSet& v) {
     EvaluateObject(base, PointsSoA{u, m, m}, RegressionParams(), Vec3f::Zero(), v.base.data() + 3 * a, nullptr,
                    &scratch);
   }
+}
+
+// The residual layer's share of the colour, 2 res(x, r) - 1 (regression.h, "Layers"), at
+// base-space samples y (centred) with their normals: what refining the base layer adds to it.
+std::vector<float> ResidualOffset(const PreparedObject& res, const std::vector<float>& y,
+                                  const std::vector<float>& normals) {
+  const int64_t n = static_cast<int64_t>(y.size() / kY);
+  std::vector<float> off(3 * size_t(n));
+  constexpr int kGroup = 16;
+  const RegressionParams rp = ResidualParams(RegressionParams());
+  ThreadLocal<RegressionScratch> scratch;
+  ParallelFor((n + kGroup - 1) / kGroup, 64, [&](int64_t g0, int64_t g1) {
+    RegressionScratch& rs = scratch.Get();
+    float u[6 * kGroup], nn[3 * kGroup], ur[6 * kGroup], rgb[3 * kGroup];
+    for (int64_t g = g0; g < g1; ++g) {
+      const int64_t a = g * kGroup;
+      const int m = static_cast<int>(std::min<int64_t>(kGroup, n - a));
+      for (int i = 0; i < m; ++i) {
+        for (int j = 0; j < 6; ++j) u[j * m + i] = y[kY * (a + i) + j];
+        for (int j = 0; j < 3; ++j) nn[j * m + i] = normals[3 * (a + i) + j];
+      }
+      ReflectDirections(PointsSoA{u, m, m}, nn, m, ur);
+      EvaluateObject(res, PointsSoA{ur, m, m}, rp, Vec3f::Zero(), rgb, nullptr, &rs);
+      for (int i = 0; i < 3 * m; ++i) off[3 * size_t(a) + i] = 2.f * rgb[i] - 1.f;
+    }
+  });
+  return off;
 }
 
 double Psnr(double sse, int64_t n) {
@@ -334,9 +362,13 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
   }
   int baseIters = runLayer(0, baseOffset, baseTime, 0);
 
-  // Gradient refinement of the base layer (fit.h, step 5b) on a prefix of every block's training
-  // part (uniform: the samples of a block are shuffled). Returns the training MSE per epoch.
-  const auto refineBase = [&](int epochs, double* initialMse) {
+  // Gradient refinement of the base layer (fit.h, step 5) on a prefix of every block's training
+  // part (uniform: the samples of a block are shuffled), base-space samples. With `resid`, that
+  // layer is held fixed and its contribution added (the model's colour is refined). Returns the
+  // training MSE per epoch.
+  using Layer = std::vector<Kernel> ObjectFit::*;
+  const auto refineBase = [&](int epochs, double* initialMse, Layer baseK, Layer resid) {
+    src.UseBaseSpace();
     const double rfrac = std::min(1.0, static_cast<double>(p.refineSamples) /
                                            static_cast<double>(std::max<int64_t>(1, nonRepeat)));
     RefineParams rp;
@@ -345,13 +377,23 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
     rp.seed = p.seed;
     std::vector<double> epochMse(epochs, 0.0);
     double weightSum = 0, init = 0;
+    int64_t total = 0;
+    for (const ObjectFit& o : objs)
+      if (!(o.*baseK).empty())
+        for (size_t i = 0; i < o.blocks.size(); ++i)
+          total += static_cast<int64_t>(std::ceil(rfrac * static_cast<double>(o.trainCount[i])));
+    Progress progress(fmt::format("refine {} epochs", epochs), total * epochs);
+    rp.progress = &progress;
     for (ObjectFit& o : objs) {
-      if (o.kernels.empty()) continue;
-      std::vector<float> y;
+      if ((o.*baseK).empty()) continue;
+      std::vector<float> y, normals, offset;
+      const bool withResid = resid && !(o.*resid).empty();
       for (size_t i = 0; i < o.blocks.size(); ++i)
-        src.Read(o.blocks[i], 0, static_cast<int64_t>(std::ceil(rfrac * static_cast<double>(o.trainEnd[i]))), y);
+        src.Read(o.blocks[i], 0, static_cast<int64_t>(std::ceil(rfrac * static_cast<double>(o.trainEnd[i]))), y,
+                 withResid ? &normals : nullptr);
       Center(y, o.origin);
-      const RefineResult rr = RefineObject(o.kernels, y, rp);
+      if (withResid) offset = ResidualOffset(PrepareObject(o.*resid, RegressionParams(), o.name), y, normals);
+      const RefineResult rr = RefineObject(o.*baseK, y, rp, withResid ? &offset : nullptr);
       const double w = static_cast<double>(y.size() / kY);
       weightSum += w;
       init += w * rr.initialMse;
@@ -364,13 +406,13 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
     if (initialMse) *initialMse = init;
     return epochMse;
   };
-  if (p.refine > 0) {
+  if (p.refine > 0 && !residual) {
     result.refinePsnrBefore = result.log.empty() ? result.initialPsnr : result.log.back().validationPsnr;
-    result.refineEpochMse = refineBase(p.refine, &result.refineInitialMse);
+    result.refineEpochMse = refineBase(p.refine, &result.refineInitialMse, &ObjectFit::kernels, nullptr);
     const auto [vp, sp] = psnr(false);
     result.refinePsnrAfter = byViews ? vp : sp;
   }
-  result.basePsnr = p.refine > 0 ? result.refinePsnrAfter
+  result.basePsnr = p.refine > 0 && !residual ? result.refinePsnrAfter
                                      : (result.log.empty() ? result.initialPsnr : result.log.back().validationPsnr);
   result.psnr = result.basePsnr;
 
@@ -434,6 +476,18 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
     residualIters = runLayer(1, residualOffset, p.timeLimit > 0 ? std::max(0.0, p.timeLimit - elapsed()) : 0.0, 0);
     result.psnr = result.log.empty() || result.log.back().layer != 1 ? result.residualInitialPsnr
                                                                       : result.log.back().validationPsnr;
+    if (p.refine > 0) {
+      // The base layer is refined once the residual layer exists, for the model's colour: refined
+      // first, it took up the highlights the residual layer carries to novel views (on the glossy
+      // sphere of Fit.ResidualLayerCarriesAHighlightToHeldOutViews, 0.8 dB lower on held-out views).
+      result.refinePsnrBefore = result.psnr;
+      result.refineEpochMse = refineBase(p.refine, &result.refineInitialMse, &ObjectFit::base, &ObjectFit::kernels);
+      prepareBase();
+      residualValidation(preparedBase);
+      src.UseResidualSpace(preparedBase, origin);
+      const auto [vp, sp] = psnr(true);
+      result.refinePsnrAfter = result.psnr = byViews ? vp : sp;
+    }
   }
 
   // Step 8: the held-out views join the training blocks for finalIters more iterations of each
@@ -460,7 +514,8 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
       // EM iterations would pull a refined base layer back toward the likelihood optimum (on
       // ethiopian_head they undid 0.9 of the 1.2 dB refinement gained); it is refined further instead.
       result.finalRefineEpochs = FinalRefineEpochs(p.refine);
-      result.finalRefineEpochMse = refineBase(result.finalRefineEpochs, nullptr);
+      result.finalRefineEpochMse = refineBase(result.finalRefineEpochs, nullptr, &ObjectFit::kernels,
+                                              residual ? &ObjectFit::base : nullptr);
     } else {
       baseIters += runLayer(0, baseOffset + baseIters, 0.0, p.finalIters);
     }

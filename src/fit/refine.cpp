@@ -16,6 +16,8 @@
 //   dL/dmu_k = dL/dl_k P_k^T z_k,             dL/dP_k = -dL/dl_k (z_k e_k^T) (lower part),
 //   dL/dW_k = 2 g_k (r o s_k) (u - o_k)^T,    dL/db_k = 2 g_k (r o s_k),
 // with e_k = u - mu_k, z_k = P_k e_k and s_k the 0/1 mask of unclamped expert channels.
+// With a fixed other layer (the residual), c(u) + offset is the prediction, offset = 2 res - 1
+// per sample (regression.h, "Layers"), so the base layer is refined for the model's colour.
 // Sums run over the kernels whose position extent (truncation standard deviations) contains the
 // sample, like the E-step. Gradients are summed over fixed chunks of the minibatch in chunk
 // order, so the result does not depend on the thread count. Adam (Kingma & Ba 2015) with
@@ -74,8 +76,11 @@ void RefineParams::Validate() const {
     throw Error("refine: truncation {} must be a positive number of standard deviations", truncation);
 }
 
-RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>& y, const RefineParams& p) {
+RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>& y, const RefineParams& p,
+                          const std::vector<float>* offset) {
   p.Validate();
+  if (offset && offset->size() != y.size() / 9 * 3)
+    throw Error("refine: {} offsets for {} samples", offset->size() / 3, y.size() / 9);
   RefineResult res;
   const int K = static_cast<int>(kernels.size());
   const int64_t n = static_cast<int64_t>(y.size() / 9);
@@ -164,7 +169,8 @@ RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>
         auto* part = grad ? &parts[c] : nullptr;
         const int64_t a = s0 + c * kChunk, b = std::min(s1, a + kChunk);
         for (int64_t s = a; s < b; ++s) {
-          const float* ys = y.data() + 9 * (shuffled ? perm[size_t(s)] : s);
+          const int64_t at = shuffled ? perm[size_t(s)] : s;
+          const float* ys = y.data() + 9 * at;
           Vec6d u;
           for (int j = 0; j < 6; ++j) u[j] = ys[j];
           const Vec3d target(ys[6], ys[7], ys[8]);
@@ -195,7 +201,9 @@ RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>
           for (size_t i = 0; i < m; ++i) sum += (g[i] = std::exp(l[i] - mx));
           Vec3d col = Vec3d::Zero();
           for (size_t i = 0; i < m; ++i) col += (g[i] /= sum) * mc[i];
-          const Vec3d r = col.cwiseMax(0.0).cwiseMin(1.0) - target;
+          Vec3d pred = col;
+          if (offset) pred += Vec3d((*offset)[3 * at], (*offset)[3 * at + 1], (*offset)[3 * at + 2]);
+          const Vec3d r = pred.cwiseMax(0.0).cwiseMin(1.0) - target;
           sse[c] += r.squaredNorm();
           if (!part) continue;
           for (size_t i = 0; i < m; ++i) {
@@ -246,6 +254,7 @@ RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>
     for (int64_t s0 = 0; s0 < n; s0 += p.batch) {
       const int64_t s1 = std::min(n, s0 + p.batch);
       pass(s0, s1, &grad, true);
+      if (p.progress) p.progress->Add(s1 - s0);
       const double inv = 1.0 / static_cast<double>(s1 - s0);
       // Sparse Adam: only kernels that saw samples in this batch step, with their own step count
       // in the bias correction (Kingma & Ba 2015, Alg. 1, per parameter block).

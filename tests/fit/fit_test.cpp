@@ -140,6 +140,7 @@ TEST(Fit, OneKernelReproducesLinearColourField) {
   p.regularize = false;
   p.reseed = false;
   p.maxIters = 3;
+  p.refine = 0;  // EM's expert is exact; Adam's steps would leave it 4e-5 off
   const FitResult r = FitSamples(dir, p);
   RegressionParams rp;
   rp.lambertianFallback = false;
@@ -278,14 +279,17 @@ GlossySet MakeGlossySamples(const std::string& name, uint64_t seed, float heldOu
 
 // The residual layer (reflected directions, wide in position) carries the highlight to views
 // between the training cameras, where the base layer alone, local in position and direction,
-// cannot: on held-out views it must gain at least 2 dB at the same kernel budget. Measured with
-// the joint floor (slant 0), as when this bound was set: the slanted floor (fit.h step 2) lifts
-// both, the base layer alone more (layered 29.16 -> 29.54 dB, base only 27.03 -> 27.65), and the
-// last check below holds it to being better.
+// cannot: on held-out views it must gain at least 2 dB at the same kernel budget. Measured by EM
+// alone with the joint floor (slant 0, no refinement), as when this bound was set: the slanted
+// floor (fit.h step 2) lifts both, the base layer alone more (layered 29.16 -> 29.54 dB, base
+// only 27.03 -> 27.65), and a check below holds it to being better. Refinement (step 5, after
+// the residual layer) then adds 0.9 dB (30.44 dB; with slant 0, 30.59).
 TEST(Fit, ResidualLayerCarriesAHighlightToHeldOutViews) {
   const GlossySet set = MakeGlossySamples("glossy", 11);
   FitParams p;
   const double defaultSlant = p.slant;
+  const int defaultRefine = p.refine;
+  p.refine = 0;
   p.slant = 0;
   p.kernels = 600;
   p.maxIters = 40;
@@ -297,6 +301,10 @@ TEST(Fit, ResidualLayerCarriesAHighlightToHeldOutViews) {
   p.slant = defaultSlant;
   const FitResult slanted = FitSamples(set.dir, p);
   EXPECT_GT(slanted.psnr, layered.psnr + 0.2) << "slanted " << slanted.psnr << " dB, joint floor " << layered.psnr;
+  p.refine = defaultRefine;
+  const FitResult refined = FitSamples(set.dir, p);
+  EXPECT_GT(refined.psnr, slanted.psnr + 0.5) << "refined " << refined.psnr << " dB, EM only " << slanted.psnr;
+  EXPECT_DOUBLE_EQ(refined.refinePsnrAfter, refined.psnr);
   EXPECT_EQ(layered.validationBy, "views");
   EXPECT_GT(layered.validationSamples, 0);
   EXPECT_EQ(layered.model.ResidualKernelCount(), 150);
@@ -322,17 +330,26 @@ TEST(Fit, HeldOutViewsTrainOnlyInTheFinalIterations) {
   for (size_t k = 0; k < ra.model.objects[0].residual.size(); ++k)
     ASSERT_EQ(ra.model.objects[0].residual[k].cov, rb.model.objects[0].residual[k].cov) << k;
   EXPECT_GT(ra.psnr, rb.psnr + 3.0);  // b's held-out colours are off by 0.3: its validation says so
-  p.finalIters = 3;
-  const FitResult fa = FitSamples(a.dir, p), fb = FitSamples(b.dir, p);
-  EXPECT_NE(fa.model.objects[0].kernels[0].mean, fb.model.objects[0].kernels[0].mean);
-  EXPECT_EQ(fa.finalIters, 3);
-  int finals[2] = {0, 0};
-  for (const FitIteration& it : fa.log)
-    if (it.final) ++finals[it.layer];
-  EXPECT_EQ(finals[0], 3);
-  EXPECT_EQ(finals[1], 3);
-  // The reported validation PSNR is the one before the held-out views trained.
-  EXPECT_DOUBLE_EQ(fa.psnr, ra.psnr);
+  // Step 8: with refinement (the default) the base layer is refined on every view, without it
+  // EM iterates; the residual layer iterates in both.
+  for (const int refine : {p.refine, 0}) {
+    p.refine = refine;
+    p.finalIters = 0;
+    const FitResult r0 = FitSamples(a.dir, p);
+    p.finalIters = 3;
+    const FitResult fa = FitSamples(a.dir, p), fb = FitSamples(b.dir, p);
+    EXPECT_NE(fa.model.objects[0].kernels[0].mean, fb.model.objects[0].kernels[0].mean) << "refine " << refine;
+    EXPECT_EQ(fa.finalIters, 3);
+    EXPECT_EQ(fa.finalRefineEpochs, FinalRefineEpochs(refine));
+    EXPECT_EQ(fa.finalRefineEpochMse.size(), size_t(FinalRefineEpochs(refine)));
+    int finals[2] = {0, 0};
+    for (const FitIteration& it : fa.log)
+      if (it.final) ++finals[it.layer];
+    EXPECT_EQ(finals[0], refine > 0 ? 0 : 3);
+    EXPECT_EQ(finals[1], 3);
+    // The reported validation PSNR is the one before the held-out views trained.
+    EXPECT_DOUBLE_EQ(fa.psnr, r0.psnr);
+  }
 }
 
 TEST(Fit, ShareKernels) {

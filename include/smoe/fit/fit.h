@@ -51,11 +51,14 @@
 ///  4. Kernels whose expected sample count s0 N_o falls below minSupport are re-seeded at the
 ///     minibatch samples with the largest colour error of the current regression (distinct, in
 ///     order of error), taking half the statistical mass of the kernel most responsible there.
-///  5. Optional gradient refinement of the base layer (refine > 0 epochs, refine.h): Adam on the
-///     colour error of the regression over up to refineSamples training samples, after its EM.
-///     EM maximises the joint likelihood, not the colour error: on ethiopian_head (12,000 base
-///     kernels, all 3.5 M samples, refineRate 1e-3) six epochs took the test views' foreground
-///     PSNR from 23.53 to 25.23 dB.
+///  5. Gradient refinement of the base layer (refine epochs, 0 = off; refine.h): Adam on the
+///     colour error over up to refineSamples training samples. EM maximises the joint
+///     likelihood, not the colour error: on ethiopian_head (12,000 base kernels, no residual
+///     layer, all 3.5 M samples, refineRate 1e-3) six epochs took the test views' foreground
+///     PSNR from 23.53 to 25.23 dB. With a residual layer it runs after that layer's EM (step 7),
+///     which is held fixed and added, so the model's colour is what is refined; refined before,
+///     the base layer took up the highlights the residual layer carries to novel views (0.8 dB
+///     lower on the held-out views of the glossy sphere in tests/fit/fit_test.cpp).
 ///  6. Validation and stopping: SAMPLES made with held-out views (preprocess --holdout-views,
 ///     blocks marked validation) give the validation PSNR on those views' samples, which are
 ///     exactly the pixels `smoe render` casts onto the proxy from those cameras (at most
@@ -123,9 +126,9 @@ struct FitParams {
   int64_t validationMax = 20000;
   int64_t memory = int64_t(2) << 30;  ///< Decoded samples are cached in memory below this size.
   std::string resume;             ///< A MODEL.smoe to continue from.
-  int refine = 0;                 ///< --refine: epochs of gradient refinement after EM (refine.h).
-  double refineRate = 2e-3;       ///< Adam step relative to each parameter's scale.
-  int64_t refineSamples = 200000; ///< Training samples refined on (a prefix of every block's training part).
+  int refine = 6;                 ///< --refine: epochs of gradient refinement after EM (step 5, refine.h; 0 = off).
+  double refineRate = 1e-3;       ///< Adam step relative to each parameter's scale.
+  int64_t refineSamples = 4000000; ///< Training samples refined on (a prefix of every block's training part).
   double residualShare = 0.25;    ///< --residual-share: part of the budget for the residual layer (0 = none).
   double residualPosFloor = 0.01; ///< Residual layer: position floor, x object diagonal.
   double residualDirFloor = 0.05; ///< Residual layer: direction floor (reflected directions).

@@ -4,16 +4,18 @@
 #include <cstdint>
 #include <vector>
 
+#include "smoe/core/progress.h"
 #include "smoe/model/kernel.h"
 
 namespace smoe {
 
 struct RefineParams {
   int epochs = 0;              ///< Passes over the samples.
-  double learningRate = 2e-3;  ///< Adam step, relative to each parameter's scale.
+  double learningRate = 1e-3;  ///< Adam step, relative to each parameter's scale.
   int64_t batch = 2048;        ///< Samples per Adam step.
   double truncation = 3.0;     ///< Kernels whose position extent contains a sample take part.
   uint64_t seed = 0;           ///< Order of the samples in the minibatches.
+  Progress* progress = nullptr;  ///< Counts the samples of every minibatch (and stops at Ctrl-C).
   void Validate() const;       ///< Throws smoe::Error naming the field and its value.
 };
 
@@ -23,7 +25,9 @@ struct RefineResult {
 };
 
 /// Refines kernels in place on samples y (9 floats each: x, d, c), in the kernels' coordinates.
-/// Deterministic for any thread count. Validates p first.
-RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>& y, const RefineParams& p);
+/// offset (optional, 3 floats per sample) is added to the kernels' colour before the clamp: the
+/// contribution of a layer held fixed. Deterministic for any thread count. Validates p first.
+RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>& y, const RefineParams& p,
+                          const std::vector<float>* offset = nullptr);
 
 }  // namespace smoe
