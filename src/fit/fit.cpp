@@ -375,7 +375,8 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
     rp.epochs = epochs;
     rp.learningRate = p.refineRate;
     rp.seed = p.seed;
-    std::vector<double> epochMse(epochs, 0.0);
+    if (p.timeLimit > 0) rp.timeUp = [&] { return elapsed() >= p.timeLimit; };
+    std::vector<double> epochMse;
     double weightSum = 0, init = 0;
     int64_t total = 0;
     for (const ObjectFit& o : objs)
@@ -397,7 +398,9 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
       const double w = static_cast<double>(y.size() / kY);
       weightSum += w;
       init += w * rr.initialMse;
-      for (int e = 0; e < epochs; ++e) epochMse[e] += w * rr.epochMse[e];
+      // Fewer epochs only when --time-limit ended them (then later objects may have none).
+      epochMse.resize(std::max(epochMse.size(), rr.epochMse.size()), 0.0);
+      for (size_t e = 0; e < rr.epochMse.size(); ++e) epochMse[e] += w * rr.epochMse[e];
     }
     if (weightSum > 0) {
       init /= weightSum;
@@ -479,7 +482,8 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
     if (p.refine > 0) {
       // The base layer is refined once the residual layer exists, for the model's colour: refined
       // first, it took up the highlights the residual layer carries to novel views (on the glossy
-      // sphere of Fit.ResidualLayerCarriesAHighlightToHeldOutViews, 0.8 dB lower on held-out views).
+      // sphere of Fit.ResidualLayerCarriesAHighlightToHeldOutViews, held-out views 0.8 dB below EM
+      // alone, 2.2 dB below refining here).
       result.refinePsnrBefore = result.psnr;
       result.refineEpochMse = refineBase(p.refine, &result.refineInitialMse, &ObjectFit::base, &ObjectFit::kernels);
       prepareBase();
@@ -512,7 +516,7 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
     src.UseBaseSpace();
     if (p.refine > 0) {
       // EM iterations would pull a refined base layer back toward the likelihood optimum (on
-      // ethiopian_head they undid 0.9 of the 1.2 dB refinement gained); it is refined further instead.
+      // ethiopian_head they undid 1.16 of the 1.22 dB refinement gained); it is refined further instead.
       result.finalRefineEpochs = FinalRefineEpochs(p.refine);
       result.finalRefineEpochMse = refineBase(result.finalRefineEpochs, nullptr, &ObjectFit::kernels,
                                               residual ? &ObjectFit::base : nullptr);

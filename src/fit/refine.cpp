@@ -249,9 +249,14 @@ RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>
 
   res.initialMse = pass(0, n, nullptr, false) / (3.0 * static_cast<double>(n));
   std::vector<double> grad(static_cast<size_t>(K) * kParams);
-  for (int ep = 0; ep < p.epochs; ++ep) {
+  bool stopped = false;
+  for (int ep = 0; ep < p.epochs && !stopped; ++ep) {
     ThrowIfInterrupted();
     for (int64_t s0 = 0; s0 < n; s0 += p.batch) {
+      if (p.timeUp && p.timeUp()) {
+        stopped = true;
+        break;
+      }
       const int64_t s1 = std::min(n, s0 + p.batch);
       pass(s0, s1, &grad, true);
       if (p.progress) p.progress->Add(s1 - s0);

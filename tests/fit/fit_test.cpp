@@ -398,6 +398,10 @@ TEST(Refine, LowersTrainingErrorAndIsDeterministic) {
   const std::string one = EncodeModel(FitSamples(dir, p).model);
   p.threads = 2;
   EXPECT_EQ(EncodeModel(FitSamples(dir, p).model), one);
+  // --time-limit ends the refinement too (between minibatches), not only EM.
+  p.timeLimit = 1e-6;
+  const FitResult timed = FitSamples(dir, p);
+  EXPECT_LT(timed.refineEpochMse.size(), size_t(p.refine));
 }
 
 // Samples that arrive sorted along the surface (as a block-by-block read gives them) must still

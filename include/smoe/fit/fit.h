@@ -57,8 +57,9 @@
 ///     layer, all 3.5 M samples, refineRate 1e-3) six epochs took the test views' foreground
 ///     PSNR from 23.53 to 25.23 dB. With a residual layer it runs after that layer's EM (step 7),
 ///     which is held fixed and added, so the model's colour is what is refined; refined before,
-///     the base layer took up the highlights the residual layer carries to novel views (0.8 dB
-///     lower on the held-out views of the glossy sphere in tests/fit/fit_test.cpp).
+///     the base layer took up the highlights the residual layer carries to novel views (on the
+///     glossy sphere of tests/fit/fit_test.cpp, held-out views 0.8 dB below EM alone and 2.2 dB
+///     below refining after). --time-limit also ends the refinement, between minibatches.
 ///  6. Validation and stopping: SAMPLES made with held-out views (preprocess --holdout-views,
 ///     blocks marked validation) give the validation PSNR on those views' samples, which are
 ///     exactly the pixels `smoe render` casts onto the proxy from those cameras (at most
@@ -161,7 +162,7 @@ struct FitResult {
   double seconds = 0;
   double initialPsnr = 0;         ///< Validation PSNR of the initial model.
   double residualInitialPsnr = 0; ///< ... of the base layer with the initial residual layer.
-  double basePsnr = 0;            ///< Validation PSNR of the base layer alone (after refinement).
+  double basePsnr = 0;            ///< Validation PSNR of the base layer alone (after refinement when there is no residual layer).
   double psnr = 0;                ///< Validation PSNR of the model as fitted.
   double finalPsnr = 0;           ///< ... of the final model (after step 8: on samples no longer held out).
   double storedPsnr = 0;          ///< ... of the final model as stored (FitParams::storage): the encoding's

@@ -2,6 +2,7 @@
 /// Gradient refinement of an object's kernels on the colour error (src/fit/refine.cpp has the
 /// parametrisation and the gradients).
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "smoe/core/progress.h"
@@ -16,6 +17,8 @@ struct RefineParams {
   double truncation = 3.0;     ///< Kernels whose position extent contains a sample take part.
   uint64_t seed = 0;           ///< Order of the samples in the minibatches.
   Progress* progress = nullptr;  ///< Counts the samples of every minibatch (and stops at Ctrl-C).
+  std::function<bool()> timeUp;  ///< Checked before every minibatch: true ends the refinement there.
+                                 ///< (the one non-deterministic stop; the epochs done are reported).
   void Validate() const;       ///< Throws smoe::Error naming the field and its value.
 };
 
