@@ -17,6 +17,8 @@
 
 #include <fmt/format.h>
 
+#include "png.h"
+
 #include "smoe/core/error.h"
 #include "smoe/core/fs.h"
 #include "smoe/core/interrupt.h"
@@ -80,6 +82,9 @@ void EncodeMp4(const std::vector<std::string>& frames, const std::string& out, c
   for (const std::string& f : frames) {
     RequireRegularFile(f);
     if (LowerExtension(f) != ".png") throw Error("{}: video frames must be PNG files", f);
+    // Checked here, not by ReadImageInfo's fallback: ffmpeg's PNG pipe takes nothing else, and the
+    // fallback would load the OpenImageIO module only to refuse the file.
+    if (!IsPngFile(f)) throw Error("{}: not a PNG file (video frames must be PNG files)", f);
     const ImageInfo info = ReadImageInfo(f);
     if (width == 0) width = info.width, height = info.height;
     if (info.width != width || info.height != height)
