@@ -105,7 +105,7 @@ TEST(FaultsCli, SigkillLeavesTheOldOutputOrTheNewNeverAMix) {
   // The old outputs, made with other settings than the runs that will replace them.
   const std::string samples = dir + "/samples", model = dir + "/model.smoe", renders = dir + "/renders";
   ASSERT_EQ(test::Run(s + " preprocess " + ds + " --proxy " + proxy + " --block-samples 1024 --out " + samples, &log), 0) << log;
-  ASSERT_EQ(test::Run(s + " fit " + samples + " --kernels 24 --max-iters 4 --threads 1 --out " + model, &log), 0) << log;
+  ASSERT_EQ(test::Run(s + " fit " + samples + " --kernels 24 --max-iters 4 --refine 1 --refine-samples 4000 --threads 1 --out " + model, &log), 0) << log;
   ASSERT_EQ(test::Run(s + " render " + model + " --proxy " + proxy + " --dataset " + ds + " --out " + renders, &log), 0) << log;
   const std::string oldSamples = dir + "/old-samples", oldModel = dir + "/old-model", oldRenders = dir + "/old-renders";
   Restore(samples, oldSamples);
@@ -134,7 +134,8 @@ TEST(FaultsCli, SigkillLeavesTheOldOutputOrTheNewNeverAMix) {
     }
   };
   const std::string modelDir = dir + "/model";
-  KillAtSeveralPoints({"fit", s + " fit " + samples + " --kernels 32 --max-iters 4 --final-iters 0 --tol 0 --threads 1 --out OUT/model.smoe", modelDir,
+  // One short refinement epoch (the default six made this test run for minutes under the sanitizers).
+  KillAtSeveralPoints({"fit", s + " fit " + samples + " --kernels 32 --max-iters 4 --final-iters 0 --tol 0 --refine 1 --refine-samples 4000 --threads 1 --out OUT/model.smoe", modelDir,
                        {"model.smoe.fit.json"}, logIsOwnOrSaidNotToBe},
                       oldModel, dir);
 }
