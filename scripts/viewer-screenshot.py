@@ -19,7 +19,7 @@ from viewer_driver import Chromium, Viewer  # noqa: E402
 
 # The image and the ground truth complete, the frame refined (not a preview).
 READY = """(() => { const v = document.getElementById("view"), g = document.getElementById("gt");
-  return /frames\\s+\\d+/.test(document.getElementById("stats").textContent) && v.complete && v.naturalWidth > 0
+  return /frames\\s+\\d+/.test(document.getElementById("stats").textContent) && nReq > 0 && Number(v.dataset.shown || 0) === nReq
     && g.complete && g.naturalWidth > 0 && g.offsetWidth > 0 && !document.getElementById("stats").textContent.includes("(moving)"); })()"""
 
 

@@ -7,7 +7,9 @@
 // and when each frame was requested, answered, decoded and shown (performance.now(), ms); nothing
 // on the page changes and the frame loop never waits for it. The images
 // are not draggable: a drag on one would start the browser's drag and drop, which cancels the
-// pointer (the orbit stopped after a few pixels).
+// pointer (the orbit stopped after a few pixels). The render is a canvas: a preview (a third of
+// the resolution) is drawn at the full frame's size, so the view does not shrink while it moves;
+// its data-shown attribute is the request number (nReq) of the frame drawn last.
 #include "smoe/view/server.h"
 
 namespace smoe {
@@ -21,7 +23,7 @@ const std::string& ViewerPage() {
 body { margin: 0; font: 13px system-ui, sans-serif; background: #111; color: #ddd; display: flex; height: 100vh; }
 #side { width: 260px; padding: 10px; box-sizing: border-box; overflow-y: auto; background: #1b1b1b; }
 #main { flex: 1; display: flex; align-items: center; justify-content: center; gap: 8px; overflow: hidden; }
-#view { image-rendering: auto; cursor: grab; max-width: 100%; max-height: 100%; touch-action: none; }
+#view { cursor: grab; touch-action: none; }
 #gt { max-width: 48%; max-height: 100%; display: none; }
 label { display: block; margin-top: 8px; color: #aaa; }
 select, button { width: 100%; margin-top: 3px; background: #2a2a2a; color: #ddd; border: 1px solid #444; padding: 4px; }
@@ -44,7 +46,7 @@ select, button { width: 100%; margin-top: 3px; background: #2a2a2a; color: #ddd;
     W A S D Q E: fly &middot; a test camera shows its ground truth beside the render.
     <code>smoe render --dataset RIG.json --split all</code> renders a saved path.</div>
 </div>
-<div id="main"><img id="view" alt="render" draggable="false"><img id="gt" alt="ground truth" draggable="false"></div>
+<div id="main"><canvas id="view" width="1" height="1"></canvas><img id="gt" alt="ground truth" draggable="false"></div>
 <script>
 "use strict";
 const $ = (id) => document.getElementById(id);
@@ -60,6 +62,7 @@ const rot = (v, k, a) => add(add(mul(v, Math.cos(a)), mul(cross(k, v), Math.sin(
 let info = null, cam = { eye: [0, 0.5, 2.5], target: [0, 0, 0], up: [0, 1, 0], fov: 50, w: 512, h: 512 };
 let snapped = "", inflight = false, pending = null, idleTimer = null, path = [];
 let nFrames = 0;  // frames shown since the page loaded (the stats' last line)
+let nReq = 0, lastDrawn = 0;  // request order: a frame decoded after a newer one is not drawn
 // Timestamps for scripts, the last STATS_KEEP of each kind. inputs: {seq, kind, t: handler ran, ts:
 // the event's timeStamp}; every camera change increments seq. frames: {seq: the last camera change
 // the request carries, preview, res, sent, headers: fetch resolved, body: bytes in, decoded:
@@ -72,11 +75,21 @@ window.smoeStats = { inputs: [], frames: [],
   take() { const o = { inputs: this.inputs, frames: this.frames }; this.inputs = []; this.frames = []; return o; } };
 function keep(list, x) { list.push(x); if (list.length > STATS_KEEP) list.splice(0, list.length - STATS_KEEP); }
 
+// The full frame's size: a preview is drawn at it, scaled up, so the view keeps its size.
+function fullSize() { return $("res").value === "camera" ? [cam.w, cam.h] : $("res").value.split("x").map(Number); }
+
+// The canvas's size on the page: the full frame, shrunk to fit (beside the ground truth, half).
+function layout(full) {
+  const c = $("view"), box = $("main"), share = $("gt").style.display === "block" ? 0.5 : 1;
+  const s = Math.min(1, (box.clientWidth * share - 8) / full[0], box.clientHeight / full[1]);
+  c.style.width = Math.floor(full[0] * s) + "px"; c.style.height = Math.floor(full[1] * s) + "px";
+}
+window.addEventListener("resize", () => layout(fullSize()));
+
 function params(preview) {
   const q = new URLSearchParams();
   q.set("method", $("method").value); q.set("cull", $("cull").value); q.set("format", $("format").value);
-  let w = cam.w, h = cam.h;
-  if ($("res").value !== "camera") [w, h] = $("res").value.split("x").map(Number);
+  let [w, h] = fullSize();
   if (preview) { w = Math.max(16, Math.round(w / 3)); h = Math.max(16, Math.round(h / 3)); }
   q.set("res", w + "x" + h);
   if (snapped && !preview) q.set("camera", snapped);
@@ -101,11 +114,21 @@ function frame(preview) {
     Object.assign(st, { render: +h("Render-Ms"), raycast: +h("Raycast-Ms"), shade: +h("Shade-Ms"),
                         encode: +h("Encode-Ms"), bytes: blob.size });
     keep(smoeStats.frames, st);
-    const img = $("view"), old = img.src;
-    img.src = URL.createObjectURL(blob);
-    if (old.startsWith("blob:")) URL.revokeObjectURL(old);
-    img.decode().then(() => { st.decoded = performance.now(); requestAnimationFrame(() => { st.shown = performance.now(); }); },
-                      () => { st.superseded = true; });
+    // createImageBitmap decodes off the main thread and the canvas shows the bitmap at once
+    // (an <img> went through the page's image pipeline: 14.7 ms from bytes to decoded at 170x170).
+    const mine = ++nReq, full = fullSize();
+    createImageBitmap(blob).then((bm) => {
+      st.decoded = performance.now();
+      if (mine < lastDrawn) { st.superseded = true; bm.close(); return; }
+      lastDrawn = mine;
+      const c = $("view");
+      if (c.width !== bm.width || c.height !== bm.height) { c.width = bm.width; c.height = bm.height; }
+      c.getContext("2d").drawImage(bm, 0, 0);
+      bm.close();
+      layout(full);
+      c.dataset.shown = String(mine);
+      requestAnimationFrame(() => { st.shown = performance.now(); });
+    }, () => { st.superseded = true; });
     $("stats").textContent = `${h("Method")} ${preview ? "(moving)" : ""}\nframe   ${(performance.now() - t0).toFixed(1)} ms\n` +
       `ray cast ${h("Raycast-Ms")} ms\nshade   ${h("Shade-Ms")} ms\nencode  ${h("Encode-Ms")} ms\n` +
       `kernels/pixel ${h("Kernels-Per-Pixel")}\nframes  ${++nFrames}`;

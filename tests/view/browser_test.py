@@ -75,8 +75,8 @@ def tiny_model(smoe, d):
 STATE = """(() => { const v = document.getElementById("view"), s = document.getElementById("stats").textContent,
   g = document.getElementById("gt");
   const m = /frames\\s+(\\d+)/.exec(s), r = v.getBoundingClientRect();
-  return { frames: m ? Number(m[1]) : 0, moving: s.includes("(moving)"), complete: v.complete && v.naturalWidth > 0,
-           natural: [v.naturalWidth, v.naturalHeight], rect: [r.left, r.top, r.width, r.height],
+  return { frames: m ? Number(m[1]) : 0, moving: s.includes("(moving)"), complete: nReq > 0 && Number(v.dataset.shown || 0) === nReq,
+           natural: [v.width, v.height], rect: [r.left, r.top, r.width, r.height],
            groundTruth: g.offsetWidth > 0 && g.complete && g.naturalWidth > 0,
            eye: cam.eye, target: cam.target, up: cam.up,
            error: document.getElementById("err").textContent }; })()"""
@@ -110,6 +110,16 @@ def drag_and_refine(browser, before, line, out, n, steps=8):
     x0, y0 = round(x + line[0] * w), round(y + line[1] * h)
     x1, y1 = x0 + steps * round((line[2] - line[0]) * w / steps), y0 + steps * round((line[3] - line[1]) * h / steps)
     browser.drag(x0, y0, x1, y1, steps)
+    # A preview (a third of the resolution) is drawn at the full frame's size: the view keeps
+    # its size while it moves (checked when the preview is on screen now; it may move sideways:
+    # the ground truth beside a test camera's frame goes when the camera moves).
+    during = browser.evaluate(STATE)
+    if during["moving"] and during["complete"]:
+        check(during["natural"][0] < before["natural"][0], "a preview of %s while moving, the frame %s"
+              % (during["natural"], before["natural"]))
+        check(all(abs(during["rect"][i] - before["rect"][i]) <= 1 for i in (2, 3)),
+              "the preview is shown at %s, the frame at %s" % (during["rect"], before["rect"]))
+        print("browser test: drag %d: the preview of %s is shown at the frame's size" % (n, during["natural"]))
     refined = "(() => { const s = %s; return s.frames >= %d && s.complete && !s.moving && s; })()" % (
         STATE, before["frames"] + 2)
     after = browser.wait_for(refined, 60, "the refined frame after drag %d" % n)
