@@ -8,6 +8,8 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "smoe/capture/capture.h"
+#include "smoe/capture/rig.h"
 #include "smoe/core/error.h"
 
 namespace smoe::test {
@@ -68,6 +70,18 @@ std::string ErrorOf(const std::function<void()>& f) {
     return e.what();
   }
   return "(no error)";
+}
+
+Dataset CaptureInward(const Scene& scene, int count, double radius, int res, const std::string& dir, int spp) {
+  RigParams rig;
+  rig.type = RigType::Sphere;
+  rig.count = count;
+  rig.inward = true;
+  rig.radius = radius;
+  rig.width = rig.height_px = res;
+  CaptureParams cp;
+  cp.spp = spp;
+  return ReadDataset(CaptureViews(scene, MakeRig(rig, scene.Bounds()), cp, dir).root);
 }
 
 }  // namespace smoe::test

@@ -3,6 +3,9 @@
 #include <functional>
 #include <string>
 
+#include "smoe/io/dataset.h"
+#include "smoe/scene/scene.h"
+
 namespace smoe::test {
 
 /// ../shared/assets (SMOE_ASSETS_DIR) joined with rel.
@@ -17,5 +20,8 @@ std::string SmoeBinary();
 std::string ErrorOf(const std::function<void()>& f);
 /// Runs a shell command, returns its exit status; stdout+stderr go to `output` when given.
 int Run(const std::string& command, std::string* output = nullptr);
+/// The scene captured (smoe capture: images, depth, object IDs) by `count` inward cameras on a
+/// Fibonacci sphere of `radius` around its bounds, res x res pixels, spp samples, into dir.
+Dataset CaptureInward(const Scene& scene, int count, double radius, int res, const std::string& dir, int spp = 1);
 
 }  // namespace smoe::test

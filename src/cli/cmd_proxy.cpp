@@ -2,7 +2,9 @@
 // geometry with the scene's object paths (proxy.h). Prints faces before -> after per object.
 // smoe proxy --from-masks DATASET [--resolution N] [--faces F] --out PROXY.glb: the visual hull
 // of the data set's foreground masks (visual_hull.h).
-// Either followed by --refine DATASET: the proxy made photo-consistent with the data set's
+// smoe proxy --from-depth DATASET [--resolution N] [--trim T] [--faces F] --out PROXY.glb: the
+// data set's depth maps fused (depth_fusion.h). smoe proxy --from-box DATASET: the box every view sees.
+// Any of them followed by --refine DATASET: the proxy made photo-consistent with the data set's
 // training views (proxy_refine.h), reported per object against the input (and --original).
 #include <cctype>
 #include <filesystem>
@@ -17,6 +19,7 @@
 #include "smoe/core/fs.h"
 #include "smoe/core/progress.h"
 #include "smoe/io/dataset.h"
+#include "smoe/preprocess/depth_fusion.h"
 #include "smoe/preprocess/proxy.h"
 #include "smoe/preprocess/proxy_refine.h"
 #include "smoe/preprocess/visual_hull.h"
@@ -32,12 +35,14 @@ struct ProxyArgs {
   std::string scene;
   std::string out;
   ProxyParams params;
-  std::string fromMasks, fromBox;
+  std::string fromMasks, fromBox, fromDepth;
   VisualHullParams hull;
+  DepthFusionParams depth;
   std::string refine;
   ProxyRefineParams refineParams;
   std::string original;
   int64_t faces = 20000;
+  std::string objectName = "object";
   bool ratioGiven = false;
   DatasetOptions dataset;
 };
@@ -77,12 +82,36 @@ void RunHull(const ProxyArgs& args) {
   const Dataset ds = ReadDataset(args.fromMasks, DatasetFileChecks{true, false, true, true}, args.dataset);
   VisualHullParams hp = args.hull;
   hp.faces = args.faces;
+  hp.objectName = args.objectName;
   const VisualHullResult r = VisualHullFromMasks(ds, hp);
   const Bounds3f& b = r.box;
   fmt::print("proxy: visual hull of the masks of {} {} views of {}: {} voxels of {:.4g} kept in the box ({:.3g}, {:.3g}, "
              "{:.3g}) - ({:.3g}, {:.3g}, {:.3g}), {} faces\n",
              r.views, args.hull.split, args.fromMasks, r.keptVoxels, r.voxel, b.min.x(), b.min.y(), b.min.z(), b.max.x(),
              b.max.y(), b.max.z(), r.scene.TriangleCount());
+  SaveGltf(args.refine.empty() ? r.scene : Refine(args, r.scene), args.out);
+  fmt::print("wrote {}\n", args.out);
+}
+
+void RunDepth(const ProxyArgs& args) {
+  DepthFusionParams dp = args.depth;
+  dp.resolution = args.hull.resolution;
+  dp.faces = args.faces;
+  dp.split = args.hull.split;
+  dp.objectName = args.objectName;
+  dp.Validate();
+  args.dataset.Validate();
+  const Dataset ds = ReadDataset(args.fromDepth, DatasetFileChecks{true, true, true, true}, args.dataset);
+  const DepthFusionResult r = FuseDepthMaps(ds, dp);
+  fmt::print("proxy: the depth maps of {} {} views of {} fused ({} depth, {} voxels along each object's longest side), {} "
+             "faces\n",
+             r.views, dp.split, args.fromDepth, r.planar ? "planar" : "euclidean", dp.resolution, r.scene.TriangleCount());
+  for (size_t i = 0; i < r.objects.size(); ++i) {
+    const DepthFusionObject& o = r.objects[i];
+    fmt::print("  object {:3d}  {:>7d} faces from {} depth pixels, box ({:.3g}, {:.3g}, {:.3g}) - ({:.3g}, {:.3g}, {:.3g})  {}\n",
+               i, o.faces, o.pixels, o.box.min.x(), o.box.min.y(), o.box.min.z(), o.box.max.x(), o.box.max.y(),
+               o.box.max.z(), o.path);
+  }
   SaveGltf(args.refine.empty() ? r.scene : Refine(args, r.scene), args.out);
   fmt::print("wrote {}\n", args.out);
 }
@@ -98,9 +127,11 @@ void RunProxy(const ProxyArgs& args) {
   const std::string outExt = LowerExtension(args.out);
   if (outExt != ".glb" && outExt != ".gltf")
     throw Error("smoe proxy: --out '{}' must end in .glb (binary) or .gltf", args.out);
-  if (int(!args.scene.empty()) + int(!args.fromMasks.empty()) + int(!args.fromBox.empty()) > 1)
-    throw Error("smoe proxy: give one of a SCENE, --from-masks DATASET and --from-box DATASET, not both");
+  if (int(!args.scene.empty()) + int(!args.fromMasks.empty()) + int(!args.fromBox.empty()) +
+          int(!args.fromDepth.empty()) > 1)
+    throw Error("smoe proxy: give only one of a SCENE, --from-masks, --from-box and --from-depth");
   if (!args.fromMasks.empty()) return RunHull(args);
+  if (!args.fromDepth.empty()) return RunDepth(args);
   if (!args.fromBox.empty()) {
     args.dataset.Validate();
     const Dataset ds = ReadDataset(args.fromBox, false, args.dataset);
@@ -114,7 +145,9 @@ void RunProxy(const ProxyArgs& args) {
     return;
   }
   if (args.scene.empty())
-    throw Error("smoe proxy: give a SCENE (glTF, mesh or built-in name), --from-masks DATASET or --from-box DATASET");
+    throw Error(
+        "smoe proxy: give a SCENE (glTF, mesh or built-in name), --from-masks DATASET, --from-box DATASET or --from-depth "
+        "DATASET");
   // SCENE is a glTF file or a built-in scene name (smoe scene list), as in `smoe capture`.
   if (fs::is_regular_file(args.scene)) {
     const std::string inExt = LowerExtension(args.scene);
@@ -162,13 +195,22 @@ void AddProxyCommand(CLI::App& app) {
                   "instead of a SCENE: the visual hull of this data set's foreground masks (masks, object IDs or alpha)");
   cmd->add_option("--from-box", args->fromBox,
                   "instead of a SCENE: the box around the region every view of this data set sees (shape it with --refine)");
-  cmd->add_option("--resolution", args->hull.resolution, "--from-masks: voxels along the longest side of the carved box")
+  cmd->add_option("--from-depth", args->fromDepth,
+                  "instead of a SCENE: this data set's depth maps fused into a surface (one object per object ID, or one)");
+  cmd->add_option("--resolution", args->hull.resolution,
+                  "--from-masks, --from-depth: voxels along the longest side of the carved box or of each fused object")
+      ->capture_default_str();
+  cmd->add_option("--name", args->objectName,
+                  "--from-masks, --from-depth (without object IDs): the object's name (path) in the proxy")
+      ->capture_default_str();
+  cmd->add_option("--trim", args->depth.trim,
+                  "--from-depth: share of the depth points left out at either end of every axis of an object's box")
       ->capture_default_str();
   cmd->add_option("--tolerance", args->hull.tolerance,
                   "--from-masks: share of the views seeing a voxel that may call it background")
       ->capture_default_str();
   cmd->add_option("--faces", args->faces,
-                  "--from-masks, --refine: face budget of the hull or refined proxy (0 = no decimation)")
+                  "--from-masks, --from-depth, --refine: face budget of the hull, fused or refined proxy (0 = no decimation)")
       ->capture_default_str();
   cmd->add_option("--refine", args->refine,
                   "make the proxy (SCENE as it is, or the hull) agree with this data set's training views: depth "
@@ -189,7 +231,8 @@ void AddProxyCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--original", args->original,
                   "--refine: also report each object's Hausdorff distance to this scene (glTF or built-in name)");
-  cmd->add_option("--split", args->hull.split, "--from-masks, --from-box, --refine: the frames whose masks carve, whose cameras bound the box, or whose views are matched")
+  cmd->add_option("--split", args->hull.split, "--from-masks, --from-box, --from-depth, --refine: the frames whose masks carve, whose cameras bound the box, "
+                  "whose depth maps are fused, or whose views are matched")
       ->check(CLI::IsMember({"train", "val", "test", "all"}))
       ->capture_default_str();
   AddDatasetOptions(cmd, args->dataset);

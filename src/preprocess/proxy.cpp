@@ -98,6 +98,13 @@ ObjectProxy ProxyObject(const Object& object, const std::string& label, const Pr
 
 }  // namespace
 
+Scene ProxyWithFaces(const Scene& scene, int64_t faces) {
+  const size_t total = scene.TriangleCount();
+  ProxyParams pp;
+  pp.ratio = faces > 0 && size_t(faces) < total ? double(faces) / double(total) : 1.0;
+  return MakeProxy(scene, pp);
+}
+
 Scene MakeProxy(const Scene& scene, const ProxyParams& params) {
   params.Validate();
   std::vector<std::string> labels(scene.objects.size());

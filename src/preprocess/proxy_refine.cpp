@@ -16,18 +16,16 @@
 #include "smoe/preprocess/proxy.h"
 #include "smoe/preprocess/surface_nets.h"
 #include "smoe/scene/raycast.h"
+#include "tsdf.h"
 
 namespace smoe {
 namespace {
 
-struct View {
-  Camera cam;
-  int w = 0, h = 0;
+// FusionView's t: fused distance (0: none), refined, else t0; object: the proxy object the ray
+// hits (-1: none); weight: the fusion weight of t.
+struct View : preprocess_detail::FusionView {
   std::vector<float> luma;       // w * h, Rec. 709 luma of the display sRGB colour
   std::vector<float> t0;         // proxy distance along the pixel's unit ray (0: the ray misses)
-  std::vector<int32_t> object;   // proxy object the ray hits (-1: none)
-  std::vector<float> t;          // fused distance (0: none): refined, else t0
-  std::vector<float> weight;     // fusion weight of t
   std::vector<int> neighbours;   // indices into the view list
   Vec3d focus = Vec3d::Zero();   // the mean of its proxy points
 };
@@ -236,80 +234,6 @@ FusionGrid MakeFusionGrid(const Bounds3f& bounds, double band, const ProxyRefine
   return f;
 }
 
-// Step 2 for one object: the fused surface (empty when no pixel sees the object).
-TriangleMesh FuseObject(const std::vector<View>& views, int object, const FusionGrid& fg, Progress& progress) {
-  const VoxelGrid& g = fg.g;
-  const double trunc = fg.trunc;
-  // The voxels near a measured point: marked, then dilated by the truncation.
-  std::vector<uint8_t> near(g.Size(), 0);
-  for (const View& v : views) {
-    const Vec3d c = v.cam.Center();
-    const Mat3d rot = v.cam.worldFromCamera.topLeftCorner<3, 3>();
-    for (size_t i = 0; i < v.t.size(); ++i) {
-      if (v.object[i] != object || v.t[i] <= 0) continue;
-      // The direction of this object's pixels alone: over all objects, one per pixel.
-      const auto d = CameraDirection(v.cam, Vec2d(double(i % size_t(v.w)) + 0.5, double(i / size_t(v.w)) + 0.5));
-      if (!d) continue;
-      const Vec3d q = (c + double(v.t[i]) * (rot * *d) - g.origin) / g.voxel;
-      const int x = int(std::lround(q.x())), y = int(std::lround(q.y())), z = int(std::lround(q.z()));
-      if (x >= 0 && y >= 0 && z >= 0 && x < g.nx && y < g.ny && z < g.nz) near[g.Index(x, y, z)] = 1;
-    }
-  }
-  const int r = int(std::ceil(trunc / g.voxel)) + 1;
-  for (int axis = 0; axis < 3; ++axis) {
-    std::vector<uint8_t> d(near.size(), 0);
-    const int len[3] = {g.nx, g.ny, g.nz};
-    for (int k = 0; k < g.nz; ++k)
-      for (int j = 0; j < g.ny; ++j)
-        for (int i = 0; i < g.nx; ++i) {
-          if (!near[g.Index(i, j, k)]) continue;
-          int q[3] = {i, j, k};
-          const int centre = q[axis];
-          for (int s = std::max(0, centre - r); s <= std::min(len[axis] - 1, centre + r); ++s) {
-            q[axis] = s;
-            d[g.Index(q[0], q[1], q[2])] = 1;
-          }
-        }
-    near.swap(d);
-  }
-  // Truncated signed distance, positive in front of the measured surface (Curless and Levoy
-  // 1996: d = measured - voxel distance along the view's ray, capped at trunc, ignored behind
-  // -trunc), averaged with the pixels' weights.
-  std::vector<float> f(g.Size(), 0.f);
-  std::vector<uint8_t> known(g.Size(), 0);
-  ParallelFor(g.nz, 1, [&](int64_t k0, int64_t k1) {
-    for (int64_t k = k0; k < k1; ++k) {
-      for (int j = 0; j < g.ny; ++j)
-        for (int i = 0; i < g.nx; ++i) {
-          const size_t idx = g.Index(i, j, int(k));
-          if (!near[idx]) continue;
-          const Vec3d x = g.Centre(i, j, int(k));
-          double sum = 0, wsum = 0;
-          for (const View& v : views) {
-            const auto px = Project(v.cam, x);
-            if (!px || !(px->x() >= 0 && px->y() >= 0 && px->x() < v.w && px->y() < v.h)) continue;
-            const size_t q = size_t(int(px->y())) * size_t(v.w) + size_t(int(px->x()));
-            if (v.object[q] != object || v.t[q] <= 0) continue;
-            const double sdf = double(v.t[q]) - (x - v.cam.Center()).norm();
-            if (sdf < -trunc) continue;
-            sum += v.weight[q] * std::min(1.0, sdf / trunc);
-            wsum += v.weight[q];
-          }
-          if (wsum > 0) f[idx] = float(-sum / wsum), known[idx] = 1;
-        }
-      progress.Add();
-    }
-  });
-  // A 3x3x3 binomial filter over the known voxels (normalised convolution: the filtered field
-  // divided by the filtered mask), so that depth noise does not roughen the surface.
-  std::vector<float> m(g.Size());
-  for (size_t i = 0; i < m.size(); ++i) m[i] = known[i], f[i] *= known[i];
-  BinomialFilter(f, g);
-  BinomialFilter(m, g);
-  for (size_t i = 0; i < f.size(); ++i) f[i] = known[i] && m[i] > 0 ? f[i] / m[i] : 0.f;
-  return SurfaceNets(f, g, 0.f, &known);
-}
-
 }  // namespace
 
 void ProxyRefineParams::Validate() const {
@@ -397,16 +321,18 @@ ProxyRefineResult RefineProxy(const Scene& coarse, const Dataset& ds, const Prox
   Scene fused;
   fused.materials = coarse.materials;
   fused.textures = coarse.textures;
-  size_t totalFaces = 0;
   {
     int64_t slices = 0;
     for (size_t o = 0; o < coarse.objects.size(); ++o)
       if (res.objects[o].pixels > 0) slices += MakeFusionGrid(MeshBounds(coarse.objects[o].mesh), res.band, p).g.nz;
     Progress progress("proxy: fusion", slices);
+    std::vector<const preprocess_detail::FusionView*> fviews;
+    for (const View& v : views) fviews.push_back(&v);
     for (size_t o = 0; o < coarse.objects.size(); ++o) {
       Object obj = coarse.objects[o];
       if (res.objects[o].pixels > 0) {
-        TriangleMesh m = FuseObject(views, int(o), MakeFusionGrid(MeshBounds(obj.mesh), res.band, p), progress);
+        const FusionGrid fg = MakeFusionGrid(MeshBounds(obj.mesh), res.band, p);
+        TriangleMesh m = preprocess_detail::FuseTsdf(fviews, int(o), fg.g, fg.trunc, progress);
         if (m.TriangleCount() > 0) {
           const int material = obj.mesh.triangleMaterial.empty() ? -1 : obj.mesh.triangleMaterial[0];
           m.triangleMaterial.assign(m.TriangleCount(), material);
@@ -417,14 +343,11 @@ ProxyRefineResult RefineProxy(const Scene& coarse, const Dataset& ds, const Prox
       } else {
         Warn("object '{}': no training pixel sees it; its coarse mesh is kept", obj.path);
       }
-      totalFaces += obj.mesh.TriangleCount();
       fused.objects.push_back(std::move(obj));
     }
   }
   // Step 3: welded and decimated like any proxy.
-  ProxyParams pp;
-  pp.ratio = p.faces > 0 && size_t(p.faces) < totalFaces ? double(p.faces) / double(totalFaces) : 1.0;
-  res.scene = MakeProxy(fused, pp);
+  res.scene = ProxyWithFaces(fused, p.faces);
   for (size_t o = 0; o < res.objects.size(); ++o) res.objects[o].faces = res.scene.objects[o].mesh.TriangleCount();
   return res;
 }

@@ -210,10 +210,7 @@ VisualHullResult VisualHullFromMasks(const Dataset& ds, const VisualHullParams& 
   Scene hull;
   hull.objects.push_back(std::move(o));
   // Step 4: decimated like any proxy (welding, normals).
-  ProxyParams pp;
-  const size_t faces = hull.objects[0].mesh.TriangleCount();
-  pp.ratio = p.faces > 0 && size_t(p.faces) < faces ? double(p.faces) / double(faces) : 1.0;
-  res.scene = MakeProxy(hull, pp);
+  res.scene = ProxyWithFaces(hull, p.faces);
   res.box = kept;
   res.voxel = g.voxel;
   res.views = int(views.size());

@@ -160,9 +160,28 @@ TEST(ProxyCli, VisualHullFromTheMasksOfACapture) {
   const Vec3f c = scene.Center();
   EXPECT_TRUE((b.min.array() < c.array()).all() && (b.max.array() > c.array()).all()) << b.min.transpose() << " / "
                                                                                        << b.max.transpose();
-  // A SCENE and --from-masks together, and neither, are refused.
+  // --from-depth: the capture's depth maps fused, an object per object ID with the scene's names.
+  ASSERT_EQ(test::Run(test::SmoeBinary() + " proxy --from-depth " + dir + "/set --resolution 48 --faces 1000 --out " + dir +
+                          "/depth.glb",
+                      &log),
+            0)
+      << log;
+  EXPECT_TRUE(Contains(log, "the depth maps of 16 train views")) << log;
+  const Scene fused = LoadGltf(dir + "/depth.glb");
+  const Scene tiny = LoadGltf(dir + "/tiny.glb");
+  EXPECT_EQ(fused.ObjectNames(), tiny.ObjectNames());
+  EXPECT_LE(fused.TriangleCount(), 1100u);
+  const Bounds3f fb = fused.Bounds();
+  EXPECT_TRUE(((fb.min.array() >= scene.min.array() - pad) && (fb.max.array() <= scene.max.array() + pad)).all())
+      << fb.min.transpose() << " / " << fb.max.transpose();
+  // Two sources together, and none, are refused.
   EXPECT_NE(test::Run(test::SmoeBinary() + " proxy tiny --from-masks " + dir + "/set --out " + dir + "/x.glb", &log), 0);
-  EXPECT_TRUE(Contains(log, "not both")) << log;
+  EXPECT_TRUE(Contains(log, "only one of")) << log;
+  EXPECT_NE(test::Run(test::SmoeBinary() + " proxy --from-depth " + dir + "/set --from-box " + dir + "/set --out " + dir +
+                          "/x.glb",
+                      &log),
+            0);
+  EXPECT_TRUE(Contains(log, "only one of")) << log;
   EXPECT_NE(test::Run(test::SmoeBinary() + " proxy --out " + dir + "/x.glb", &log), 0);
   EXPECT_TRUE(Contains(log, "--from-masks DATASET")) << log;
   EXPECT_FALSE(std::filesystem::exists(dir + "/x.glb"));

@@ -49,15 +49,7 @@ Dataset SphereSet(bool textured, const std::string& dir) {
   o.mesh = MakeUvSphere(kRadius, 48, 24);
   SetMaterial(o.mesh, 0);
   s.objects = {o};
-  RigParams rig;
-  rig.type = RigType::Sphere;
-  rig.count = 48;
-  rig.inward = true;
-  rig.radius = 1.6;
-  rig.width = rig.height_px = 96;
-  CaptureParams cp;
-  cp.spp = 4;
-  return ReadDataset(CaptureViews(s, MakeRig(rig, s.Bounds()), cp, dir).root);
+  return test::CaptureInward(s, 48, 1.6, 96, dir, 4);
 }
 
 Scene Coarse(float radius) {

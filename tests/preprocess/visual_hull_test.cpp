@@ -32,15 +32,7 @@ const Dataset& SphereSet() {
     TransformMesh(o.mesh, TranslationMatrix(kCentre.cast<double>()));
     SetMaterial(o.mesh, 0);
     s.objects = {o};
-    RigParams rig;
-    rig.type = RigType::Sphere;
-    rig.count = 24;
-    rig.inward = true;
-    rig.radius = 2.0;
-    rig.width = rig.height_px = 64;
-    CaptureParams cp;
-    cp.spp = 1;
-    return ReadDataset(CaptureViews(s, MakeRig(rig, s.Bounds()), cp, test::TempDir() + "/sphere").root);
+    return test::CaptureInward(s, 24, 2.0, 64, test::TempDir() + "/sphere");
   }();
   return d;
 }

@@ -40,6 +40,11 @@ size_t ProxyTargetFaces(size_t nFaces, double ratio);
 /// naming the object for malformed meshes (indices out of range, NaN, array sizes).
 Scene MakeProxy(const Scene& scene, const ProxyParams& params);
 
+/// MakeProxy with the ratio that leaves about `faces` faces in all (shared among the objects by
+/// their faces; 0 or a budget above the scene's: welded only). The proxy tools that build
+/// meshes in a grid (visual hull, depth fusion, refinement) end with it.
+Scene ProxyWithFaces(const Scene& scene, int64_t faces);
+
 /// Symmetric Hausdorff distance between two meshes: the larger of both directed distances,
 /// each the maximum over all vertices and samplesPerMesh area-uniform seeded samples of one
 /// mesh of the exact distance to the other mesh's triangles (a lower bound of the true
