@@ -5,8 +5,9 @@
 # pointer moves of STEP pixels sideways spaced INTERVAL ms (a user's 60 Hz mouse: 16 ms), the
 # direction alternating from drag to drag. The page's own timestamps (window.smoeStats,
 # src/view/page.cpp; performance.now()) give, for every camera change, the time until the first
-# frame whose request carries that camera is shown: img.decode() resolved and the next animation
-# frame began (the one that paints it). Reported, pooled over all drags:
+# frame whose request carries that camera is shown: createImageBitmap() resolved, the canvas
+# drawn, and the next animation frame began (the one that paints it). Reported, pooled over all
+# drags:
 #   preview  input -> first frame showing it, at the preview resolution the page asks for while
 #            moving (a third of the chosen one), p50 / p95 / p99, from the input event's timeStamp
 #            (when the browser received it; Chromium delivers pointer moves aligned to animation
