@@ -203,6 +203,9 @@ void AddProxyCommand(CLI::App& app) {
   cmd->add_option("--name", args->objectName,
                   "--from-masks, --from-depth (without object IDs): the object's name (path) in the proxy")
       ->capture_default_str();
+  cmd->add_option("--truncation", args->depth.truncation,
+                  "--from-depth: truncation distance of the signed distance field (voxels)")
+      ->capture_default_str();
   cmd->add_option("--trim", args->depth.trim,
                   "--from-depth: share of the depth points left out at either end of every axis of an object's box")
       ->capture_default_str();

@@ -18,6 +18,7 @@ namespace smoe {
 
 void DepthFusionParams::Validate() const {
   if (resolution < 32 || resolution > 1024) throw Error("--resolution {} must be in [32, 1024] voxels", resolution);
+  if (!(truncation >= 1 && truncation <= 16)) throw Error("--truncation {} must be in [1, 16] voxels", truncation);
   if (!(trim >= 0 && trim < 0.2)) throw Error("--trim {} must be in [0, 0.2)", trim);
   if (faces < 0 || (faces > 0 && faces < int64_t(kProxyMinFaces)))
     throw Error("--faces {} must be 0 (no decimation) or at least {}", faces, kProxyMinFaces);
@@ -112,7 +113,7 @@ DepthFusionResult FuseDepthMaps(const Dataset& ds, const DepthFusionParams& p) {
   std::vector<const FusionView*> fviews;
   for (const FusionView& v : views) fviews.push_back(&v);
   const auto gridOf = [&](const Bounds3f& box, double& trunc) {
-    trunc = 4 * GridOver(box, p.resolution).voxel;
+    trunc = p.truncation * GridOver(box, p.resolution).voxel;
     Bounds3f padded = box;
     padded.min.array() -= float(2 * trunc);
     padded.max.array() += float(2 * trunc);

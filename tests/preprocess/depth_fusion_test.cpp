@@ -94,6 +94,9 @@ TEST(DepthFusion, BadInputIsRefused) {
   p.trim = 0.5;
   EXPECT_NE(error(ds, p).find("--trim 0.5"), std::string::npos);
   p = DepthFusionParams();
+  p.truncation = 0.5;
+  EXPECT_NE(error(ds, p).find("--truncation 0.5"), std::string::npos);
+  p = DepthFusionParams();
   p.faces = 3;
   EXPECT_NE(error(ds, p).find("--faces 3"), std::string::npos);
   p = DepthFusionParams();

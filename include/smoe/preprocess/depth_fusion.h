@@ -10,7 +10,9 @@
 ///    data-set object that has pixels (its name kept); without, one object `objectName`.
 /// 2. Per object, the grid: the box of its points without the `trim` share at either end of
 ///    every axis (a few stray depths do not blow it up), `resolution` voxels along its longest
-///    side, padded by twice the truncation distance (4 voxels).
+///    side, padded by twice the truncation distance (`truncation` voxels: on mixer_cycles at 256
+///    voxels ULR's foreground PSNR was 19.56 / 22.91 / 24.87 / 24.99 / 25.03 dB at 1.5 / 3 / 4 /
+///    6 / 8 voxels; below 4 the band of known voxels is too thin and the surface has holes).
 /// 3. Fusion (weight 1 per pixel) and surface nets as in the proxy's refinement
 ///    (proxy_refine.h, step 2): the surface ends where no view measured the field.
 /// 4. Decimated to `faces` faces in all, shared among the objects by their fused faces.
@@ -26,6 +28,7 @@ namespace smoe {
 
 struct DepthFusionParams {
   int resolution = 160;          ///< Voxels along each object's longest side (32..1024).
+  double truncation = 6;         ///< Truncation distance of the signed distance field, voxels [1, 16].
   double trim = 0.001;           ///< Share of the points left out at either end of every axis of the box, [0, 0.2).
   int64_t faces = 20000;         ///< Face budget of the fused proxy (0: no decimation).
   std::string split = "train";   ///< Frames whose depth maps are fused.
