@@ -55,6 +55,10 @@ void AddFitCommand(CLI::App& app) {
   cmd->add_option("--refine", p.refine, "epochs of gradient refinement (Adam on the colour error) after EM (0 = off)")
       ->capture_default_str();
   cmd->add_option("--refine-rate", p.refineRate, "refinement step, relative to each parameter's scale")->capture_default_str();
+  cmd->add_option("--refine-end-rate", p.refineEndRate, "last refinement step as a fraction of --refine-rate (cosine decay; 1 = constant)")
+      ->capture_default_str();
+  cmd->add_option("--refine-residual", p.refineResidual, "epochs of refinement of the residual layer after the base layer's (0 = off; only with --refine > 0)")
+      ->capture_default_str();
   cmd->add_option("--refine-samples", p.refineSamples, "training samples the refinement uses")->capture_default_str();
   cmd->add_option("--residual-share", p.residualShare,
                   "part of --kernels for the residual layer (reflected directions; 0 = base layer only)")

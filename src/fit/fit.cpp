@@ -367,13 +367,16 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
   // layer is held fixed and its contribution added (the model's colour is refined). Returns the
   // training MSE per epoch.
   using Layer = std::vector<Kernel> ObjectFit::*;
-  const auto refineBase = [&](int epochs, double* initialMse, Layer baseK, Layer resid) {
-    src.UseBaseSpace();
+  // residualSpace: the residual layer itself is refined, on the residual-space samples of the
+  // source as it stands (the base layer is then already in their colours).
+  const auto refineLayer = [&](int epochs, double* initialMse, Layer baseK, Layer resid, bool residualSpace) {
+    if (!residualSpace) src.UseBaseSpace();
     const double rfrac = std::min(1.0, static_cast<double>(p.refineSamples) /
                                            static_cast<double>(std::max<int64_t>(1, nonRepeat)));
     RefineParams rp;
     rp.epochs = epochs;
     rp.learningRate = p.refineRate;
+    rp.endRate = p.refineEndRate;
     rp.seed = p.seed;
     if (p.timeLimit > 0) rp.timeUp = [&] { return elapsed() >= p.timeLimit; };
     std::vector<double> epochMse;
@@ -383,7 +386,8 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
       if (!(o.*baseK).empty())
         for (size_t i = 0; i < o.blocks.size(); ++i)
           total += static_cast<int64_t>(std::ceil(rfrac * static_cast<double>(o.trainCount[i])));
-    Progress progress(fmt::format("refine {} epochs", epochs), total * epochs);
+    Progress progress(fmt::format("refine {}{} epochs", residualSpace ? "residual layer, " : "", epochs),
+                      total * epochs);
     rp.progress = &progress;
     for (ObjectFit& o : objs) {
       if ((o.*baseK).empty()) continue;
@@ -411,7 +415,7 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
   };
   if (p.refine > 0 && !residual) {
     result.refinePsnrBefore = result.log.empty() ? result.initialPsnr : result.log.back().validationPsnr;
-    result.refineEpochMse = refineBase(p.refine, &result.refineInitialMse, &ObjectFit::kernels, nullptr);
+    result.refineEpochMse = refineLayer(p.refine, &result.refineInitialMse, &ObjectFit::kernels, nullptr, false);
     const auto [vp, sp] = psnr(false);
     result.refinePsnrAfter = byViews ? vp : sp;
   }
@@ -485,10 +489,13 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
       // sphere of Fit.ResidualLayerCarriesAHighlightToHeldOutViews, held-out views 0.8 dB below EM
       // alone, 2.2 dB below refining here).
       result.refinePsnrBefore = result.psnr;
-      result.refineEpochMse = refineBase(p.refine, &result.refineInitialMse, &ObjectFit::base, &ObjectFit::kernels);
+      result.refineEpochMse =
+          refineLayer(p.refine, &result.refineInitialMse, &ObjectFit::base, &ObjectFit::kernels, false);
       prepareBase();
       residualValidation(preparedBase);
       src.UseResidualSpace(preparedBase, origin);
+      if (p.refineResidual > 0)
+        result.refineResidualEpochMse = refineLayer(p.refineResidual, nullptr, &ObjectFit::kernels, nullptr, true);
       const auto [vp, sp] = psnr(true);
       result.refinePsnrAfter = result.psnr = byViews ? vp : sp;
     }
@@ -518,8 +525,8 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
       // EM iterations would pull a refined base layer back toward the likelihood optimum (on
       // ethiopian_head they undid 1.16 of the 1.22 dB refinement gained); it is refined further instead.
       result.finalRefineEpochs = FinalRefineEpochs(p.refine);
-      result.finalRefineEpochMse = refineBase(result.finalRefineEpochs, nullptr, &ObjectFit::kernels,
-                                              residual ? &ObjectFit::base : nullptr);
+      result.finalRefineEpochMse = refineLayer(result.finalRefineEpochs, nullptr, &ObjectFit::kernels,
+                                               residual ? &ObjectFit::base : nullptr, false);
     } else {
       baseIters += runLayer(0, baseOffset + baseIters, 0.0, p.finalIters);
     }
@@ -529,8 +536,13 @@ FitResult FitSamples(const std::string& folder, const FitParams& p,
       residualValidation(preparedBase);
       src.UseResidualSpace(preparedBase, origin);
       setFloors(p.residualPosFloor, p.residualDirFloor);
-      for (ObjectFit& o : objs) InitStats(o);
-      residualIters += runLayer(1, residualOffset + residualIters, 0.0, p.finalIters);
+      if (p.refine > 0 && p.refineResidual > 0) {
+        // A refined residual layer is refined further, for the reason the base layer is.
+        refineLayer(FinalRefineEpochs(p.refineResidual), nullptr, &ObjectFit::kernels, nullptr, true);
+      } else {
+        for (ObjectFit& o : objs) InitStats(o);
+        residualIters += runLayer(1, residualOffset + residualIters, 0.0, p.finalIters);
+      }
     }
     result.finalIters = p.finalIters;
   }

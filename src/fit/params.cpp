@@ -32,6 +32,9 @@ void FitParams::Validate() const {
   if (memory < 0) throw Error("--memory {} must be >= 0", memory);
   if (refine < 0) throw Error("--refine {} must be >= 0 epochs", refine);
   if (!(refineRate > 0 && refineRate < 1)) throw Error("--refine-rate {} must be in (0, 1)", refineRate);
+  if (refineResidual < 0) throw Error("--refine-residual {} must be >= 0", refineResidual);
+  if (!(refineEndRate > 0 && refineEndRate <= 1))
+    throw Error("--refine-end-rate {} must be in (0, 1]", refineEndRate);
   if (refineSamples < 1) throw Error("--refine-samples {} must be >= 1", refineSamples);
   if (!(residualShare >= 0 && residualShare < 1)) throw Error("--residual-share {} must be in [0, 1)", residualShare);
   if (!(residualPosFloor > 0 && residualDirFloor > 0) || !std::isfinite(residualPosFloor + residualDirFloor))
@@ -67,7 +70,9 @@ nlohmann::json FitParams::ToJson() const {
           {"resumed", !resume.empty()},
           {"refine", refine},
           {"refine_rate", refineRate},
+          {"refine_end_rate", refineEndRate},
           {"refine_samples", refineSamples},
+          {"refine_residual", refineResidual},
           {"residual_share", residualShare},
           {"residual_pos_floor", residualPosFloor},
           {"residual_dir_floor", residualDirFloor},
@@ -148,7 +153,8 @@ nlohmann::json FitLogJson(const FitResult& r, const FitParams& p) {
                       {"initial_training_mse", r.refineInitialMse},
                       {"epoch_training_mse", r.refineEpochMse},
                       {"final_epochs", r.finalRefineEpochs},
-                      {"final_epoch_training_mse", r.finalRefineEpochMse}}}};
+                      {"final_epoch_training_mse", r.finalRefineEpochMse},
+                      {"residual_epoch_training_mse", r.refineResidualEpochMse}}}};
 }
 
 }  // namespace smoe

@@ -71,9 +71,16 @@ struct Local {
 void RefineParams::Validate() const {
   if (epochs < 0) throw Error("refine: epochs {} must be >= 0", epochs);
   if (!(learningRate > 0 && learningRate < 1)) throw Error("refine: learning rate {} must be in (0, 1)", learningRate);
+  if (!(endRate > 0 && endRate <= 1)) throw Error("refine: end rate {} must be in (0, 1]", endRate);
   if (batch < 1) throw Error("refine: batch {} must be >= 1 sample", batch);
   if (!(truncation > 0 && std::isfinite(truncation)))
     throw Error("refine: truncation {} must be a positive number of standard deviations", truncation);
+}
+
+double RefineRate(const RefineParams& p, double phase) {
+  // Loshchilov & Hutter 2017 (SGDR), eq. 5 with one cycle over the planned minibatches.
+  const double c = 0.5 * (1 + std::cos(3.14159265358979323846 * std::clamp(phase, 0.0, 1.0)));
+  return p.learningRate * (p.endRate + (1 - p.endRate) * c);
 }
 
 RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>& y, const RefineParams& p,
@@ -250,6 +257,9 @@ RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>
   res.initialMse = pass(0, n, nullptr, false) / (3.0 * static_cast<double>(n));
   std::vector<double> grad(static_cast<size_t>(K) * kParams);
   bool stopped = false;
+  const int64_t batchesPerEpoch = (n + p.batch - 1) / p.batch;
+  const double totalBatches = static_cast<double>(batchesPerEpoch) * p.epochs;
+  int64_t batchIndex = 0;
   for (int ep = 0; ep < p.epochs && !stopped; ++ep) {
     ThrowIfInterrupted();
     for (int64_t s0 = 0; s0 < n; s0 += p.batch) {
@@ -261,6 +271,7 @@ RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>
       pass(s0, s1, &grad, true);
       if (p.progress) p.progress->Add(s1 - s0);
       const double inv = 1.0 / static_cast<double>(s1 - s0);
+      const double rate = RefineRate(p, static_cast<double>(batchIndex++) / std::max(1.0, totalBatches - 1));
       // Sparse Adam: only kernels that saw samples in this batch step, with their own step count
       // in the bias correction (Kingma & Ba 2015, Alg. 1, per parameter block).
       ParallelFor(K, 256, [&](int64_t k0, int64_t k1) {
@@ -273,7 +284,7 @@ RefineResult RefineObject(std::vector<Kernel>& kernels, const std::vector<float>
             const double gj = grad[i] * inv;
             m1[i] = beta1 * m1[i] + (1 - beta1) * gj;
             m2[i] = beta2 * m2[i] + (1 - beta2) * gj * gj;
-            At(th[k], j) -= p.learningRate * loc[k].scale[j] * (m1[i] / c1) / (std::sqrt(m2[i] / c2) + eps);
+            At(th[k], j) -= rate * loc[k].scale[j] * (m1[i] / c1) / (std::sqrt(m2[i] / c2) + eps);
           }
           // Keep P a valid inverse Cholesky factor: positive diagonal.
           for (int r = 0; r < 6; ++r) {

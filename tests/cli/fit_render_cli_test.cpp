@@ -52,11 +52,15 @@ TEST(FitRenderCli, FitWritesModelLogAndSummaryLast) {
       last, m, std::regex(R"(fit: (\d+) kernels, validation PSNR ([0-9.]+) dB \(held-out views\), [0-9.]+ s)")))
       << last;
   EXPECT_LE(std::stoi(m[1]), 96);
-  // Both layers ran, then the final iterations with the held-out views trained on.
+  // Both layers ran, then the final step with the held-out views trained on: by default both
+  // layers are refined there (refinement epochs, no EM iteration in the log).
   EXPECT_EQ(log["validation_by"], "views");
   EXPECT_GT(log["residual_kernels"].get<int>(), 0);
   const auto& its = log["iterations"];
-  ASSERT_TRUE(its.back()["trained_on_held_out_views"].get<bool>());
+  EXPECT_FALSE(its.back()["trained_on_held_out_views"].get<bool>());
+  EXPECT_GT(log["refine"]["final_epochs"].get<int>(), 0);
+  EXPECT_EQ(log["refine"]["residual_epoch_training_mse"].size(), size_t(log["params"]["refine_residual"].get<int>()));
+  EXPECT_GT(log["params"]["refine_residual"].get<int>(), 0);
   // The summary reports the last validation PSNR of held-out views not yet trained on: after the
   // refinement (on by default), which follows the residual layer's last iteration before the
   // final ones and starts from that iteration's PSNR.
@@ -78,7 +82,8 @@ TEST(FitRenderCli, FitWritesModelLogAndSummaryLast) {
   // the same samples in each block, up to ties, in another order before the shuffle); 16.43 dB
   // since 2026-12-24, when validation moved from held-out samples to a held-out view (a harder
   // test: a view the model never saw) and the model got its residual layer; 16.62 dB since
-  // 2026-12-25, with refinement on by default.
+  // 2026-12-25, with refinement on by default; 16.55 dB with the cosine-decayed rate and the
+  // residual layer refined too (the same day).
   EXPECT_NEAR(std::stod(m[2]), 16.43, 0.5) << last;
 }
 

@@ -283,7 +283,7 @@ GlossySet MakeGlossySamples(const std::string& name, uint64_t seed, float heldOu
 // alone with the joint floor (slant 0, no refinement), as when this bound was set: the slanted
 // floor (fit.h step 2) lifts both, the base layer alone more (layered 29.16 -> 29.54 dB, base
 // only 27.03 -> 27.65), and a check below holds it to being better. Refinement (step 5, after
-// the residual layer) then adds 0.9 dB (30.44 dB; with slant 0, 30.59).
+// the residual layer's EM, both layers) then adds 1.4 dB (30.99 dB).
 TEST(Fit, ResidualLayerCarriesAHighlightToHeldOutViews) {
   const GlossySet set = MakeGlossySamples("glossy", 11);
   FitParams p;
@@ -305,6 +305,16 @@ TEST(Fit, ResidualLayerCarriesAHighlightToHeldOutViews) {
   const FitResult refined = FitSamples(set.dir, p);
   EXPECT_GT(refined.psnr, slanted.psnr + 0.5) << "refined " << refined.psnr << " dB, EM only " << slanted.psnr;
   EXPECT_DOUBLE_EQ(refined.refinePsnrAfter, refined.psnr);
+  // The default refines the residual layer too (step 5's last part): at least 0.2 dB more than
+  // the base layer refined alone (measured: 30.99 against 30.48 dB; at the former constant rate
+  // 1e-3, 30.87 against 30.44).
+  p.refineResidual = 0;
+  const FitResult baseRefined = FitSamples(set.dir, p);
+  EXPECT_GT(refined.psnr, baseRefined.psnr + 0.2) << "both layers refined " << refined.psnr
+                                                  << " dB, the base layer alone " << baseRefined.psnr;
+  EXPECT_EQ(refined.refineResidualEpochMse.size(), size_t(FitParams().refineResidual));
+  EXPECT_LT(refined.refineResidualEpochMse.back(), refined.refineResidualEpochMse.front());
+  EXPECT_TRUE(baseRefined.refineResidualEpochMse.empty());
   EXPECT_EQ(layered.validationBy, "views");
   EXPECT_GT(layered.validationSamples, 0);
   EXPECT_EQ(layered.model.ResidualKernelCount(), 150);
@@ -331,7 +341,7 @@ TEST(Fit, HeldOutViewsTrainOnlyInTheFinalIterations) {
     ASSERT_EQ(ra.model.objects[0].residual[k].cov, rb.model.objects[0].residual[k].cov) << k;
   EXPECT_GT(ra.psnr, rb.psnr + 3.0);  // b's held-out colours are off by 0.3: its validation says so
   // Step 8: with refinement (the default) the base layer is refined on every view, without it
-  // EM iterates; the residual layer iterates in both.
+  // EM iterates; the residual layer iterates too unless it is refined (refineResidual).
   for (const int refine : {p.refine, 0}) {
     p.refine = refine;
     p.finalIters = 0;
@@ -346,7 +356,7 @@ TEST(Fit, HeldOutViewsTrainOnlyInTheFinalIterations) {
     for (const FitIteration& it : fa.log)
       if (it.final) ++finals[it.layer];
     EXPECT_EQ(finals[0], refine > 0 ? 0 : 3);
-    EXPECT_EQ(finals[1], 3);
+    EXPECT_EQ(finals[1], refine > 0 && p.refineResidual > 0 ? 0 : 3);  // a refined residual layer is refined further
     // The reported validation PSNR is the one before the held-out views trained.
     EXPECT_DOUBLE_EQ(fa.psnr, r0.psnr);
   }
@@ -368,6 +378,12 @@ TEST(Fit, RejectsImpossibleParameters) {
   p = FitParams();
   p.stepPower = 0.3;
   EXPECT_THROW(p.Validate(), Error);
+  p = FitParams();
+  p.refineEndRate = 0;
+  EXPECT_NE(test::ErrorOf([&] { p.Validate(); }).find("--refine-end-rate 0"), std::string::npos);
+  p = FitParams();
+  p.refineResidual = -1;
+  EXPECT_NE(test::ErrorOf([&] { p.Validate(); }).find("--refine-residual -1"), std::string::npos);
   EXPECT_THROW(FitSamples(test::TempDir() + "/nothing", FitParams()), Error);
 }
 
@@ -436,6 +452,7 @@ TEST(Refine, SortedSamplesStillLowerTheErrorEveryEpoch) {
   }
   RefineParams p;
   p.epochs = 5;
+  const std::vector<Kernel> start = kernels;
   const RefineResult r = RefineObject(kernels, y, p);
   ASSERT_EQ(r.epochMse.size(), 5u);
   EXPECT_LT(r.epochMse[0], r.initialMse);
@@ -443,6 +460,27 @@ TEST(Refine, SortedSamplesStillLowerTheErrorEveryEpoch) {
   // Shuffled minibatches with sparse Adam: 0.0425 -> 1.1e-5 in five epochs; the batches in the
   // given order with dense Adam reached 0.0027 (0.064 of the start).
   EXPECT_LT(r.finalMse, 0.01 * r.initialMse);
+  // With the cosine decay (endRate) the error still falls every epoch, and the steps shrink.
+  std::vector<Kernel> decayed = start;
+  p.endRate = 0.01;
+  const RefineResult d = RefineObject(decayed, y, p);
+  ASSERT_EQ(d.epochMse.size(), 5u);
+  for (int e = 1; e < 5; ++e) EXPECT_LT(d.epochMse[e], d.epochMse[e - 1]) << "epoch " << e;
+  EXPECT_LT(d.finalMse, 0.05 * d.initialMse);
+  EXPECT_NE(d.finalMse, r.finalMse);
+}
+
+// The schedule: the full rate first, endRate x rate last, cosine between (monotone).
+TEST(Refine, CosineDecayRunsFromTheRateToTheEndRate) {
+  RefineParams p;
+  p.learningRate = 2e-3;
+  EXPECT_DOUBLE_EQ(RefineRate(p, 0.0), 2e-3);
+  EXPECT_DOUBLE_EQ(RefineRate(p, 1.0), 2e-3);  // endRate 1: constant
+  p.endRate = 0.05;
+  EXPECT_DOUBLE_EQ(RefineRate(p, 0.0), 2e-3);
+  EXPECT_NEAR(RefineRate(p, 1.0), 1e-4, 1e-15);
+  EXPECT_NEAR(RefineRate(p, 0.5), 2e-3 * (0.05 + 0.95 * 0.5), 1e-15);
+  for (int i = 1; i <= 100; ++i) EXPECT_LT(RefineRate(p, i / 100.0), RefineRate(p, (i - 1) / 100.0)) << i;
 }
 
 // The defaults are valid; each bad field is refused with its name and value, also by RefineObject.
@@ -460,6 +498,11 @@ TEST(Refine, ParamsValidateNamesTheField) {
   p = RefineParams();
   p.truncation = std::nan("");
   EXPECT_NE(test::ErrorOf([&] { p.Validate(); }).find("truncation nan"), std::string::npos);
+  p = RefineParams();
+  p.endRate = 0;
+  EXPECT_NE(test::ErrorOf([&] { p.Validate(); }).find("end rate 0"), std::string::npos);
+  p.endRate = 1.5;
+  EXPECT_NE(test::ErrorOf([&] { p.Validate(); }).find("end rate 1.5"), std::string::npos);
   std::vector<Kernel> none;
   EXPECT_THROW(RefineObject(none, {}, p), Error);
 }

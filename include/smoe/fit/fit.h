@@ -59,7 +59,10 @@
 ///     which is held fixed and added, so the model's colour is what is refined; refined before,
 ///     the base layer took up the highlights the residual layer carries to novel views (on the
 ///     glossy sphere of tests/fit/fit_test.cpp, held-out views 0.8 dB below EM alone and 2.2 dB
-///     below refining after). --time-limit also ends the refinement, between minibatches.
+///     below refining after). Then the residual layer itself is refined for refineResidual
+///     epochs on its residual-space target (the base layer held fixed). The step follows a cosine
+///     decay from refineRate to refineEndRate x refineRate over the planned minibatches.
+///     --time-limit also ends the refinement, between minibatches.
 ///  6. Validation and stopping: SAMPLES made with held-out views (preprocess --holdout-views,
 ///     blocks marked validation) give the validation PSNR on those views' samples, which are
 ///     exactly the pixels `smoe render` casts onto the proxy from those cameras (at most
@@ -86,7 +89,8 @@
 ///  8. With held-out views, once both layers have stopped, the held-out views join the training
 ///     blocks for finalIters more iterations of the base layer (with refine > 0:
 ///     FinalRefineEpochs(refine) epochs of refinement instead, as EM would undo it), then (its
-///     colour errors recomputed) of the residual layer, so that the model is made from every
+///     colour errors recomputed) of the residual layer (with refineResidual > 0 too:
+///     FinalRefineEpochs(refineResidual) epochs of its refinement), so that the model is made from every
 ///     view; the validation PSNR reported is the one before (after, those views are no longer
 ///     held out).
 #include <algorithm>
@@ -128,7 +132,9 @@ struct FitParams {
   int64_t memory = int64_t(2) << 30;  ///< Decoded samples are cached in memory below this size.
   std::string resume;             ///< A MODEL.smoe to continue from.
   int refine = 6;                 ///< --refine: epochs of gradient refinement after EM (step 5, refine.h; 0 = off).
-  double refineRate = 1e-3;       ///< Adam step relative to each parameter's scale.
+  double refineRate = 2e-3;       ///< Adam step relative to each parameter's scale (the first; see refineEndRate).
+  double refineEndRate = 0.05;    ///< --refine-end-rate: last step x refineRate, cosine decay (1 = constant).
+  int refineResidual = 6;         ///< --refine-residual: epochs of refinement of the residual layer after the base layer's (0 = off; only with refine > 0).
   int64_t refineSamples = 4000000; ///< Training samples refined on (a prefix of every block's training part).
   double residualShare = 0.25;    ///< --residual-share: part of the budget for the residual layer (0 = none).
   double residualPosFloor = 0.01; ///< Residual layer: position floor, x object diagonal.
@@ -173,6 +179,7 @@ struct FitResult {
   double refinePsnrBefore = 0, refinePsnrAfter = 0;  ///< Validation PSNR around the refinement.
   std::vector<double> refineEpochMse;                ///< Training MSE (per channel) per epoch, summed over objects.
   double refineInitialMse = 0;
+  std::vector<double> refineResidualEpochMse;        ///< The residual layer's refinement: its target's MSE (residual space) per epoch.
   int finalRefineEpochs = 0;                         ///< Step 8's refinement epochs of the base layer.
   std::vector<double> finalRefineEpochMse;           ///< Their training MSE (held-out views included).
 };
